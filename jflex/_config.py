@@ -1,0 +1,234 @@
+"""Configuration: the paper's defaults, TOML files, ``--set KEY=VALUE`` overrides, validation.
+
+A config is a plain nested dict of TOML values. `resolve_config` merges overrides onto the
+defaults and refuses unknown keys and ill-typed values with one-line ``ValueError`` messages;
+`plant_from_config` and friends turn sections into pytrees.
+"""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from ._plant import Plant, make_plant
+
+PAPER_OBSERVER_POLES = ["-20", "-22+60j", "-22-60j", "-60+69j", "-60-69j"]
+
+DEFAULTS: dict = {
+    "plant": {
+        "cart_mass": 1.0,
+        "link_masses": [0.05, 0.05],
+        "link_lengths": [1.0, 1.0],
+        "joint_stiffness": [5.0, 500.0],
+        "gravity": 9.8,
+    },
+    "lqr": {"Q": [5000.0, 500.0, 0.0, 20.0, 0.0, 0.0], "R": 50.0},
+    "observer": {"poles": list(PAPER_OBSERVER_POLES)},
+    "simulation": {
+        "t_final": 10.0,       # s
+        "dt": 0.001,           # s, integrator step (the stiff part is integrated exactly)
+        "move": 1.0,           # m, cart set point of the step
+        "saturation": 0.0,     # N, actuator limit |u| ≤ saturation; 0 = none
+        "noise_std": 0.0,      # m, white noise on the measured cart position (per step)
+        "noise_seed": 0,
+        "initial_angles": [],  # rad, initial pole disturbance θ(0) (relative angles); [] = rest
+        "settle_x_tol": 0.01,  # m, settling band of the cart
+        "settle_theta_tol_deg": 0.25,
+        "bound": 1e3,          # a state beyond this (m, rad, m/s, rad/s) counts as diverged
+    },
+}
+
+_SECTIONS_OPEN = {"tuning", "beam"}  # filled by later modules, validated there
+
+
+def _merge(base: dict, new: dict, path: str = "") -> dict:
+    out = copy.deepcopy(base)
+    for key, val in new.items():
+        where = f"{path}{key}"
+        if key not in base:
+            if not path and key in _SECTIONS_OPEN:
+                out[key] = copy.deepcopy(val)
+                continue
+            known = ", ".join(sorted(base))
+            raise ValueError(f"unknown config key '{where}' (known keys here: {known})")
+        if isinstance(base[key], dict):
+            if not isinstance(val, dict):
+                raise ValueError(f"config key '{where}' must be a table, got {val!r}")
+            out[key] = _merge(base[key], val, where + ".")
+        else:
+            out[key] = val
+    return out
+
+
+def parse_set(item: str) -> tuple[list[str], object]:
+    """Parse ``KEY=VALUE`` with VALUE a TOML literal (``plant.gravity=9.81``, ``lqr.R=10``)."""
+    if "=" not in item:
+        raise ValueError(f"--set '{item}' is malformed: expected KEY=VALUE with VALUE a TOML literal")
+    key, text = item.split("=", 1)
+    key = key.strip()
+    if not key or any(not part for part in key.split(".")):
+        raise ValueError(f"--set '{item}' is malformed: the key must be dotted, like plant.gravity")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        raise ValueError(f"--set '{item}': '{text}' is not a TOML literal (try 9.81, [1, 2] or \"text\")") from None
+    return key.split("."), value
+
+
+def _nest(keys: list[str], value) -> dict:
+    out: dict = value
+    for k in reversed(keys):
+        out = {k: out}
+    return out
+
+
+def load_toml(path) -> dict:
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"config file '{path}' does not exist") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"config file '{path}' is not valid TOML: {e}") from None
+
+
+def resolve_config(path=None, sets=(), base: dict | None = None) -> dict:
+    """Defaults ← TOML file ← each ``--set`` in order; validated. Returns the resolved dict."""
+    cfg = copy.deepcopy(DEFAULTS if base is None else base)
+    if path is not None:
+        cfg = _merge(cfg, load_toml(path))
+    for item in sets:
+        keys, value = parse_set(item)
+        cfg = _merge(cfg, _nest(keys, value))
+    validate_config(cfg)
+    return cfg
+
+
+def _number(cfg_value, where: str, what: str = "a number") -> float:
+    if isinstance(cfg_value, bool) or not isinstance(cfg_value, (int, float)):
+        raise ValueError(f"{where} = {cfg_value!r} is invalid: expected {what}")
+    return float(cfg_value)
+
+
+def _number_list(value, where: str) -> list[float]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value]
+    if not isinstance(value, list) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        raise ValueError(f"{where} = {value!r} is invalid: expected a list of numbers")
+    return [float(v) for v in value]
+
+
+def plant_from_config(cfg: dict) -> Plant:
+    """The `Plant` of a resolved config's ``[plant]`` section (or ``[beam]``, see `jflex.beam`)."""
+    if "beam" in cfg:
+        from ._beam import plant_from_beam_config
+
+        return plant_from_beam_config(cfg)
+    p = cfg["plant"]
+    return make_plant(
+        _number(p["cart_mass"], "plant.cart_mass"),
+        _number_list(p["link_masses"], "plant.link_masses"),
+        _number_list(p["link_lengths"], "plant.link_lengths"),
+        _number_list(p["joint_stiffness"], "plant.joint_stiffness"),
+        _number(p["gravity"], "plant.gravity"),
+    )
+
+
+def weight_matrix(value, n: int, where: str, definite: bool) -> np.ndarray:
+    """Q or R from a config value: a number, a diagonal list, or a full matrix; validated."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value]
+    arr = np.asarray(value, dtype=float) if isinstance(value, list) else None
+    if arr is None or arr.dtype == object:
+        raise ValueError(f"{where} = {value!r} is invalid: expected a diagonal list or an {n}x{n} matrix")
+    if arr.ndim == 1:
+        if arr.size != n:
+            raise ValueError(f"{where} has {arr.size} diagonal entries, expected {n} (one per state)"
+                             if n > 1 else f"{where} has {arr.size} entries, expected 1")
+        arr = np.diag(arr)
+    if arr.shape != (n, n):
+        raise ValueError(f"{where} has shape {arr.shape}, expected ({n}, {n}) or a diagonal of {n}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{where} contains non-finite values")
+    if not np.allclose(arr, arr.T, rtol=1e-12, atol=0):
+        raise ValueError(f"{where} is not symmetric; a symmetric matrix is required")
+    eig = np.linalg.eigvalsh(arr)
+    scale = max(1.0, float(np.max(np.abs(eig))))
+    if definite and np.min(eig) <= 0:
+        raise ValueError(f"{where} = {value!r} is not positive definite (smallest eigenvalue {np.min(eig):.3g})")
+    if not definite and np.min(eig) < -1e-12 * scale:
+        raise ValueError(f"{where} = {value!r} is not positive semi-definite (smallest eigenvalue {np.min(eig):.3g})")
+    return arr
+
+
+def observer_poles(cfg: dict, n_unmeasured: int) -> np.ndarray:
+    from ._place import validate_poles
+
+    raw = cfg["observer"]["poles"]
+    if not isinstance(raw, list):
+        raise ValueError(f"observer.poles = {raw!r} is invalid: expected a list like [\"-20\", \"-22+60j\"]")
+    vals = []
+    for v in raw:
+        try:
+            vals.append(complex(v.replace(" ", "")) if isinstance(v, str) else complex(v))
+        except (ValueError, TypeError):
+            raise ValueError(f"observer.poles entry {v!r} is not a number (write complex poles as \"-22+60j\")") from None
+    return validate_poles(vals, n_unmeasured, "observer.poles")
+
+
+def validate_config(cfg: dict) -> None:
+    """Check every section that can be checked without designing anything."""
+    plant = plant_from_config(cfg)
+    n = 2 * plant.n_dof
+    weight_matrix(cfg["lqr"]["Q"], n, "lqr.Q", definite=False)
+    weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)
+    observer_poles(cfg, n - 1)
+    sim = cfg["simulation"]
+    for key in ("t_final", "dt", "bound"):
+        if _number(sim[key], f"simulation.{key}", "a positive number") <= 0:
+            raise ValueError(f"simulation.{key} = {sim[key]!r} is invalid: it must be positive")
+    if sim["dt"] > sim["t_final"]:
+        raise ValueError(f"simulation.dt = {sim['dt']} is larger than simulation.t_final = {sim['t_final']}")
+    for key in ("saturation", "noise_std", "settle_x_tol", "settle_theta_tol_deg"):
+        if _number(sim[key], f"simulation.{key}", "a non-negative number") < 0:
+            raise ValueError(f"simulation.{key} = {sim[key]!r} is invalid: it must be ≥ 0")
+    _number(sim["move"], "simulation.move")
+    if isinstance(sim["noise_seed"], bool) or not isinstance(sim["noise_seed"], int):
+        raise ValueError(f"simulation.noise_seed = {sim['noise_seed']!r} is invalid: expected an integer")
+    ang = _number_list(sim["initial_angles"], "simulation.initial_angles")
+    if ang and len(ang) != plant.n_links:
+        raise ValueError(f"simulation.initial_angles has {len(ang)} values, expected {plant.n_links} (one per link) or []")
+
+
+def to_toml(cfg: dict) -> str:
+    """Serialise a config dict (numbers, strings, lists, nested tables) as TOML."""
+
+    def lit(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(lit(x) for x in v) + "]"
+        if isinstance(v, float):
+            return repr(v)
+        return str(v)
+
+    lines: list[str] = []
+
+    def table(prefix, d):
+        scalars = {k: v for k, v in d.items() if not isinstance(v, dict)}
+        if scalars or not prefix:
+            if prefix:
+                lines.append(f"[{prefix}]")
+            lines.extend(f"{k} = {lit(v)}" for k, v in scalars.items())
+            lines.append("")
+        for k, v in d.items():
+            if isinstance(v, dict):
+                table(f"{prefix}.{k}" if prefix else k, v)
+
+    table("", cfg)
+    return "\n".join(lines).strip() + "\n"

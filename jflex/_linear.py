@@ -1,0 +1,107 @@
+"""Linearisation about a nominal point (eqs. (6)–(15)), state space, ctrb / obsv, modal data."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._plant import Plant, inverse_dynamics
+
+
+class LinearModel(NamedTuple):
+    """``M_L q̈ + N_L q̇ + G_L q = u`` (eq. (6)) and its state space ``ẋ = A x + B u, y = C x``.
+
+    The state is ``x = (q, q̇)`` (eq. (15)); the input is the cart force; ``C`` measures the cart
+    position.
+    """
+
+    M_L: jnp.ndarray
+    N_L: jnp.ndarray
+    G_L: jnp.ndarray
+    A: jnp.ndarray
+    B: jnp.ndarray
+    C: jnp.ndarray
+
+
+def linearize(plant: Plant, q_n=None, dq_n=None, ddq_n=None) -> LinearModel:
+    """Linearise eq. (1) about the nominal point ``(θ_n, θ̇_n, θ̈_n)`` (upright rest by default).
+
+    ``M_L = ∂τ/∂θ̈``, ``N_L = ∂τ/∂θ̇``, ``G_L = ∂τ/∂θ`` of the inverse dynamics ``τ(θ, θ̇, θ̈)``
+    (eq. (7)) at the nominal point, which reduce to eqs. (11)–(13) at rest; then
+    ``A = [[0, I], [-M_L⁻¹G_L, -M_L⁻¹N_L]]`` and ``B = [0; M_L⁻¹ e1]`` (eq. (14)). The nominal
+    torque ``τ_n`` is ``inverse_dynamics(plant, q_n, dq_n, ddq_n)``.
+    """
+    n = plant.n_dof
+    zero = jnp.zeros(n)
+    q_n = zero if q_n is None else jnp.asarray(q_n, dtype=float)
+    dq_n = zero if dq_n is None else jnp.asarray(dq_n, dtype=float)
+    ddq_n = zero if ddq_n is None else jnp.asarray(ddq_n, dtype=float)
+    G_L, N_L, M_L = jax.jacfwd(lambda q, dq, ddq: inverse_dynamics(plant, q, dq, ddq),
+                               argnums=(0, 1, 2))(q_n, dq_n, ddq_n)
+    Minv_G = jnp.linalg.solve(M_L, G_L)
+    Minv_N = jnp.linalg.solve(M_L, N_L)
+    Minv_e1 = jnp.linalg.solve(M_L, jnp.zeros(n).at[0].set(1.0))
+    A = jnp.block([[jnp.zeros((n, n)), jnp.eye(n)], [-Minv_G, -Minv_N]])
+    B = jnp.concatenate([jnp.zeros(n), Minv_e1])[:, None]
+    C = jnp.zeros((1, 2 * n)).at[0, 0].set(1.0)
+    return LinearModel(M_L, N_L, G_L, A, B, C)
+
+
+def ctrb(A, B) -> jnp.ndarray:
+    """Controllability matrix ``[B, AB, …, A^{n-1}B]`` (eq. (16))."""
+    n = A.shape[0]
+    cols = [B]
+    for _ in range(n - 1):
+        cols.append(A @ cols[-1])
+    return jnp.concatenate(cols, axis=1)
+
+
+def obsv(A, C) -> jnp.ndarray:
+    """Observability matrix ``[C; CA; …; CA^{n-1}]`` (the transpose of eq. (17))."""
+    return ctrb(A.T, C.T).T
+
+
+def matrix_rank(M, rtol: float = 1e-9) -> int:
+    """Numerical rank after scaling each column to unit norm.
+
+    Krylov matrices of this plant span many decades (the 639 rad/s mode raises ``A^k B`` by
+    ~639² per power), so an unscaled SVD rank would call a controllable plant deficient.
+    """
+    M = np.asarray(M, dtype=float)
+    norms = np.linalg.norm(M, axis=0)
+    norms[norms == 0] = 1.0
+    s = np.linalg.svd(M / norms, compute_uv=False)
+    return int(np.sum(s > rtol * s[0])) if s.size else 0
+
+
+def damp(A):
+    """Natural frequencies ω_n (rad/s) and damping ratios ζ of the eigenvalues of ``A``.
+
+    Like ``control.damp``: for λ = σ ± jω_d, ``ω_n = |λ|`` and ``ζ = −σ/|λ|``; returned with the
+    eigenvalues, sorted by ω_n ascending.
+    """
+    eigs = np.linalg.eigvals(np.asarray(A, dtype=float))
+    order = np.lexsort((eigs.imag, np.abs(eigs)))
+    eigs = eigs[order]
+    wn = np.abs(eigs)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        zeta = np.where(wn > 0, -eigs.real / np.where(wn > 0, wn, 1.0), -1.0)
+    return wn, zeta, eigs
+
+
+def oscillatory_modes(A, tol: float = 1e-9):
+    """``(ω_n, ζ)`` of each complex-conjugate pair of ``A``, ω_n ascending (one entry a pair)."""
+    wn, zeta, eigs = damp(A)
+    keep = eigs.imag > tol * np.maximum(1.0, np.abs(eigs))
+    return wn[keep], zeta[keep]
+
+
+def to_statespace(model: LinearModel):
+    """The linear model as a ``control.StateSpace`` (inputs: force; outputs: cart position)."""
+    import control
+
+    A = np.asarray(model.A)
+    return control.ss(A, np.asarray(model.B), np.asarray(model.C), np.zeros((1, 1)))

@@ -1,0 +1,81 @@
+"""Metrics of a closed-loop trajectory: continuous-time peaks, settling time, residual vibration.
+
+Peaks are those of the continuous trajectory, not of the sampled states: on each step the
+integrator hands over the values and derivatives at both ends, and the exact maximum of the
+cubic Hermite interpolant is found in closed form (its derivative is a quadratic). For a
+sinusoid sampled at phase step ωh the interpolation error is below ``(ωh)⁴/384`` of its
+amplitude — 4·10⁻⁴ for the 639 rad/s mode at h = 1 ms — where sampling alone would miss the
+peak by up to ``1 − cos(ωh/2)`` ≈ 5 %.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+
+class Metrics(NamedTuple):
+    """Per-rollout results; N = number of links, n = N + 1 coordinates.
+
+    ``q_max`` (n,) peak |q| (m, rad), ``dq_max`` (n,) peak |q̇| (m/s, rad/s), ``u_max`` peak |u|
+    (N), ``t_settle`` the last time the cart is outside its band or |θ1| above its tolerance (s),
+    ``settled`` whether it is inside both at the end, ``residual`` (N,) peak |θ_i| after
+    ``residual_start`` (rad), ``diverged`` and ``t_diverged`` (s, ``inf`` if not).
+    """
+
+    q_max: jnp.ndarray
+    dq_max: jnp.ndarray
+    u_max: jnp.ndarray
+    t_settle: jnp.ndarray
+    settled: jnp.ndarray
+    residual: jnp.ndarray
+    diverged: jnp.ndarray
+    t_diverged: jnp.ndarray
+
+
+def hermite_absmax(y0, y1, m0, m1, h):
+    """Exact max of |p| over one step for the cubic Hermite ``p`` with values y, slopes m."""
+    b = h * m0
+    c = -3 * y0 - 2 * h * m0 + 3 * y1 - h * m1
+    d = 2 * y0 + h * m0 - 2 * y1 + h * m1
+    # p'(s) = b + 2c s + 3d s²; stable roots of the quadratic
+    disc = jnp.maximum(4 * c**2 - 12 * d * b, 0.0)
+    sq = jnp.sqrt(disc)
+    qq = -0.5 * (2 * c + jnp.where(c >= 0, sq, -sq))
+    safe_qq = jnp.where(qq == 0, 1.0, qq)
+    safe_d = jnp.where(d == 0, 1.0, d)
+    r1 = jnp.where(d == 0, jnp.where(c == 0, 0.0, -b / jnp.where(c == 0, 1.0, 2 * c)), qq / (3 * safe_d))
+    r2 = jnp.where(qq == 0, 0.0, b / safe_qq)
+
+    def at(s):
+        s = jnp.clip(s, 0.0, 1.0)
+        return jnp.abs(y0 + s * (b + s * (c + s * d)))
+
+    return jnp.maximum(jnp.maximum(jnp.abs(y0), jnp.abs(y1)), jnp.maximum(at(r1), at(r2)))
+
+
+def table4(m: Metrics) -> dict:
+    """The Table IV cells of one rollout as the paper prints them (degrees, rad/s, m, N).
+
+    Keys ``x_max, theta{i}_max_deg, dx_max, dtheta{i}_max, u_max`` for every link i.
+    """
+    q, dq = np.asarray(m.q_max), np.asarray(m.dq_max)
+    out = {"x_max": float(q[0])}
+    out.update({f"theta{i}_max_deg": float(np.degrees(q[i])) for i in range(1, q.size)})
+    out["dx_max"] = float(dq[0])
+    out.update({f"dtheta{i}_max": float(dq[i]) for i in range(1, dq.size)})
+    out["u_max"] = float(m.u_max)
+    return out
+
+
+def summary(m: Metrics) -> dict:
+    """Table IV cells plus settling, residual vibration and divergence, JSON-ready."""
+    out = table4(m)
+    out["t_s"] = float(m.t_settle)
+    out["settled"] = bool(m.settled)
+    out["residual_deg"] = [float(v) for v in np.degrees(np.asarray(m.residual))]
+    out["diverged"] = bool(m.diverged)
+    out["t_diverged"] = float(m.t_diverged) if bool(m.diverged) else None
+    return out

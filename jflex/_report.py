@@ -1,0 +1,87 @@
+"""Terminal tables: the computed values beside the paper's."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _paper
+
+
+def _fmt_c(z: complex, digits: int = 3) -> str:
+    if abs(z.imag) < 1e-9 * max(1.0, abs(z)):
+        return f"{z.real:.{digits}f}"
+    return f"{z.real:.{digits}f} {'+' if z.imag >= 0 else '-'} {abs(z.imag):.{digits}f}i"
+
+
+def table1(cfg: dict) -> str:
+    p = cfg["plant"]
+    rows = [("Mass of the cart (kg)", p["cart_mass"], _paper.TABLE1["cart_mass"]),
+            ("Link masses (kg)", p["link_masses"], _paper.TABLE1["link_masses"]),
+            ("Link lengths (m)", p["link_lengths"], _paper.TABLE1["link_lengths"]),
+            ("Joint stiffness (N·m/rad)", p["joint_stiffness"], _paper.TABLE1["joint_stiffness"]),
+            ("Gravity (m/s²)", p["gravity"], "9.8 (not printed; NOTES.md)")]
+    out = ["TABLE I — system parameters", f"  {'parameter':<28}{'used':<26}paper"]
+    out += [f"  {name:<28}{str(v):<26}{ref}" for name, v, ref in rows]
+    return "\n".join(out)
+
+
+def table2(cfg: dict, K, L) -> str:
+    K, L = np.asarray(K), np.asarray(L)
+    out = ["TABLE II — controller parameters",
+           f"  Q = {cfg['lqr']['Q']}   R = {cfg['lqr']['R']}",
+           f"  observer poles = [{', '.join(cfg['observer']['poles'])}]",
+           f"  {'':<10}{'computed':>12}{'Section VI':>12}{'Table II':>10}"]
+    for i, k in enumerate(K):
+        s6 = _paper.SECTION6_K[i] if i < len(_paper.SECTION6_K) else float("nan")
+        t2 = _paper.TABLE2_K[i] if i < len(_paper.TABLE2_K) else float("nan")
+        out.append(f"  {'K[' + str(i) + ']':<10}{k:>12.4f}{s6:>12.4f}{t2:>10.2f}")
+    out.append(f"  {'':<10}{'computed':>12}{'paper':>12}")
+    for i, v in enumerate(L):
+        ref = _paper.OBSERVER_L[i] if i < len(_paper.OBSERVER_L) else float("nan")
+        out.append(f"  {'L[' + str(i) + ']':<10}{v:>12.2f}{ref:>12.2f}")
+    return "\n".join(out)
+
+
+def eigen_block(ol, cl, ctrb_rank, obsv_rank, n) -> str:
+    out = ["EIGENVALUES AND RANKS",
+           f"  open loop   : {', '.join(_fmt_c(z) for z in ol)}",
+           "  paper       : 0, 0, ±5.89i, ±638.92i",
+           f"  closed loop : {', '.join(_fmt_c(z) for z in cl)}",
+           "  paper       : -2.133 ± 2.138i, -0.213 ± 5.872i, -0.007 ± 638.925i",
+           f"  rank ctrb = {ctrb_rank} of {n}, rank obsv (y = x) = {obsv_rank} of {n}"]
+    return "\n".join(out)
+
+
+def table3(shapers_json: list[dict]) -> str:
+    out = ["TABLE III — ZVD shapers on the closed-loop modes (computed | paper)"]
+    for j, s in enumerate(shapers_json):
+        out.append(f"  mode {j + 1}: ω_n = {s['omega_n']:.4f} rad/s, ζ = {s['zeta']:.6f}")
+        paper = _paper.TABLE3[j] if j < len(_paper.TABLE3) else None
+        for i, (a, t) in enumerate(zip(s["amplitudes"], s["times"])):
+            ref = f"{paper[0][i]:.4f} @ {paper[1][i]:.4f}" if paper and i < len(paper[0]) else ""
+            out.append(f"    A{i + 1} = {a:.4f} @ t = {t:.4f} s   | {ref}")
+    return "\n".join(out)
+
+
+def table4(rows: dict, names: list[str]) -> str:
+    """rows: case -> Table IV dict (or None if it diverged)."""
+    cases = list(rows)
+    out = ["TABLE IV — peaks of the closed loop: computed (paper) and % reduction vs unshaped",
+           f"  {'variable':<17}" + "".join(f"{c:>26}" for c in cases)]
+    base = rows.get("unshaped")
+    for key in names:
+        cells = []
+        for c in cases:
+            r = rows[c]
+            if r is None:
+                cells.append(f"{'diverged':>26}")
+                continue
+            v = r[key]
+            j = _paper.TABLE4_KEYS.index(key) if key in _paper.TABLE4_KEYS else None
+            paper = f"({_paper.TABLE4[c][j]:g})" if j is not None else ""
+            red = ""
+            if base is not None and c != "unshaped" and base[key] != 0:
+                red = f" {100 * (base[key] - v) / base[key]:5.1f}%"
+            cells.append(f"{v:>10.4f} {paper:>9}{red:>6}" if red else f"{v:>10.4f} {paper:>9}      ")
+        out.append(f"  {key:<17}" + "".join(f"{c:>26}" for c in cells))
+    return "\n".join(out)

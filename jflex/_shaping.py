@@ -1,0 +1,111 @@
+"""Input shapers: the `Shaper` pytree, ZV / ZVD family, convolution and residual vibration.
+
+A shaper is a train of impulses ``Σ A_i δ(t − t_i)`` with ``Σ A_i = 1`` (the shaped command
+reaches the same set point) and ``t_1 = 0``. Convolving a command with it delays the parts of
+the command so that the vibration each excites cancels at the design mode.
+"""
+
+from __future__ import annotations
+
+from math import comb
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+
+class Shaper(NamedTuple):
+    """Impulse amplitudes and times (s), each shape (n_impulses,)."""
+
+    amplitudes: jnp.ndarray
+    times: jnp.ndarray
+
+    @property
+    def duration(self):
+        return jnp.max(self.times)
+
+
+def validate_mode(omega_n, zeta) -> None:
+    """Refuse a mode that no shaper formula accepts: ω_n ≤ 0 or ζ outside [0, 1)."""
+    w, z = np.asarray(omega_n, dtype=float), np.asarray(zeta, dtype=float)
+    if not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise ValueError(f"omega_n = {w.tolist()} is invalid: it must be a positive frequency in rad/s")
+    if not np.all(np.isfinite(z)) or np.any(z < 0) or np.any(z >= 1):
+        raise ValueError(f"zeta = {z.tolist()} is invalid: a damping ratio in [0, 1) is accepted")
+
+
+def _zv_parts(omega_n, zeta):
+    omega_n = jnp.asarray(omega_n, dtype=float)
+    zeta = jnp.asarray(zeta, dtype=float)
+    M = jnp.exp(-zeta * jnp.pi / jnp.sqrt(1.0 - zeta**2))      # eq. (40)
+    half_period = jnp.pi / (omega_n * jnp.sqrt(1.0 - zeta**2))  # π / ω_d
+    return M, half_period
+
+
+def zvd_family(omega_n, zeta, order: int) -> Shaper:
+    """ZV convolved with itself ``order`` times: order 1 = ZV, 2 = ZVD, 3 = ZVDD, ...
+
+    Amplitudes are the binomial weights ``C(order, i) Mⁱ / (1 + M)^order`` at ``t_i = i π/ω_d``
+    (eqs. (39)–(41)); each extra derivative of V set to zero widens the insensitivity band.
+    """
+    if order < 1:
+        raise ValueError(f"order = {order} is invalid: the ZV family starts at order 1 (ZV)")
+    M, half = _zv_parts(omega_n, zeta)
+    i = jnp.arange(order + 1, dtype=float)
+    binom = jnp.asarray([float(comb(order, k)) for k in range(order + 1)])
+    amps = binom * M**i / (1.0 + M) ** order
+    return Shaper(amps, i * half)
+
+
+def zv(omega_n, zeta) -> Shaper:
+    """Zero-vibration shaper (eq. (39)): two impulses half a damped period apart."""
+    return zvd_family(omega_n, zeta, 1)
+
+
+def zvd(omega_n, zeta) -> Shaper:
+    """Zero-vibration-and-derivative shaper (eq. (41)): three impulses over one damped period."""
+    return zvd_family(omega_n, zeta, 2)
+
+
+def zvdd(omega_n, zeta) -> Shaper:
+    """ZVDD: four impulses over 1.5 damped periods."""
+    return zvd_family(omega_n, zeta, 3)
+
+
+def convolve(*shapers: Shaper) -> Shaper:
+    """Convolution of shapers (multi-mode shaping): all pairwise products and time sums.
+
+    The result keeps every impulse (no merging or sorting), so its size is static under ``jit``.
+    """
+    amps, times = shapers[0].amplitudes, shapers[0].times
+    for s in shapers[1:]:
+        amps = (amps[:, None] * s.amplitudes[None, :]).ravel()
+        times = (times[:, None] + s.times[None, :]).ravel()
+    return Shaper(amps, times)
+
+
+def residual_vibration(shaper: Shaper, omega, zeta):
+    """Percentage residual vibration ``V(ω, ζ)`` of eq. (31), as a fraction (1 = unshaped).
+
+    Broadcasts over ``omega`` (rad/s) and ``zeta``: pass arrays to get a sensitivity curve.
+    Computed with ``e^{−ζω(t_N − t_i)}`` so that large ``ζωt`` cannot overflow.
+    """
+    omega, zeta = jnp.broadcast_arrays(jnp.asarray(omega, dtype=float), jnp.asarray(zeta, dtype=float))
+    lead = (1,) * omega.ndim
+    A = shaper.amplitudes.reshape(lead + (-1,))
+    t = shaper.times.reshape(lead + (-1,))
+    omega, zeta = omega[..., None], zeta[..., None]
+    t_N = jnp.max(shaper.times)
+    wd = omega * jnp.sqrt(1.0 - zeta**2)
+    decay = jnp.exp(-zeta * omega * (t_N - t))
+    vc = jnp.sum(A * decay * jnp.cos(wd * t), axis=-1)
+    vs = jnp.sum(A * decay * jnp.sin(wd * t), axis=-1)
+    return jnp.sqrt(vc**2 + vs**2)
+
+
+def shaped_step(shaper: Shaper, t, amplitude=1.0):
+    """The unit step convolved with the shaper, ``Σ A_i H(t − t_i)``, at times ``t``."""
+    t = jnp.asarray(t, dtype=float)
+    lead = (1,) * t.ndim
+    on = t[..., None] >= shaper.times.reshape(lead + (-1,))
+    return amplitude * jnp.sum(shaper.amplitudes.reshape(lead + (-1,)) * on, axis=-1)

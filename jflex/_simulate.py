@@ -1,0 +1,268 @@
+"""The closed-loop rollout: nonlinear plant + hybrid controller + observer under ``lax.scan``.
+
+**Integrator.** The closed loop is written ``ż = L z + b u_s(t) + N(z, t)``: ``L`` is the
+closed loop linearised at the upright rest point (plant, feedback and observer), ``u_s`` the
+piecewise-constant part of the reference input (the shaped step through the gain), and ``N``
+the rest — the plant's nonlinearity, saturation, noise and any smooth reference. The linear part
+is integrated exactly (matrix exponentials, computed once per rollout) and ``N`` by the
+integrating-factor (Lawson) fourth-order Runge–Kutta method. So the 639 rad/s structural mode
+keeps its amplitude and phase at any step, and the step is chosen for the accuracy of the small
+nonlinear remainder, not for the stiffness.
+
+**Shaper impulses between grid points.** The jump of ``u_s`` at an impulse time ``t_i`` inside
+a step is integrated exactly, ``ΔU_i ∫_{t_i}^{t_k+h} e^{L(t_k+h−s)} b ds``, so results do not
+depend on where the grid falls, and they are differentiable in ``t_i``.
+
+**Failure as a value.** A state that becomes non-finite or leaves ``bound`` stops the rollout:
+the state is frozen, ``diverged`` is set and ``t_diverged`` records when.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from ._design import Design
+from ._linear import linearize
+from ._metrics import Metrics, hermite_absmax
+from ._plant import Plant, forward_dynamics, inverse_dynamics
+from ._reference import STEP, Reference, command
+
+
+class SimOptions(NamedTuple):
+    """Real-world options of a rollout (a pytree of arrays).
+
+    ``saturation`` (N, 0 = none), ``noise_std`` (m, per-step white noise on the measured cart
+    position), ``noise_key`` (a ``jax.random`` key), ``initial_angles`` (N,) rad,
+    ``bound`` (a state beyond it counts as diverged), ``settle_x_tol`` (m),
+    ``settle_theta_tol`` (rad), ``residual_start`` (s).
+    """
+
+    saturation: jnp.ndarray
+    noise_std: jnp.ndarray
+    noise_key: jnp.ndarray
+    initial_angles: jnp.ndarray
+    bound: jnp.ndarray
+    settle_x_tol: jnp.ndarray
+    settle_theta_tol: jnp.ndarray
+    residual_start: jnp.ndarray
+
+
+def default_options(n_links: int, **kw) -> SimOptions:
+    base = dict(saturation=0.0, noise_std=0.0, noise_key=jax.random.PRNGKey(0),
+                initial_angles=jnp.zeros(n_links), bound=1e3, settle_x_tol=0.01,
+                settle_theta_tol=jnp.deg2rad(0.25), residual_start=5.0)
+    base.update(kw)
+    return SimOptions(**{k: (v if k == "noise_key" else jnp.asarray(v, dtype=float))
+                         for k, v in base.items()})
+
+
+class Trajectory(NamedTuple):
+    """Saved samples: ``t`` (T,), ``q`` (T, n), ``dq`` (T, n), ``u`` (T,), ``x_hat`` (T, 2n),
+    ``r`` (T,) the shaped cart reference."""
+
+    t: jnp.ndarray
+    q: jnp.ndarray
+    dq: jnp.ndarray
+    u: jnp.ndarray
+    x_hat: jnp.ndarray
+    r: jnp.ndarray
+
+
+def _gamma_b(Lcl, b, tau):
+    """``(e^{Lτ}, ∫₀^τ e^{Ls} ds b)`` from one exponential of the augmented matrix."""
+    nz = Lcl.shape[0]
+    aug = jnp.zeros((nz + 1, nz + 1)).at[:nz, :nz].set(Lcl).at[:nz, nz].set(b)
+    E = jax.scipy.linalg.expm(aug * tau)
+    return E[:nz, :nz], E[:nz, nz]
+
+
+def closed_loop_linear(plant: Plant, design: Design, observer: bool):
+    """``(L, b, u_x, u_w)``: the linearised closed loop and the linear control law
+    ``u = u_x·x + u_w·w + u_ref`` (full-state feedback when ``observer`` is False)."""
+    model = linearize(plant)
+    A, B = model.A, model.B[:, 0]
+    nx = A.shape[0]
+    K, obs = design.K, design.observer
+    e1 = jnp.zeros(nx).at[0].set(1.0)
+    if observer:
+        u_x = -(K[0] + K[1:] @ obs.L) * e1
+        u_w = -K[1:]
+    else:
+        u_x, u_w = -K, jnp.zeros(nx - 1)
+    top = jnp.concatenate([A + jnp.outer(B, u_x), jnp.outer(B, u_w)], axis=1)
+    bot = jnp.concatenate([jnp.outer(obs.G, e1) + jnp.outer(obs.H, u_x), obs.F + jnp.outer(obs.H, u_w)], axis=1)
+    return jnp.concatenate([top, bot], axis=0), jnp.concatenate([B, obs.H]), u_x, u_w
+
+
+def rollout(plant: Plant, design: Design, reference: Reference, options: SimOptions, *,
+            t_final: float, dt: float, observer: bool = True, save_every: int = 0):
+    """Simulate the hybrid controller (eq. (18)) on the nonlinear plant from rest.
+
+    **Arguments:** the true ``plant``; the ``design`` (gain, observer and the nominal plant of
+    the feedforward); the ``reference``; ``options``; static ``t_final`` and ``dt`` (s);
+    ``observer`` — reduced-order observer (True) or full-state feedback (False);
+    ``save_every`` — keep every k-th state in a `Trajectory` (0: metrics only).
+
+    **Returns:** ``(Metrics, Trajectory | None)``. Pure: ``jit``, ``vmap`` and ``grad`` apply.
+    """
+    n_steps = int(round(t_final / dt))
+    block = save_every if save_every else n_steps
+    if n_steps % block:
+        raise ValueError(f"save_every = {save_every} must divide the {n_steps} steps of the rollout")
+    h = float(dt)
+    n = plant.n_dof
+    nx = 2 * n
+    K, obs = design.K, design.observer
+    Lcl, b, _, _ = closed_loop_linear(plant, design, observer)
+    E, g_full = _gamma_b(Lcl, b, h)
+    E2, g_half = _gamma_b(Lcl, b, h / 2)
+
+    # the shaped step through the gain: impulses i with jump ΔU_i at t_i = k_i h + σ_i
+    A_i, t_i = reference.shaper.amplitudes, reference.shaper.times
+    is_step = reference.kind == STEP
+    dU = K[0] * reference.move * A_i if is_step else jnp.zeros_like(A_i)
+    k_i = jnp.floor(lax.stop_gradient(t_i) / h + 1e-9)
+    sigma = t_i - k_i * h
+    off_grid = sigma > 1e-12 * h
+    c_full = jax.vmap(lambda s: _gamma_b(Lcl, b, h - s)[1])(jnp.where(off_grid, sigma, 0.0))
+    c_half = jax.vmap(lambda s: _gamma_b(Lcl, b, jnp.maximum(h / 2 - s, 0.0))[1])(jnp.where(off_grid, sigma, h))
+    c_full = (dU * off_grid)[:, None] * c_full
+    c_half = (dU * off_grid)[:, None] * c_half
+    order_after = (t_i[None, :] <= t_i[:, None])
+    u_after = jnp.sum(order_after * dU[None, :], axis=1)   # u_s just after each impulse
+
+    def u_step(k, frac):
+        """u_s at t_k + frac·h (frac 0 = right limit at t_k; 1 = left limit at t_{k+1})."""
+        if not is_step:
+            return jnp.zeros(())
+        before = (k_i < k) | ((k_i == k) & ((~off_grid) | (sigma <= frac * h) & (frac > 0)))
+        return jnp.sum(dU * before)
+
+    def u_reference(k, frac, us):
+        if is_step:
+            return us
+        r, dr, ddr = command(reference, (k + frac) * h)
+        q_n = jnp.zeros(n).at[0].set(r)
+        dq_n = jnp.zeros(n).at[0].set(dr)
+        ddq_n = jnp.zeros(n).at[0].set(ddr)
+        u_ff = inverse_dynamics(design.plant, q_n, dq_n, ddq_n)[0]
+        return u_ff + K[0] * r + K[n] * dr
+
+    def estimate(z, nu):
+        x, w = z[:nx], z[nx:]
+        y = x[0] + nu
+        x_hat = jnp.concatenate([y[None], obs.L * y + w]) if observer else x.at[0].set(y)
+        return y, x_hat
+
+    def f_true(z, u_ref, nu):
+        x, w = z[:nx], z[nx:]
+        y, x_hat = estimate(z, nu)
+        u = u_ref - K @ x_hat
+        u = jnp.where(options.saturation > 0, jnp.clip(u, -options.saturation, options.saturation), u)
+        ddq = forward_dynamics(plant, x[:n], x[n:], u)
+        dw = obs.F @ w + obs.G * y + obs.H * u
+        return jnp.concatenate([x[n:], ddq, dw]), u
+
+    def remainder(z, k, frac, nu):
+        us = u_step(k, frac)
+        f, u = f_true(z, u_reference(k, frac, us), nu)
+        return f - Lcl @ z - b * us, f, u
+
+    bound = options.bound
+    settle_x_tol, settle_th_tol = options.settle_x_tol, options.settle_theta_tol
+    target = reference.move
+
+    def violation(z):
+        ex = jnp.abs(z[0] - target) - settle_x_tol
+        eth = jnp.abs(z[1]) - settle_th_tol
+        return ex, eth
+
+    def step(carry, xs):
+        z, f, N1, u1, mets, k = carry
+        nu = xs
+        q_max, dq_max, u_max, t_set, res, div, t_div = mets
+        us1, us2, us4 = u_step(k, 0.0), u_step(k, 0.5), u_step(k, 1.0)
+        w_half = g_half * us1 + jnp.sum(c_half * (k_i == k)[:, None], axis=0)
+        w_full = g_full * us1 + jnp.sum(c_full * (k_i == k)[:, None], axis=0)
+        E2z, Ez = E2 @ z, E @ z
+        z2 = E2z + 0.5 * h * (E2 @ N1) + w_half
+        N2, _, _ = remainder(z2, k, 0.5, nu)
+        z3 = E2z + 0.5 * h * N2 + w_half
+        N3, _, _ = remainder(z3, k, 0.5, nu)
+        z4 = Ez + h * (E2 @ N3) + w_full
+        N4, _, _ = remainder(z4, k, 1.0, nu)
+        z_new = Ez + w_full + (h / 6) * (E @ N1 + 2 * (E2 @ (N2 + N3)) + N4)
+        del us2, us4
+        bad = ~jnp.all(jnp.isfinite(z_new)) | jnp.any(jnp.abs(z_new[:nx]) > bound)
+        newly = bad & ~div
+        div_n = div | bad
+        t_next = (k + 1) * h
+        t_div = jnp.where(newly, t_next, t_div)
+        z_new = jnp.where(div_n, z, z_new)
+        N1n, f_n, u_n = remainder(z_new, k + 1, 0.0, nu)
+
+        ok = ~div_n
+        # continuous-time peaks on [t_k, t_{k+1}] from the cubic Hermite interpolants
+        qp = hermite_absmax(z[:n], z_new[:n], f[:n], f_n[:n], h)
+        dqp = hermite_absmax(z[n:nx], z_new[n:nx], f[n:nx], f_n[n:nx], h)
+        # u just after impulses inside the step (feedback interpolated linearly)
+        _, xh0 = estimate(z, nu)
+        _, xh1 = estimate(z_new, nu)
+        fb0, fb1 = -K @ xh0, -K @ xh1
+        frac = sigma / h
+        u_imp = u_after + fb0 + frac * (fb1 - fb0)
+        u_imp = jnp.where(options.saturation > 0, jnp.clip(u_imp, -options.saturation, options.saturation), u_imp)
+        u_imp_max = jnp.max(jnp.where((k_i == k) & off_grid, jnp.abs(u_imp), 0.0))
+        u_peak = jnp.maximum(jnp.maximum(jnp.abs(u1), jnp.abs(u_n)), u_imp_max)
+        q_max = jnp.where(ok, jnp.maximum(q_max, qp), q_max)
+        dq_max = jnp.where(ok, jnp.maximum(dq_max, dqp), dq_max)
+        u_max = jnp.where(ok, jnp.maximum(u_max, u_peak), u_max)
+        # settling: last time either band is left (linear interpolation of the exit)
+        ex0, eth0 = violation(z)
+        ex1, eth1 = violation(z_new)
+        viol1 = (ex1 > 0) | (eth1 > 0)
+        fx = jnp.where((ex0 > 0) & (ex1 <= 0), ex0 / jnp.where(ex0 - ex1 == 0, 1.0, ex0 - ex1), 0.0)
+        fth = jnp.where((eth0 > 0) & (eth1 <= 0), eth0 / jnp.where(eth0 - eth1 == 0, 1.0, eth0 - eth1), 0.0)
+        exit_t = k * h + h * jnp.maximum(fx, fth)
+        t_set = jnp.where(viol1, t_next, jnp.where((ex0 > 0) | (eth0 > 0), jnp.maximum(t_set, exit_t), t_set))
+        res = jnp.where(ok & (t_next >= options.residual_start),
+                        jnp.maximum(res, jnp.abs(z_new[1:n])), res)
+        mets = (q_max, dq_max, u_max, t_set, res, div_n, t_div)
+        carry = (z_new, f_n, N1n, u_n, mets, k + 1)
+        return carry, None
+
+    def block_fn(carry, nus):
+        carry, _ = lax.scan(step, carry, nus)
+        z, _, _, u, _, k = carry
+        r = command(reference, k * h)[0]
+        return carry, (k * h, z, u, r)
+
+    x0 = jnp.zeros(nx).at[1:n].set(options.initial_angles)
+    z0 = jnp.concatenate([x0, jnp.zeros(nx - 1)])
+    key = options.noise_key
+    nus = options.noise_std * jax.random.normal(key, (n_steps,))
+    N1, f0, u0 = remainder(z0, 0, 0.0, nus[0])
+    ex0, eth0 = violation(z0)
+    mets0 = (jnp.abs(z0[:n]), jnp.zeros(n), jnp.abs(u0),
+             jnp.where((ex0 > 0) | (eth0 > 0), 0.0, 0.0), jnp.zeros(n - 1),
+             jnp.asarray(False), jnp.asarray(jnp.inf))
+    carry0 = (z0, f0, N1, u0, mets0, jnp.asarray(0))
+    carry, saved = lax.scan(block_fn, carry0, nus.reshape(n_steps // block, block))
+    z_end = carry[0]
+    q_max, dq_max, u_max, t_set, res, div, t_div = carry[4]
+    ex, eth = violation(z_end)
+    settled = (ex <= 0) & (eth <= 0) & ~div
+    metrics = Metrics(q_max, dq_max, u_max, t_set, settled, res, div, t_div)
+    if not save_every:
+        return metrics, None
+    ts, zs, us, rs = saved
+    x_hat = jax.vmap(lambda z: estimate(z, 0.0)[1])(zs)
+    traj = Trajectory(jnp.concatenate([jnp.zeros(1), ts]), jnp.concatenate([z0[None, :n], zs[:, :n]]),
+                      jnp.concatenate([z0[None, n:nx], zs[:, n:nx]]), jnp.concatenate([u0[None], us]),
+                      jnp.concatenate([estimate(z0, 0.0)[1][None], x_hat]),
+                      jnp.concatenate([command(reference, 0.0)[0][None], rs]))
+    return metrics, traj

@@ -1,0 +1,75 @@
+"""The ``jflex`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, no usage dump
+        sys.stderr.write(f"jflex: error: {message} (see jflex --help)\n")
+        raise SystemExit(2)
+
+
+def _common(p):
+    p.add_argument("--config", metavar="FILE.toml", help="config file (the paper's values are the defaults)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one config key, VALUE a TOML literal (repeatable), e.g. --set plant.gravity=9.81")
+    p.add_argument("--json", metavar="FILE", help="write the results as JSON")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="jflex", description="Simulate, design and tune controllers of flexible "
+                     "manipulators (a cart carrying an N-link flexible pole), in JAX.")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
+    rep = sub.add_parser("reproduce", help="the paper's Tables I–IV and Figures 5–9")
+    _common(rep)
+    rep.add_argument("--out", default="jflex-out", metavar="DIR", help="folder for the figures (default jflex-out/)")
+    rep.add_argument("--no-plots", action="store_true", help="skip the figures")
+    return parser
+
+
+def _cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+
+    return reproduce(args)
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return {"reproduce": _cmd_reproduce}[args.command](args)
+    except ValueError as e:
+        sys.stderr.write(f"jflex: error: {e}\n")
+        return 2
+
+
+def write_json(path, obj) -> None:
+    """Write JSON atomically (a temporary file renamed into place)."""
+    path = Path(path)
+    if path.parent and not path.parent.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2, default=_default))
+    tmp.replace(path)
+
+
+def _default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o)}")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,91 @@
+"""The command line and config boundary: bad input is one line on stderr and exit 2."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+import jflex
+from jflex.cli import main
+
+BAD_SETS = [
+    ("plant.cart_mass=0", "plant.cart_mass"),
+    ("plant.link_lengths=[1.0, -1.0]", "plant.link_lengths"),
+    ("plant.joint_stiffness=[-1.0, 500.0]", "plant.joint_stiffness"),
+    ("lqr.Q=[1, 2, 3]", "lqr.Q"),
+    ("lqr.Q=[[1,2,0,0,0,0],[0,1,0,0,0,0],[0,0,1,0,0,0],[0,0,0,1,0,0],[0,0,0,0,1,0],[0,0,0,0,0,1]]", "symmetric"),
+    ("lqr.Q=[1, -1, 0, 0, 0, 0]", "semi-definite"),
+    ("lqr.R=0", "lqr.R"),
+    ("lqr.R=-3", "positive definite"),
+    ('observer.poles=["-20", "-22+60j"]', "observer.poles"),
+    ('observer.poles=["-20", "-22+60j", "-22-61j", "-60+69j", "-60-69j"]', "conjugation"),
+    ("plant.nonsense=3", "unknown config key 'plant.nonsense'"),
+    ("simulation.t_final=-1", "simulation.t_final"),
+    ("noequals", "malformed"),
+    ("plant.gravity=nine", "TOML literal"),
+]
+
+
+@pytest.mark.parametrize("item,expected", BAD_SETS)
+def test_bad_config_is_refused_by_the_library(item, expected):
+    with pytest.raises(ValueError, match=expected.replace("[", r"\[").replace("(", r"\(")):
+        jflex.design_from_config(jflex.resolve_config(sets=[item]))
+
+
+def test_unstabilisable_plant_is_refused():
+    # a cart-pole's modes are always reachable through the mass coupling, so test the check on
+    # an (A, B) pair with an unstable mode that the input cannot move
+    import numpy as np
+
+    A = np.diag([1.0, -1.0])
+    B = np.array([[0.0], [1.0]])
+    with pytest.raises(ValueError, match="not stabilisable"):
+        jflex.check_stabilisable(A, B)
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "jflex.cli", *args], capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("args", [["reproduce", "--set", "plant.cart_mass=-1"],
+                                  ["reproduce", "--set", "bogus"],
+                                  ["reproduce", "--config", "/nonexistent.toml"],
+                                  ["reproduce", "--frobnicate"]])
+def test_cli_bad_input_is_one_line_and_exit_2(args):
+    r = _run(*args)
+    assert r.returncode == 2
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("jflex: error:"), r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_reproduce_writes_the_json_schema(tmp_path, capsys):
+    out = tmp_path / "out.json"
+    code = main(["reproduce", "--no-plots", "--json", str(out), "--set", "simulation.t_final=0.5"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "TABLE III" in printed and "TABLE IV" in printed
+    res = json.loads(out.read_text())
+    for key in ("config", "open_loop_eigs", "closed_loop_eigs", "ctrb_rank", "obsv_rank", "lqr_gain",
+                "observer_gain", "shapers", "table4"):
+        assert key in res
+    assert res["ctrb_rank"] == 6 and res["obsv_rank"] == 6
+    assert len(res["shapers"]) == 3 and res["shapers"][0]["omega_n"] < res["shapers"][1]["omega_n"]
+    assert set(res["table4"]) == {"unshaped", "one_mode", "two_mode", "three_mode"}
+    for case in res["table4"].values():
+        for key in ("x_max", "theta1_max_deg", "theta2_max_deg", "dx_max", "dtheta1_max", "dtheta2_max", "u_max"):
+            assert isinstance(case[key], float)
+    assert res["config"]["simulation"]["t_final"] == 0.5
+
+
+def test_config_file_and_set_override(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text("[plant]\ngravity = 9.81\n[lqr]\nR = 10\n")
+    cfg = jflex.resolve_config(f, ["lqr.R=20"])
+    assert cfg["plant"]["gravity"] == 9.81 and cfg["lqr"]["R"] == 20
+    assert jflex._config.resolve_config(sets=[]) == jflex.resolve_config()
+    text = jflex._config.to_toml(cfg)
+    g = tmp_path / "round.toml"
+    g.write_text(text)
+    assert jflex.resolve_config(g) == cfg

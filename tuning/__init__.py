@@ -1,0 +1,1 @@
+"""Gradient-based tuners on top of jflex (optax)."""
