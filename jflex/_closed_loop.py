@@ -8,7 +8,8 @@ import numpy as np
 
 from ._design import mode_shapers, multi_mode_shaper
 from ._reference import step_reference
-from ._simulate import SimOptions, default_options, rollout
+from ._reference import Reference
+from ._simulate import SimOptions, default_options, pad_shaper, rollout_jit
 
 CASES = {"unshaped": 0, "one_mode": 1, "two_mode": 2, "three_mode": 3}
 
@@ -35,10 +36,15 @@ def case_inputs(model, design, cfg: dict, case: str):
     return step_reference(shaper, cfg["simulation"]["move"]), k > 0
 
 
-def run_case(plant, model, design, cfg: dict, case: str, save_every: int = 0):
+def padded(ref: Reference, size: int) -> Reference:
+    """The reference with its shaper padded to ``size`` impulses (one compilation for all cases)."""
+    return Reference(pad_shaper(ref.shaper, size), ref.move, ref.duration, ref.kind)
+
+
+def run_case(plant, model, design, cfg: dict, case: str, save_every: int = 0, pad_to: int = 27):
     ref, obs = case_inputs(model, design, cfg, case)
+    ref = padded(ref, max(pad_to, ref.shaper.amplitudes.shape[0]))
     sim = cfg["simulation"]
     opts = options_from_config(cfg, plant.n_links)
-    f = jax.jit(rollout, static_argnames=("t_final", "dt", "observer", "save_every"))
-    return f(plant, design, ref, opts, t_final=float(sim["t_final"]), dt=float(sim["dt"]),
-             observer=obs, save_every=save_every)
+    return rollout_jit(plant, design, ref, opts, t_final=float(sim["t_final"]), dt=float(sim["dt"]),
+                       observer=jnp.asarray(obs), save_every=save_every)

@@ -41,7 +41,7 @@ DEFAULTS: dict = {
     },
 }
 
-_SECTIONS_OPEN = {"tuning", "beam"}  # filled by later modules, validated there
+_SECTIONS_OPEN: set[str] = set()  # top-level sections that later modules validate themselves
 
 
 def _merge(base: dict, new: dict, path: str = "") -> dict:
@@ -122,11 +122,7 @@ def _number_list(value, where: str) -> list[float]:
 
 
 def plant_from_config(cfg: dict) -> Plant:
-    """The `Plant` of a resolved config's ``[plant]`` section (or ``[beam]``, see `jflex.beam`)."""
-    if "beam" in cfg:
-        from ._beam import plant_from_beam_config
-
-        return plant_from_beam_config(cfg)
+    """The `Plant` of a resolved config's ``[plant]`` section."""
     p = cfg["plant"]
     return make_plant(
         _number(p["cart_mass"], "plant.cart_mass"),

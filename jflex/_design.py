@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -60,6 +61,10 @@ def design(plant: Plant, Q, R, poles, model: LinearModel | None = None) -> Desig
     return Design(K[0], S, obs, Q, R, plant)
 
 
+_design_jit = jax.jit(design)
+_linearize_jit = jax.jit(linearize)
+
+
 def design_from_config(cfg: dict) -> tuple[Plant, LinearModel, Design]:
     """Validate a resolved config and design on its plant: ``(plant, model, design)``."""
     plant = plant_from_config(cfg)
@@ -67,9 +72,9 @@ def design_from_config(cfg: dict) -> tuple[Plant, LinearModel, Design]:
     Q = weight_matrix(cfg["lqr"]["Q"], n, "lqr.Q", definite=False)
     R = weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)
     poles = observer_poles(cfg, n - 1)
-    model = linearize(plant)
+    model = _linearize_jit(plant)
     check_stabilisable(model.A, model.B, "the plant (A, B)")
-    d = design(plant, Q, R, poles, model)
+    d = _design_jit(plant, Q, R, jnp.asarray(poles), model)
     if not np.all(np.isfinite(np.asarray(d.K))):
         raise ValueError("the LQR design failed: the Riccati solution is not finite for this plant and Q, R")
     return plant, model, d

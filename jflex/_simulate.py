@@ -38,7 +38,8 @@ class SimOptions(NamedTuple):
     ``saturation`` (N, 0 = none), ``noise_std`` (m, per-step white noise on the measured cart
     position), ``noise_key`` (a ``jax.random`` key), ``initial_angles`` (N,) rad,
     ``bound`` (a state beyond it counts as diverged), ``settle_x_tol`` (m),
-    ``settle_theta_tol`` (rad), ``residual_start`` (s).
+    ``settle_theta_tol`` (rad), ``residual_start`` (s), ``feedforward`` (1 = the inverse-
+    dynamics feedforward of eq. (18) on, 0 = off).
     """
 
     saturation: jnp.ndarray
@@ -49,12 +50,13 @@ class SimOptions(NamedTuple):
     settle_x_tol: jnp.ndarray
     settle_theta_tol: jnp.ndarray
     residual_start: jnp.ndarray
+    feedforward: jnp.ndarray
 
 
 def default_options(n_links: int, **kw) -> SimOptions:
     base = dict(saturation=0.0, noise_std=0.0, noise_key=jax.random.PRNGKey(0),
                 initial_angles=jnp.zeros(n_links), bound=1e3, settle_x_tol=0.01,
-                settle_theta_tol=jnp.deg2rad(0.25), residual_start=5.0)
+                settle_theta_tol=jnp.deg2rad(0.25), residual_start=5.0, feedforward=1.0)
     base.update(kw)
     return SimOptions(**{k: (v if k == "noise_key" else jnp.asarray(v, dtype=float))
                          for k, v in base.items()})
@@ -88,23 +90,32 @@ def closed_loop_linear(plant: Plant, design: Design, observer: bool):
     nx = A.shape[0]
     K, obs = design.K, design.observer
     e1 = jnp.zeros(nx).at[0].set(1.0)
-    if observer:
-        u_x = -(K[0] + K[1:] @ obs.L) * e1
-        u_w = -K[1:]
-    else:
-        u_x, u_w = -K, jnp.zeros(nx - 1)
+    observer = jnp.asarray(observer)
+    u_x = jnp.where(observer, -(K[0] + K[1:] @ obs.L) * e1, -K)
+    u_w = jnp.where(observer, -K[1:], jnp.zeros(nx - 1))
     top = jnp.concatenate([A + jnp.outer(B, u_x), jnp.outer(B, u_w)], axis=1)
     bot = jnp.concatenate([jnp.outer(obs.G, e1) + jnp.outer(obs.H, u_x), obs.F + jnp.outer(obs.H, u_w)], axis=1)
     return jnp.concatenate([top, bot], axis=0), jnp.concatenate([B, obs.H]), u_x, u_w
 
 
+def pad_shaper(shaper, size: int):
+    """The same shaper with zero-amplitude impulses at t = 0 appended up to ``size`` impulses
+    (so that shapers of different lengths share one compilation)."""
+    extra = size - shaper.amplitudes.shape[0]
+    if extra < 0:
+        raise ValueError(f"a shaper of {shaper.amplitudes.shape[0]} impulses cannot be padded to {size}")
+    return type(shaper)(jnp.concatenate([shaper.amplitudes, jnp.zeros(extra)]),
+                        jnp.concatenate([shaper.times, jnp.zeros(extra)]))
+
+
 def rollout(plant: Plant, design: Design, reference: Reference, options: SimOptions, *,
-            t_final: float, dt: float, observer: bool = True, save_every: int = 0):
+            t_final: float, dt: float, observer=True, save_every: int = 0):
     """Simulate the hybrid controller (eq. (18)) on the nonlinear plant from rest.
 
     **Arguments:** the true ``plant``; the ``design`` (gain, observer and the nominal plant of
     the feedforward); the ``reference``; ``options``; static ``t_final`` and ``dt`` (s);
-    ``observer`` — reduced-order observer (True) or full-state feedback (False);
+    ``observer`` — reduced-order observer (True) or full-state feedback (False), a bool or a
+    traced boolean, so both kinds of feedback share one compilation;
     ``save_every`` — keep every k-th state in a `Trajectory` (0: metrics only).
 
     **Returns:** ``(Metrics, Trajectory | None)``. Pure: ``jit``, ``vmap`` and ``grad`` apply.
@@ -150,12 +161,12 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         dq_n = jnp.zeros(n).at[0].set(dr)
         ddq_n = jnp.zeros(n).at[0].set(ddr)
         u_ff = inverse_dynamics(design.plant, q_n, dq_n, ddq_n)[0]
-        return u_ff + K[0] * r + K[n] * dr
+        return options.feedforward * u_ff + K[0] * r + K[n] * dr
 
     def estimate(z, nu):
         x, w = z[:nx], z[nx:]
         y = x[0] + nu
-        x_hat = jnp.concatenate([y[None], obs.L * y + w]) if observer else x.at[0].set(y)
+        x_hat = jnp.where(observer, jnp.concatenate([y[None], obs.L * y + w]), x.at[0].set(y))
         return y, x_hat
 
     def f_true(z, u_ref, nu):
@@ -266,3 +277,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
                       jnp.concatenate([estimate(z0, 0.0)[1][None], x_hat]),
                       jnp.concatenate([command(reference, 0.0)[0][None], rs]))
     return metrics, traj
+
+
+rollout_jit = jax.jit(rollout, static_argnames=("t_final", "dt", "save_every"))
+"""`rollout` under ``jit`` (``t_final``, ``dt`` and ``save_every`` static; ``observer`` traced)."""

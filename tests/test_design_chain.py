@@ -113,11 +113,11 @@ def test_riccati_gradients_equal_finite_differences(paper):
     A, B = 0.5 * rng.normal(size=(4, 4)), rng.normal(size=(4, 2))
     Q = np.eye(4) * 2.0
     R = np.array([[0.7, 0.1], [0.1, 1.3]])
-    loss = lambda A, B, Q, R: jnp.sum(jnp.sin(jflex.care(A, B, Q, R)))
+    loss = jax.jit(lambda A, B, Q, R: jnp.sum(jnp.sin(jflex.care(A, B, Q, R))))
     check_grads(loss, (A, B, Q, R), order=1, modes=["rev"], eps=1e-6, atol=1e-6, rtol=1e-6)
     # ... and the paper's gain with respect to its weights
     A, B = np.asarray(model.A), np.asarray(model.B)
-    k_of_w = lambda w: jnp.sum(jflex.lqr_gain(A, B, jnp.diag(w[:6]), w[6:].reshape(1, 1))[0][0] * jnp.arange(1.0, 7.0))
+    k_of_w = jax.jit(lambda w: jnp.sum(jflex.lqr_gain(A, B, jnp.diag(w[:6]), w[6:].reshape(1, 1))[0][0] * jnp.arange(1.0, 7.0)))
     w0 = np.array([5000, 500, 10, 20, 1, 1, 50.0])
     g = jax.grad(k_of_w)(w0)
     for j in range(7):

@@ -1,0 +1,147 @@
+"""The closed-loop rollout against a tight SciPy reference, and its transformations."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jflex
+from jflex._closed_loop import case_inputs, options_from_config
+from jflex._reference import min_jerk_reference, step_reference
+from jflex._scipy_reference import reference_rollout
+from jflex._simulate import default_options, rollout, rollout_jit
+
+T_SHORT = 1.6   # s: past every impulse of the two-mode shaper's first half and the unshaped peaks
+
+
+def _jflex_cells(m):
+    return np.concatenate([np.asarray(m.q_max), np.asarray(m.dq_max), [float(m.u_max)]])
+
+
+def _ref_cells(r):
+    return np.concatenate([r["q_max"], r["dq_max"], [r["u_max"]]])
+
+
+@pytest.mark.parametrize("case", ["unshaped", "one_mode", "two_mode", "three_mode"])
+def test_table_IV_cells_equal_a_converged_reference(paper, case):
+    cfg, plant, model, d = paper
+    ref, obs = case_inputs(model, d, cfg, case)
+    m, _ = rollout_jit(plant, d, ref, default_options(2), t_final=T_SHORT, dt=1e-3, observer=obs)
+    r = reference_rollout(plant, d, ref, t_final=T_SHORT, observer=obs)
+    # the issue asks for 1%; the exponential integrator at dt = 1 ms is measured at < 0.07%
+    np.testing.assert_allclose(_jflex_cells(m), _ref_cells(r), rtol=2e-3)
+
+
+def test_other_configuration_equals_reference():
+    cfg = jflex.resolve_config(sets=["plant.joint_stiffness=[8.0, 300.0]", "plant.link_masses=[0.08, 0.04]",
+                                     "plant.cart_mass=1.5", "lqr.R=20", "simulation.move=0.5"])
+    plant, model, d = jflex.design_from_config(cfg)
+    ref, obs = case_inputs(model, d, cfg, "two_mode")
+    m, _ = rollout_jit(plant, d, ref, options_from_config(cfg, 2), t_final=T_SHORT, dt=1e-3, observer=obs)
+    r = reference_rollout(plant, d, ref, t_final=T_SHORT, observer=obs)
+    np.testing.assert_allclose(_jflex_cells(m), _ref_cells(r), rtol=2e-3)
+
+
+def test_results_do_not_depend_on_the_grid(paper):
+    cfg, plant, model, d = paper
+    ref, _ = case_inputs(model, d, cfg, "three_mode")
+    cells = [_jflex_cells(rollout_jit(plant, d, ref, default_options(2), t_final=0.8, dt=dt)[0]) for dt in (1e-3, 8e-4)]
+    np.testing.assert_allclose(cells[0], cells[1], rtol=2e-3)
+
+
+def test_vmap_over_plants_equals_a_loop(paper):
+    cfg, plant, model, d = paper
+    ref, _ = case_inputs(model, d, cfg, "two_mode")
+    ks = [4.0, 5.0, 6.5]
+    plants = [plant._replace(joint_stiffness=jnp.asarray([k, 500.0])) for k in ks]
+    stacked = jax.tree.map(lambda *x: jnp.stack(x), *plants)
+    f = lambda p: rollout(p, d, ref, default_options(2), t_final=0.4, dt=1e-3)[0]   # vmapped: own compile
+    batched = jax.jit(jax.vmap(f))(stacked)
+    for i, p in enumerate(plants):
+        single = jax.jit(f)(p)
+        for a, b in zip(jax.tree.leaves(single), jax.tree.leaves(batched)):
+            np.testing.assert_allclose(np.asarray(b)[i], np.asarray(a), rtol=1e-12, atol=1e-14)
+
+
+def test_jit_equals_no_jit(paper):
+    cfg, plant, model, d = paper
+    ref, _ = case_inputs(model, d, cfg, "one_mode")
+    f = lambda p: rollout(p, d, ref, default_options(2), t_final=0.05, dt=1e-3)[0]
+    plain = f(plant)                 # no outer jit: eager set-up, lax.scan as called
+    jitted = jax.jit(f)(plant)
+    for a, b in zip(jax.tree.leaves(plain), jax.tree.leaves(jitted)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-10, atol=1e-14)
+
+
+def test_feedforward_reduces_tracking_error_of_a_smooth_reference(paper):
+    _, plant, _, d = paper
+    ref = min_jerk_reference(1.2)
+    errs = []
+    for ff in (0.0, 1.0):
+        _, tr = rollout_jit(plant, d, ref, default_options(2, feedforward=ff), t_final=T_SHORT, dt=1e-3,
+                            observer=False, save_every=10)
+        errs.append(float(jnp.max(jnp.abs(tr.q[:, 0] - tr.r))))
+    assert errs[1] < 0.7 * errs[0], errs
+    # and the smooth reference is integrated as accurately as a step: compare with SciPy
+    m, _ = rollout_jit(plant, d, ref, default_options(2), t_final=T_SHORT, dt=1e-3, observer=False)
+    r = reference_rollout(plant, d, ref, t_final=T_SHORT, observer=False)
+    np.testing.assert_allclose(_jflex_cells(m), _ref_cells(r), rtol=2e-3)
+
+
+def test_saturation_limits_the_force(paper):
+    cfg, plant, model, d = paper
+    ref, obs = case_inputs(model, d, cfg, "unshaped")
+    free, _ = rollout_jit(plant, d, ref, default_options(2), t_final=T_SHORT, dt=1e-3, observer=obs)
+    sat, _ = rollout_jit(plant, d, ref, default_options(2, saturation=4.0), t_final=T_SHORT, dt=1e-3, observer=obs)
+    assert float(free.u_max) > 9.9
+    assert float(sat.u_max) <= 4.0 + 1e-12
+    assert float(sat.q_max[1]) < float(free.q_max[1])   # a gentler push tilts the pole less
+
+
+def test_sensor_noise_is_seeded_and_reproducible(paper):
+    cfg, plant, model, d = paper
+    ref, _ = case_inputs(model, d, cfg, "two_mode")
+    run = lambda seed, std: rollout_jit(plant, d, ref, default_options(2, noise_std=std, noise_key=jax.random.PRNGKey(seed)),
+                                        t_final=T_SHORT, dt=1e-3)[0]
+    a, b, c, clean = run(1, 1e-3), run(1, 1e-3), run(2, 1e-3), run(1, 0.0)
+    assert float(a.u_max) == float(b.u_max)
+    assert float(a.u_max) != float(c.u_max)
+    assert float(a.u_max) != float(clean.u_max)
+    np.testing.assert_allclose(float(a.q_max[0]), float(clean.q_max[0]), rtol=0.05)
+
+
+def test_initial_disturbance_of_the_pole_equals_reference(paper):
+    cfg, plant, model, d = paper
+    ref, _ = case_inputs(model, d, cfg, "unshaped")
+    opts = default_options(2, initial_angles=jnp.asarray([0.05, -0.001]))
+    m, _ = rollout_jit(plant, d, ref, opts, t_final=T_SHORT, dt=1e-3, observer=False)
+    r = reference_rollout(plant, d, ref, t_final=T_SHORT, observer=False, initial_angles=[0.05, -0.001])
+    np.testing.assert_allclose(_jflex_cells(m), _ref_cells(r), rtol=2e-3)
+
+
+def test_divergence_is_reported_as_a_value(paper):
+    cfg, plant, model, d = paper
+    ref, _ = case_inputs(model, d, cfg, "unshaped")
+    bad = d._replace(K=-d.K)                      # positive feedback: the loop is unstable
+    m, _ = rollout_jit(plant, bad, ref, default_options(2, bound=50.0), t_final=T_SHORT, dt=1e-3, observer=False)
+    assert bool(m.diverged)
+    assert 0 < float(m.t_diverged) < T_SHORT
+    assert all(np.all(np.isfinite(np.asarray(x))) for x in (m.q_max, m.dq_max, m.u_max))
+    ok, _ = rollout_jit(plant, d, ref, default_options(2), t_final=T_SHORT, dt=1e-3, observer=False)
+    assert not bool(ok.diverged) and float(ok.t_diverged) == np.inf
+
+
+def test_cli_reports_divergence_in_one_line_and_json(tmp_path, capsys):
+    import json
+
+    from jflex.cli import main
+
+    out = tmp_path / "r.json"
+    code = main(["reproduce", "--no-plots", "--json", str(out), "--set", "simulation.t_final=0.5",
+                 "--set", "simulation.bound=0.3"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "diverged at t =" in err and "nan" not in capsys.readouterr().out.lower()
+    res = json.loads(out.read_text())
+    assert all(res["table4"][c]["diverged"] for c in res["table4"])
+    assert all(res["table4"][c]["t_diverged"] > 0 for c in res["table4"])
