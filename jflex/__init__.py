@@ -50,3 +50,16 @@ from ._shaping import zv as zv
 from ._shaping import zvd as zvd
 from ._shaping import zvd_family as zvd_family
 from ._shaping import zvdd as zvdd
+from ._closed_loop import CASES as CASES
+from ._closed_loop import run_case as run_case
+from ._metrics import Metrics as Metrics
+from ._metrics import summary as summary
+from ._metrics import table4 as table4
+from ._reference import Reference as Reference
+from ._reference import min_jerk_reference as min_jerk_reference
+from ._reference import step_reference as step_reference
+from ._simulate import SimOptions as SimOptions
+from ._simulate import Trajectory as Trajectory
+from ._simulate import default_options as default_options
+from ._simulate import rollout as rollout
+from ._simulate import rollout_jit as rollout_jit
