@@ -150,7 +150,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         """u_s at t_k + frac·h (frac 0 = right limit at t_k; 1 = left limit at t_{k+1})."""
         if not is_step:
             return jnp.zeros(())
-        before = (k_i < k) | ((k_i == k) & ((~off_grid) | (sigma <= frac * h) & (frac > 0)))
+        before = (k_i < k) | ((k_i == k) & ((~off_grid) | ((sigma <= frac * h) & (frac > 0))))
         return jnp.sum(dU * before)
 
     def u_reference(k, frac, us):
@@ -196,7 +196,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         z, f, N1, u1, mets, k = carry
         nu = xs
         q_max, dq_max, u_max, t_set, res, div, t_div = mets
-        us1, us2, us4 = u_step(k, 0.0), u_step(k, 0.5), u_step(k, 1.0)
+        us1 = u_step(k, 0.0)
         w_half = g_half * us1 + jnp.sum(c_half * (k_i == k)[:, None], axis=0)
         w_full = g_full * us1 + jnp.sum(c_full * (k_i == k)[:, None], axis=0)
         E2z, Ez = E2 @ z, E @ z
@@ -207,7 +207,6 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         z4 = Ez + h * (E2 @ N3) + w_full
         N4, _, _ = remainder(z4, k, 1.0, nu)
         z_new = Ez + w_full + (h / 6) * (E @ N1 + 2 * (E2 @ (N2 + N3)) + N4)
-        del us2, us4
         bad = ~jnp.all(jnp.isfinite(z_new)) | jnp.any(jnp.abs(z_new[:nx]) > bound)
         newly = bad & ~div
         div_n = div | bad
@@ -257,9 +256,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     key = options.noise_key
     nus = options.noise_std * jax.random.normal(key, (n_steps,))
     N1, f0, u0 = remainder(z0, 0, 0.0, nus[0])
-    ex0, eth0 = violation(z0)
-    mets0 = (jnp.abs(z0[:n]), jnp.zeros(n), jnp.abs(u0),
-             jnp.where((ex0 > 0) | (eth0 > 0), 0.0, 0.0), jnp.zeros(n - 1),
+    mets0 = (jnp.abs(z0[:n]), jnp.zeros(n), jnp.abs(u0), jnp.zeros(()), jnp.zeros(n - 1),
              jnp.asarray(False), jnp.asarray(jnp.inf))
     carry0 = (z0, f0, N1, u0, mets0, jnp.asarray(0))
     carry, saved = lax.scan(block_fn, carry0, nus.reshape(n_steps // block, block))
