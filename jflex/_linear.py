@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._linalg import spd_solve
 from ._plant import Plant, inverse_dynamics
 
 
@@ -41,9 +42,9 @@ def linearize(plant: Plant, q_n=None, dq_n=None, ddq_n=None) -> LinearModel:
     ddq_n = zero if ddq_n is None else jnp.asarray(ddq_n, dtype=float)
     G_L, N_L, M_L = jax.jacfwd(lambda q, dq, ddq: inverse_dynamics(plant, q, dq, ddq),
                                argnums=(0, 1, 2))(q_n, dq_n, ddq_n)
-    Minv_G = jnp.linalg.solve(M_L, G_L)
-    Minv_N = jnp.linalg.solve(M_L, N_L)
-    Minv_e1 = jnp.linalg.solve(M_L, jnp.zeros(n).at[0].set(1.0))
+    Minv_G = spd_solve(M_L, G_L)
+    Minv_N = spd_solve(M_L, N_L)
+    Minv_e1 = spd_solve(M_L, jnp.zeros(n).at[0].set(1.0))
     A = jnp.block([[jnp.zeros((n, n)), jnp.eye(n)], [-Minv_G, -Minv_N]])
     B = jnp.concatenate([jnp.zeros(n), Minv_e1])[:, None]
     C = jnp.zeros((1, 2 * n)).at[0, 0].set(1.0)

@@ -21,6 +21,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from ._linalg import spd_solve
+
 
 class Plant(NamedTuple):
     """Physical parameters (SI units) of the cart and its N-link pole, a pytree of arrays.
@@ -141,7 +143,7 @@ def inverse_dynamics(plant: Plant, q, dq, ddq) -> jnp.ndarray:
 def forward_dynamics(plant: Plant, q, dq, force) -> jnp.ndarray:
     """Accelerations ``q̈`` under a horizontal cart force ``force`` (N)."""
     tau = jnp.zeros(q.shape[0]).at[0].set(force)
-    return jnp.linalg.solve(mass_matrix(plant, q), tau - bias_forces(plant, q, dq))
+    return spd_solve(mass_matrix(plant, q), tau - bias_forces(plant, q, dq))
 
 
 def kinetic_energy(plant: Plant, q, dq) -> jnp.ndarray:
@@ -158,3 +160,66 @@ def potential_energy(plant: Plant, q) -> jnp.ndarray:
 def energy(plant: Plant, q, dq) -> jnp.ndarray:
     """Total mechanical energy ``T + V`` (J); conserved by unforced motion."""
     return kinetic_energy(plant, q, dq) + potential_energy(plant, q)
+
+
+def dynamics_constants(plant: Plant):
+    """The position-independent parts of the dynamics, hoisted out of a time loop:
+    ``(m_tot, c, D, k, g)`` (see the module docstring)."""
+    c, D = _levers(plant)
+    return plant.cart_mass + jnp.sum(plant.link_masses), c, D, plant.joint_stiffness, plant.gravity
+
+
+def forward_dynamics_scalar(consts, q, dq, force):
+    """`forward_dynamics` written as scalar expressions, for the inside of vmapped scans.
+
+    Same equations, solved in absolute angles: with ``a = (ẍ, φ̈)``,
+    ``M_φ(φ) a = T⁻ᵀ(τ − K q) − h_φ − g_φ``, then ``θ̈_i = φ̈_i − φ̈_{i−1}``. ``M_φ`` is
+    factorised by an unrolled Cholesky on scalars: no small-matrix kernels, so XLA fuses the
+    whole evaluation into one loop over the batch (measured ~10× faster on CPU than the matrix
+    form under ``vmap``). Tests check it against `forward_dynamics`.
+    """
+    m_tot, c, D, k, g = consts
+    N = c.shape[0]
+    th = [q[i + 1] for i in range(N)]
+    dth = [dq[i + 1] for i in range(N)]
+    phi, dphi = [], []
+    acc, dacc = 0.0, 0.0
+    for i in range(N):
+        acc, dacc = acc + th[i], dacc + dth[i]
+        phi.append(acc)
+        dphi.append(dacc)
+    cp = [jnp.cos(p) for p in phi]
+    sp = [jnp.sin(p) for p in phi]
+    w2 = [d * d for d in dphi]
+    # M_φ entries, index 0 = cart, 1..N = absolute angles
+    Mp = [[None] * (N + 1) for _ in range(N + 1)]
+    Mp[0][0] = m_tot
+    for j in range(N):
+        Mp[0][j + 1] = Mp[j + 1][0] = c[j] * cp[j]
+        for l in range(j, N):
+            Mp[j + 1][l + 1] = Mp[l + 1][j + 1] = D[j, l] * (cp[j] * cp[l] + sp[j] * sp[l])
+    # right-hand side: T⁻ᵀ(τ − K q) − h_φ − g_φ
+    kq = [k[i] * th[i] for i in range(N)]
+    gen = [force] + [kq[i] * 0.0 for i in range(N)]
+    tq = [-kq[i] for i in range(N)]
+    for j in range(N):
+        gen[j + 1] = tq[j] - (tq[j + 1] if j + 1 < N else 0.0)
+    rhs = [gen[0] + sum(c[j] * sp[j] * w2[j] for j in range(N))]
+    for j in range(N):
+        h = sum(D[j, l] * (sp[j] * cp[l] - cp[j] * sp[l]) * w2[l] for l in range(N))
+        rhs.append(gen[j + 1] - h + g * c[j] * sp[j])
+    # Cholesky M_φ = L Lᵀ on scalars, then two triangular solves
+    n = N + 1
+    Lc = [[None] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            s = Mp[i][j] - sum(Lc[i][p] * Lc[j][p] for p in range(j))
+            Lc[i][j] = jnp.sqrt(s) if i == j else s / Lc[j][j]
+    y = []
+    for i in range(n):
+        y.append((rhs[i] - sum(Lc[i][p] * y[p] for p in range(i))) / Lc[i][i])
+    a = [None] * n
+    for i in reversed(range(n)):
+        a[i] = (y[i] - sum(Lc[p][i] * a[p] for p in range(i + 1, n))) / Lc[i][i]
+    ddth = [a[1]] + [a[i + 1] - a[i] for i in range(1, N)]
+    return jnp.stack([a[0]] + ddth)

@@ -26,9 +26,10 @@ import jax.numpy as jnp
 from jax import lax
 
 from ._design import Design
+from ._linalg import expm
 from ._linear import linearize
 from ._metrics import Metrics, hermite_absmax
-from ._plant import Plant, forward_dynamics, inverse_dynamics
+from ._plant import Plant, dynamics_constants, forward_dynamics_scalar, inverse_dynamics
 from ._reference import STEP, Reference, command
 
 
@@ -78,7 +79,7 @@ def _gamma_b(Lcl, b, tau):
     """``(e^{Lτ}, ∫₀^τ e^{Ls} ds b)`` from one exponential of the augmented matrix."""
     nz = Lcl.shape[0]
     aug = jnp.zeros((nz + 1, nz + 1)).at[:nz, :nz].set(Lcl).at[:nz, nz].set(b)
-    E = jax.scipy.linalg.expm(aug * tau)
+    E = expm(aug * tau)
     return E[:nz, :nz], E[:nz, nz]
 
 
@@ -129,6 +130,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     nx = 2 * n
     K, obs = design.K, design.observer
     Lcl, b, _, _ = closed_loop_linear(plant, design, observer)
+    consts = dynamics_constants(plant)
     E, g_full = _gamma_b(Lcl, b, h)
     E2, g_half = _gamma_b(Lcl, b, h / 2)
 
@@ -174,7 +176,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         y, x_hat = estimate(z, nu)
         u = u_ref - K @ x_hat
         u = jnp.where(options.saturation > 0, jnp.clip(u, -options.saturation, options.saturation), u)
-        ddq = forward_dynamics(plant, x[:n], x[n:], u)
+        ddq = forward_dynamics_scalar(consts, x[:n], x[n:], u)
         dw = obs.F @ w + obs.G * y + obs.H * u
         return jnp.concatenate([x[n:], ddq, dw]), u
 

@@ -1,0 +1,58 @@
+"""The plain-op linear algebra and scalar dynamics used inside vmapped scans."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.linalg as sl
+
+import jflex
+from jflex._linalg import expm, spd_solve
+from jflex._plant import dynamics_constants, forward_dynamics_scalar
+
+
+def test_spd_solve_equals_numpy():
+    rng = np.random.default_rng(0)
+    for n in (1, 3, 8):
+        H = rng.normal(size=(n, n))
+        M = H @ H.T + np.eye(n)
+        for b in (rng.normal(size=n), rng.normal(size=(n, 3))):
+            np.testing.assert_allclose(spd_solve(jnp.asarray(M), jnp.asarray(b)), np.linalg.solve(M, b), rtol=1e-11, atol=1e-12)
+
+
+def test_expm_equals_scipy_on_the_stiff_closed_loop(paper):
+    _, plant, _, d = paper
+    from jflex._simulate import closed_loop_linear
+
+    L = np.asarray(closed_loop_linear(plant, d, True)[0])
+    for h in (0.0, 1e-4, 1e-3, 1e-2):
+        ref = sl.expm(L * h)
+        # ‖L h‖₁ reaches ~4·10³ at h = 10 ms: ten squarings amplify rounding to ~1e-10 of the
+        # largest entry in either implementation, so agreement is asked to 1e-9 of it
+        np.testing.assert_allclose(expm(jnp.asarray(L * h)), ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+    g = jax.grad(lambda s: jnp.sum(expm(jnp.asarray(L) * s)))(1e-3)
+    fd = (np.sum(sl.expm(L * (1e-3 + 1e-8))) - np.sum(sl.expm(L * (1e-3 - 1e-8)))) / 2e-8
+    np.testing.assert_allclose(g, fd, rtol=1e-5)
+
+
+@pytest.mark.parametrize("N", [1, 2, 5])
+def test_scalar_forward_dynamics_equals_matrix_form(N):
+    rng = np.random.default_rng(N)
+    p = jflex.make_plant(1.2, rng.uniform(0.02, 0.2, N), rng.uniform(0.3, 1.2, N), rng.uniform(1, 300, N))
+    for _ in range(3):
+        q, dq = jnp.asarray(rng.normal(size=N + 1)), jnp.asarray(rng.normal(size=N + 1))
+        ref = jflex.forward_dynamics(p, q, dq, 1.3)
+        got = forward_dynamics_scalar(dynamics_constants(p), q, dq, 1.3)
+        np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-10 * float(jnp.max(jnp.abs(ref))))
+
+
+def test_a_batch_of_64_rollouts_runs(paper):
+    """Regression: batched LAPACK kernels inside the scan deadlocked XLA-CPU at batch ≥ 16."""
+    cfg, plant, model, d = paper
+    from jflex._closed_loop import case_inputs
+    from jflex._simulate import default_options, rollout
+
+    ref, _ = case_inputs(model, d, cfg, "two_mode")
+    plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(jnp.linspace(0.8, 1.2, 64))
+    m = jax.jit(jax.vmap(lambda p: rollout(p, d, ref, default_options(2), t_final=0.05, dt=1e-3)[0]))(plants)
+    assert m.q_max.shape == (64, 3) and bool(jnp.all(jnp.isfinite(m.q_max)))
