@@ -35,25 +35,50 @@ class Metrics(NamedTuple):
     t_diverged: jnp.ndarray
 
 
-def hermite_absmax(y0, y1, m0, m1, h):
-    """Exact max of |p| over one step for the cubic Hermite ``p`` with values y, slopes m."""
-    b = h * m0
-    c = -3 * y0 - 2 * h * m0 + 3 * y1 - h * m1
-    d = 2 * y0 + h * m0 - 2 * y1 + h * m1
-    # p'(s) = b + 2c s + 3d s²; stable roots of the quadratic
+def _cubic_absmax(a, b, c, d, lo, hi):
+    """Max of |a + b s + c s² + d s³| over s ∈ [lo, hi], in closed form."""
+    # p'(s) = b + 2c s + 3d s²: numerically stable roots of the quadratic
     disc = jnp.maximum(4 * c**2 - 12 * d * b, 0.0)
     sq = jnp.sqrt(disc)
     qq = -0.5 * (2 * c + jnp.where(c >= 0, sq, -sq))
     safe_qq = jnp.where(qq == 0, 1.0, qq)
     safe_d = jnp.where(d == 0, 1.0, d)
-    r1 = jnp.where(d == 0, jnp.where(c == 0, 0.0, -b / jnp.where(c == 0, 1.0, 2 * c)), qq / (3 * safe_d))
-    r2 = jnp.where(qq == 0, 0.0, b / safe_qq)
+    r1 = jnp.where(d == 0, jnp.where(c == 0, lo, -b / jnp.where(c == 0, 1.0, 2 * c)), qq / (3 * safe_d))
+    r2 = jnp.where(qq == 0, lo, b / safe_qq)
 
     def at(s):
-        s = jnp.clip(s, 0.0, 1.0)
-        return jnp.abs(y0 + s * (b + s * (c + s * d)))
+        s = jnp.clip(s, lo, hi)
+        return jnp.abs(a + s * (b + s * (c + s * d)))
 
-    return jnp.maximum(jnp.maximum(jnp.abs(y0), jnp.abs(y1)), jnp.maximum(at(r1), at(r2)))
+    return jnp.maximum(jnp.maximum(at(lo), at(hi)), jnp.maximum(at(r1), at(r2)))
+
+
+def _hermite_coeffs(y0, y1, m0, m1, h):
+    """Monomial coefficients in s = (t − t_k)/h of the cubic Hermite interpolant."""
+    b = h * m0
+    c = -3 * y0 - 2 * h * m0 + 3 * y1 - h * m1
+    d = 2 * y0 + h * m0 - 2 * y1 + h * m1
+    return y0, b, c, d
+
+
+def hermite_absmax(y0, y1, m0, m1, h):
+    """Exact max of |p| over one step for the cubic Hermite ``p`` with values y, slopes m."""
+    a, b, c, d = _hermite_coeffs(y0, y1, m0, m1, h)
+    return _cubic_absmax(a, b, c, d, 0.0, 1.0)
+
+
+def kinked_hermite_absmax(y0, y1, m0, m1, h, jump, s_kink):
+    """As `hermite_absmax`, for a signal whose slope jumps by ``jump`` at ``s_kink`` ∈ [0, 1].
+
+    A shaper impulse inside a step makes the accelerations jump, so the velocities have a kink
+    there that one cubic cannot follow (its error would be first order in h). The ramp
+    ``jump·h·(s − s_kink)₊`` is taken out, the smooth rest is interpolated, and the maximum is
+    taken on each side of the kink with the ramp added back.
+    """
+    a, b, c, d = _hermite_coeffs(y0, y1 - jump * h * (1.0 - s_kink), m0, m1 - jump, h)
+    left = _cubic_absmax(a, b, c, d, 0.0, s_kink)
+    right = _cubic_absmax(a - jump * h * s_kink, b + jump * h, c, d, s_kink, 1.0)
+    return jnp.maximum(left, right)
 
 
 def table4(m: Metrics) -> dict:

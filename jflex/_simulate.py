@@ -28,7 +28,7 @@ from jax import lax
 from ._design import Design
 from ._linalg import expm
 from ._linear import linearize
-from ._metrics import Metrics, hermite_absmax
+from ._metrics import Metrics, hermite_absmax, kinked_hermite_absmax
 from ._plant import Plant, dynamics_constants, forward_dynamics_scalar, inverse_dynamics
 from ._reference import STEP, Reference, command
 
@@ -99,6 +99,15 @@ def closed_loop_linear(plant: Plant, design: Design, observer: bool):
     return jnp.concatenate([top, bot], axis=0), jnp.concatenate([B, obs.H]), u_x, u_w
 
 
+def _checkpoint_block(n_steps: int) -> int:
+    """The largest divisor of n_steps not above ~√n_steps (memory ∝ n/b + b for the gradient)."""
+    target = max(1, int(n_steps**0.5))
+    for b in range(target, 0, -1):
+        if n_steps % b == 0:
+            return b
+    return 1
+
+
 def pad_shaper(shaper, size: int):
     """The same shaper with zero-amplitude impulses at t = 0 appended up to ``size`` impulses
     (so that shapers of different lengths share one compilation)."""
@@ -122,7 +131,9 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     **Returns:** ``(Metrics, Trajectory | None)``. Pure: ``jit``, ``vmap`` and ``grad`` apply.
     """
     n_steps = int(round(t_final / dt))
-    block = save_every if save_every else n_steps
+    # Steps run in blocks: the saved samples are taken at block ends, and reverse mode keeps
+    # only the carry at each block boundary (jax.checkpoint), recomputing inside a block.
+    block = save_every if save_every else _checkpoint_block(n_steps)
     if n_steps % block:
         raise ValueError(f"save_every = {save_every} must divide the {n_steps} steps of the rollout")
     h = float(dt)
@@ -220,7 +231,13 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         ok = ~div_n
         # continuous-time peaks on [t_k, t_{k+1}] from the cubic Hermite interpolants
         qp = hermite_absmax(z[:n], z_new[:n], f[:n], f_n[:n], h)
-        dqp = hermite_absmax(z[n:nx], z_new[n:nx], f[n:nx], f_n[n:nx], h)
+        # impulses inside the step kink the velocities: jump of q̈ ≈ ΔU M_L⁻¹e1 (one kink per
+        # step is resolved exactly; several in one step are lumped at their weighted time)
+        in_step = ((k_i == k) & off_grid) * dU
+        jump_u = jnp.sum(in_step)
+        s_kink = jnp.where(jump_u == 0, 0.5, jnp.sum(in_step * sigma) / jnp.where(jump_u == 0, 1.0, jump_u) / h)
+        s_kink = jnp.clip(s_kink, 0.0, 1.0)
+        dqp = kinked_hermite_absmax(z[n:nx], z_new[n:nx], f[n:nx], f_n[n:nx], h, jump_u * b[n:nx], s_kink)
         # u just after impulses inside the step (feedback interpolated linearly)
         _, xh0 = estimate(z, nu)
         _, xh1 = estimate(z_new, nu)
@@ -247,8 +264,12 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         carry = (z_new, f_n, N1n, u_n, mets, k + 1)
         return carry, None
 
+    @jax.checkpoint
+    def run_block(carry, nus):
+        return lax.scan(step, carry, nus)[0]
+
     def block_fn(carry, nus):
-        carry, _ = lax.scan(step, carry, nus)
+        carry = run_block(carry, nus)
         z, _, _, u, _, k = carry
         r = command(reference, k * h)[0]
         return carry, (k * h, z, u, r)

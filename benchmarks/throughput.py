@@ -1,0 +1,155 @@
+"""Throughput, accuracy, compile time and gradient cost of the closed-loop rollout.
+
+Runs, in one process: jflex's vmapped rollout of the paper's two-mode closed loop over a batch
+of plants (joint stiffnesses drawn ±10 %), a tight SciPy reference (DOP853, rtol 1e-10) for the
+accuracy of every Table IV cell, SciPy ``solve_ivp`` RK45 and python-control
+``input_output_response`` on the same closed loop, and the reverse-mode gradient of a scalar
+loss of the batch with respect to plant and controller parameters.
+
+    python benchmarks/throughput.py --json FILE [--quick] [--batch B] [--t-final T] [--dt H]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jflex
+from jflex._closed_loop import case_inputs
+from jflex._scipy_reference import reference_rollout
+from jflex._simulate import default_options, rollout
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    dev = jax.devices()[0]
+    return f"{cpu}, {os.cpu_count()} cores, jax {jax.__version__} on {dev.platform} ({dev.device_kind})"
+
+
+def timed(f, *args, repeat=3):
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        jax.block_until_ready(f(*args))
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def cells(m):
+    return np.concatenate([np.asarray(m.q_max), np.asarray(m.dq_max), np.asarray(m.u_max)[..., None]], axis=-1)
+
+
+def python_control_rollout(plant, design, ref, t_final, rtol):
+    """The same closed loop as a python-control NonlinearIOSystem, observer included."""
+    import control
+
+    n, nx = plant.n_dof, 2 * plant.n_dof
+    K = np.asarray(design.K)
+    L, F, G, H = (np.asarray(a) for a in design.observer)
+    fd = jax.jit(lambda q, dq, u: jflex.forward_dynamics(plant, q, dq, u))
+    A_i, t_i = np.asarray(ref.shaper.amplitudes), np.asarray(ref.shaper.times)
+
+    def upd(t, z, u, params):
+        x, w = z[:nx], z[nx:]
+        r = float(ref.move) * float(np.sum(A_i * (t_i <= t)))
+        f = K[0] * r - K @ np.concatenate([[x[0]], L * x[0] + w])
+        return np.concatenate([x[n:], np.asarray(fd(x[:n], x[n:], f)), F @ w + G * x[0] + H * f])
+
+    sys = control.nlsys(upd, None, inputs=0, outputs=None, states=nx + nx - 1)
+    T = np.linspace(0, t_final, int(t_final * 1000) + 1)
+    return control.input_output_response(sys, T, 0, np.zeros(nx + nx - 1), solve_ivp_kwargs=dict(rtol=rtol, atol=1e-9))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", required=True)
+    ap.add_argument("--quick", action="store_true", help="batch 64, 2 s horizon: under two minutes")
+    ap.add_argument("--batch", type=int)
+    ap.add_argument("--t-final", type=float)
+    ap.add_argument("--dt", type=float, default=1e-3)
+    args = ap.parse_args()
+    batch = args.batch or (64 if args.quick else 1024)
+    t_final = args.t_final or (2.0 if args.quick else 10.0)
+
+    cfg = jflex.resolve_config()
+    plant, model, d = jflex.design_from_config(cfg)
+    ref, obs = case_inputs(model, d, cfg, "two_mode")
+    scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, plant.n_links)))
+    scale = scale.at[0].set(1.0)                                   # sample 0 is the nominal plant
+    plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(scale)
+    opts = default_options(plant.n_links)
+
+    def forward(ps, design):
+        return jax.vmap(lambda p: rollout(p, design, ref, opts, t_final=t_final, dt=args.dt, observer=obs)[0])(ps)
+
+    fwd = jax.jit(forward)
+    t0 = time.perf_counter()
+    m = jax.block_until_ready(fwd(plants, d))
+    compile_s = time.perf_counter() - t0
+    fwd_s = timed(fwd, plants, d)
+    # a new parameter value must not recompile
+    traces = fwd._cache_size()
+    jax.block_until_ready(fwd(jax.tree.map(lambda x: x * 1.01, plants), d))
+    retraced = fwd._cache_size() != traces
+
+    # accuracy: nominal and one perturbed plant against DOP853 at rtol 1e-10
+    errs = []
+    for i in (0, 1):
+        p_i = jax.tree.map(lambda x: x[i], plants)
+        r = reference_rollout(p_i, d, ref, t_final=t_final, observer=obs)
+        rc = np.concatenate([r["q_max"], r["dq_max"], [r["u_max"]]])
+        errs.append(np.max(np.abs(cells(m)[i] - rc) / np.abs(rc)))
+
+    # SciPy RK45 and python-control on one rollout of the same closed loop
+    t = time.perf_counter()
+    rk = reference_rollout(plant, d, ref, t_final=t_final, observer=obs, method="RK45", rtol=1e-6, atol=1e-9)
+    scipy_s = time.perf_counter() - t
+    r0 = reference_rollout(plant, d, ref, t_final=t_final, observer=obs)
+    rc0 = np.concatenate([r0["q_max"], r0["dq_max"], [r0["u_max"]]])
+    rk_err = np.max(np.abs(np.concatenate([rk["q_max"], rk["dq_max"], [rk["u_max"]]]) - rc0) / np.abs(rc0))
+    t = time.perf_counter()
+    python_control_rollout(plant, d, ref, t_final, rtol=1e-6)
+    pc_s = time.perf_counter() - t
+
+    # gradient of a scalar loss w.r.t. plant and controller parameters
+    def loss(ps, design):
+        mm = forward(ps, design)
+        return jnp.mean(jnp.sum(mm.q_max[:, 1:], axis=1) + 0.01 * mm.u_max)
+
+    grad = jax.jit(jax.grad(loss, argnums=(0, 1)))
+    jax.block_until_ready(grad(plants, d))
+    grad_s = timed(grad, plants, d, repeat=2)
+    rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+    out = {
+        "machine": machine(), "batch": batch, "t_final": t_final, "dt": args.dt, "case": "two_mode",
+        "jflex_sim_s_per_s": batch * t_final / fwd_s, "jflex_forward_s": fwd_s,
+        "scipy_sim_s_per_s": t_final / scipy_s, "scipy_method": "RK45 rtol 1e-6", "scipy_max_rel_error": rk_err,
+        "python_control_sim_s_per_s": t_final / pc_s, "python_control_method": "input_output_response rtol 1e-6",
+        "max_rel_error": float(max(errs)), "compile_s": compile_s, "recompiled_on_new_values": retraced,
+        "grad_s": grad_s, "grad_over_forward": grad_s / fwd_s, "grad_peak_rss_mb": rss_mb,
+    }
+    out["ratio_vs_scipy"] = out["jflex_sim_s_per_s"] / out["scipy_sim_s_per_s"]
+    out["ratio_vs_python_control"] = out["jflex_sim_s_per_s"] / out["python_control_sim_s_per_s"]
+    with open(args.json, "w") as f:
+        json.dump(out, f, indent=2)
+    for k, v in out.items():
+        print(f"{k:>28}: {v:.4g}" if isinstance(v, float) else f"{k:>28}: {v}")
+
+
+if __name__ == "__main__":
+    main()
