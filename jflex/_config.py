@@ -48,6 +48,10 @@ def _merge(base: dict, new: dict, path: str = "") -> dict:
     out = copy.deepcopy(base)
     for key, val in new.items():
         where = f"{path}{key}"
+        if path == "plant." and key == "beam":
+            earlier = base.get("beam") if isinstance(base.get("beam"), dict) else {}
+            out[key] = _beam_table({**earlier, **val} if isinstance(val, dict) else val)
+            continue
         if key not in base:
             if not path and key in _SECTIONS_OPEN:
                 out[key] = copy.deepcopy(val)
@@ -61,6 +65,21 @@ def _merge(base: dict, new: dict, path: str = "") -> dict:
         else:
             out[key] = val
     return out
+
+
+def _beam_table(val) -> dict:
+    """``[plant.beam]``: a uniform beam given by length, EI, rho_A and n_links (see `jflex._beam`)."""
+    from ._beam import BEAM_KEYS
+
+    if not isinstance(val, dict):
+        raise ValueError(f"config key 'plant.beam' must be a table with {', '.join(BEAM_KEYS)}, got {val!r}")
+    unknown = sorted(set(val) - set(BEAM_KEYS))
+    if unknown:
+        raise ValueError(f"unknown config key 'plant.beam.{unknown[0]}' (known keys here: {', '.join(BEAM_KEYS)})")
+    missing = [k for k in BEAM_KEYS if k not in val]
+    if missing:
+        raise ValueError(f"plant.beam needs {', '.join(missing)} (a beam is given by {', '.join(BEAM_KEYS)})")
+    return dict(val)
 
 
 def parse_set(item: str) -> tuple[list[str], object]:
@@ -94,15 +113,21 @@ def load_toml(path) -> dict:
         raise ValueError(f"config file '{path}' is not valid TOML: {e}") from None
 
 
-def resolve_config(path=None, sets=(), base: dict | None = None) -> dict:
-    """Defaults ← TOML file ← each ``--set`` in order; validated. Returns the resolved dict."""
+def resolve_config(path=None, sets=(), base: dict | None = None, validate: str = "all") -> dict:
+    """Defaults ← TOML file ← each ``--set`` in order; validated. Returns the resolved dict.
+
+    ``validate="plant"`` checks only the plant (for commands that design nothing).
+    """
     cfg = copy.deepcopy(DEFAULTS if base is None else base)
     if path is not None:
         cfg = _merge(cfg, load_toml(path))
     for item in sets:
         keys, value = parse_set(item)
         cfg = _merge(cfg, _nest(keys, value))
-    validate_config(cfg)
+    if validate == "plant":
+        plant_from_config(cfg)
+    else:
+        validate_config(cfg)
     return cfg
 
 
@@ -124,6 +149,11 @@ def _number_list(value, where: str) -> list[float]:
 def plant_from_config(cfg: dict) -> Plant:
     """The `Plant` of a resolved config's ``[plant]`` section."""
     p = cfg["plant"]
+    if "beam" in p:
+        from ._beam import beam_plant
+
+        return beam_plant(**p["beam"], cart_mass=_number(p["cart_mass"], "plant.cart_mass"),
+                          gravity=_number(p["gravity"], "plant.gravity"))
     return make_plant(
         _number(p["cart_mass"], "plant.cart_mass"),
         _number_list(p["link_masses"], "plant.link_masses"),

@@ -31,6 +31,12 @@ def build_parser() -> argparse.ArgumentParser:
     _common(rep)
     rep.add_argument("--out", default="jflex-out", metavar="DIR", help="folder for the figures (default jflex-out/)")
     rep.add_argument("--no-plots", action="store_true", help="skip the figures")
+    modes = sub.add_parser("modes", help="natural frequencies and mode shapes of the open-loop plant")
+    _common(modes)
+    modes.add_argument("--fixed-base", action="store_true", help="hold the cart still (the pole alone)")
+    modes.add_argument("--no-gravity", action="store_true", help="set gravity to zero")
+    modes.add_argument("--plot", metavar="FILE.png", help="plot the mode shapes")
+    modes.add_argument("--count", type=int, default=6, metavar="K", help="modes to print (default 6)")
     return parser
 
 
@@ -40,6 +46,12 @@ def _cmd_reproduce(args) -> int:
     return reproduce(args)
 
 
+def _cmd_modes(args) -> int:
+    from .modes import modes
+
+    return modes(args)
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -47,7 +59,7 @@ def main(argv=None) -> int:
         parser.print_help()
         return 2
     try:
-        return {"reproduce": _cmd_reproduce}[args.command](args)
+        return {"reproduce": _cmd_reproduce, "modes": _cmd_modes}[args.command](args)
     except ValueError as e:
         sys.stderr.write(f"jflex: error: {e}\n")
         return 2

@@ -74,3 +74,26 @@ def paper_figures(trajs: dict, out: Path) -> list[Path]:
                     velocity=True)
     response_figure(trajs, ["unshaped", "three_mode"], paths[4], "Fig. 9 — unshaped vs 3-mode shaped")
     return paths
+
+
+def mode_shapes_figure(plant, shapes, omega, fixed_base: bool, path, count: int = 4) -> None:
+    """Lateral deflection of the joints (and tip) along the pole for the lowest modes."""
+    plt = _plt()
+    lengths = np.asarray(plant.link_lengths)
+    heights = np.concatenate([[0.0], np.cumsum(lengths)])
+    fig, ax = plt.subplots(figsize=(5, 6))
+    for j in range(min(count, shapes.shape[1])):
+        v = shapes[:, j]
+        x0 = 0.0 if fixed_base else v[0]
+        th = v if fixed_base else v[1:]
+        phi = np.cumsum(th)
+        lateral = x0 + np.concatenate([[0.0], np.cumsum(lengths * phi)])   # small-angle deflection
+        lateral = lateral / max(np.max(np.abs(lateral)), 1e-300)
+        ax.plot(lateral, heights, marker="o", ms=3, label=f"mode {j + 1}: {omega[j]:.3g} rad/s")
+    ax.axvline(0, color="k", lw=0.5)
+    ax.set(xlabel="lateral deflection (normalised)", ylabel="height along the pole (m)",
+           title="Mode shapes" + (" (cart held)" if fixed_base else ""))
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
