@@ -98,8 +98,11 @@ def main():
 
     fwd = jax.jit(forward)
     t0 = time.perf_counter()
+    fwd.lower(plants, d).compile()
+    compile_s = time.perf_counter() - t0                           # tracing + XLA compilation
+    t0 = time.perf_counter()
     m = jax.block_until_ready(fwd(plants, d))
-    compile_s = time.perf_counter() - t0
+    first_call_s = time.perf_counter() - t0
     fwd_s = timed(fwd, plants, d)
     # a new parameter value must not recompile
     traces = fwd._cache_size()
@@ -140,7 +143,7 @@ def main():
         "jflex_sim_s_per_s": batch * t_final / fwd_s, "jflex_forward_s": fwd_s,
         "scipy_sim_s_per_s": t_final / scipy_s, "scipy_method": "RK45 rtol 1e-6", "scipy_max_rel_error": rk_err,
         "python_control_sim_s_per_s": t_final / pc_s, "python_control_method": "input_output_response rtol 1e-6",
-        "max_rel_error": float(max(errs)), "compile_s": compile_s, "recompiled_on_new_values": retraced,
+        "max_rel_error": float(max(errs)), "compile_s": compile_s, "first_call_s": first_call_s, "recompiled_on_new_values": retraced,
         "grad_s": grad_s, "grad_over_forward": grad_s / fwd_s, "grad_peak_rss_mb": rss_mb,
     }
     out["ratio_vs_scipy"] = out["jflex_sim_s_per_s"] / out["scipy_sim_s_per_s"]

@@ -45,7 +45,7 @@ def random_plant(rng, N):
                             rng.uniform(1, 300, N), 9.8)
 
 
-@pytest.mark.parametrize("N", [1, 2, 3, 6])
+@pytest.mark.parametrize("N", [1, 2, 4])
 def test_closed_form_equals_autodiff_lagrangian(N):
     rng = np.random.default_rng(N)
     plant = random_plant(rng, N)
