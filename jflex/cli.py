@@ -37,6 +37,13 @@ def build_parser() -> argparse.ArgumentParser:
     modes.add_argument("--no-gravity", action="store_true", help="set gravity to zero")
     modes.add_argument("--plot", metavar="FILE.png", help="plot the mode shapes")
     modes.add_argument("--count", type=int, default=6, metavar="K", help="modes to print (default 6)")
+    sh = sub.add_parser("shaper", help="an input shaper for a mode: zv, zvd, zvdd, mzv, ei, 2hump_ei, 3hump_ei")
+    sh.add_argument("name", choices=["zv", "zvd", "zvdd", "mzv", "ei", "2hump_ei", "3hump_ei"])
+    sh.add_argument("--omega-n", type=float, required=True, metavar="W", help="natural frequency, rad/s")
+    sh.add_argument("--zeta", type=float, default=0.0, metavar="Z", help="damping ratio in [0, 1)")
+    sh.add_argument("--vtol", type=float, default=0.05, metavar="V", help="vibration limit (default 0.05)")
+    sh.add_argument("--json", metavar="FILE")
+    sh.add_argument("--plot", metavar="FILE.png", help="sensitivity curve against ZVD and EI")
     return parser
 
 
@@ -52,6 +59,12 @@ def _cmd_modes(args) -> int:
     return modes(args)
 
 
+def _cmd_shaper(args) -> int:
+    from .shaper_cli import shaper
+
+    return shaper(args)
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -59,7 +72,7 @@ def main(argv=None) -> int:
         parser.print_help()
         return 2
     try:
-        return {"reproduce": _cmd_reproduce, "modes": _cmd_modes}[args.command](args)
+        return {"reproduce": _cmd_reproduce, "modes": _cmd_modes, "shaper": _cmd_shaper}[args.command](args)
     except ValueError as e:
         sys.stderr.write(f"jflex: error: {e}\n")
         return 2

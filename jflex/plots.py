@@ -97,3 +97,22 @@ def mode_shapes_figure(plant, shapes, omega, fixed_base: bool, path, count: int 
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def sensitivity_figure(shapers: dict, omega_n, zeta, vtol, path, r_max: float = 2.5) -> None:
+    """Residual vibration V(ω/ω_n) of several shapers, with the vibration limit."""
+    from ._shaping import residual_vibration
+
+    plt = _plt()
+    r = np.linspace(0.01, r_max, 2000)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, s in shapers.items():
+        ax.plot(r, 100 * np.asarray(residual_vibration(s, r * omega_n, zeta)), label=name)
+    ax.axhline(100 * vtol, color="k", ls="--", lw=0.8, label=f"V = {100 * vtol:g} %")
+    ax.set(xlabel="ω / ω_n", ylabel="residual vibration (%)", ylim=(0, 100),
+           title=f"Sensitivity curves (ζ = {zeta:g})")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

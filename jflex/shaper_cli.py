@@ -1,0 +1,52 @@
+"""``jflex shaper NAME``: a named shaper for one mode, its insensitivity band and sensitivity curve."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._robust_shapers import ei, insensitivity_band, mzv, three_hump_ei, two_hump_ei, validate_vtol
+from ._shaping import residual_vibration, validate_mode, zv, zvd, zvdd
+
+NAMED = {"zv": zv, "zvd": zvd, "zvdd": zvdd, "mzv": mzv,
+         "ei": ei, "2hump_ei": two_hump_ei, "3hump_ei": three_hump_ei}
+_NEEDS_VTOL = {"ei", "2hump_ei", "3hump_ei"}
+
+
+def named_shaper(name: str, omega_n: float, zeta: float, vtol: float = 0.05):
+    """The shaper ``name`` (one of `NAMED`) for the mode (ω_n rad/s, ζ)."""
+    if name not in NAMED:
+        raise ValueError(f"shaper '{name}' is unknown: one of {', '.join(NAMED)} is accepted")
+    validate_mode(omega_n, zeta)
+    vtol = validate_vtol(vtol)
+    f = NAMED[name]
+    return f(omega_n, zeta, vtol) if name in _NEEDS_VTOL else f(omega_n, zeta)
+
+
+def shaper(args) -> int:
+    s = named_shaper(args.name, args.omega_n, args.zeta, args.vtol)
+    A, t = np.asarray(s.amplitudes), np.asarray(s.times)
+    lo, hi = insensitivity_band(s, args.omega_n, args.zeta, args.vtol)
+    r = np.linspace(lo, hi, 2001) if np.isfinite(lo) else np.array([1.0])
+    vmax = float(np.max(np.asarray(residual_vibration(s, r * args.omega_n, args.zeta))))
+    Td = 2 * np.pi / (args.omega_n * np.sqrt(1 - args.zeta**2))
+    print(f"{args.name} shaper for ω_n = {args.omega_n:g} rad/s, ζ = {args.zeta:g} "
+          f"(duration {t[-1]:.6g} s = {t[-1] / Td:.4f} damped periods)")
+    for i, (a, ti) in enumerate(zip(A, t)):
+        print(f"  A{i + 1} = {a:.6f} at t = {ti:.6f} s")
+    print(f"  band with V ≤ {args.vtol:g}: ω/ω_n ∈ [{lo:.4f}, {hi:.4f}] (width {hi - lo:.4f}); "
+          f"V at the design point {float(residual_vibration(s, args.omega_n, args.zeta)):.3g}")
+    out = {"name": args.name, "omega_n": args.omega_n, "zeta": args.zeta, "vtol": args.vtol,
+           "amplitudes": A.tolist(), "times": t.tolist(), "duration": float(t[-1]),
+           "duration_periods": float(t[-1] / Td), "band": [lo, hi], "max_vibration_in_band": vmax}
+    if args.plot:
+        from .plots import sensitivity_figure
+
+        others = {n: named_shaper(n, args.omega_n, args.zeta, args.vtol) for n in ("zvd", "ei") if n != args.name}
+        sensitivity_figure({args.name: s, **others}, args.omega_n, args.zeta, args.vtol, args.plot)
+        print(f"  wrote {args.plot}")
+    if args.json:
+        from .cli import write_json
+
+        write_json(args.json, out)
+        print(f"  wrote {args.json}")
+    return 0

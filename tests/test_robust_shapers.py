@@ -1,0 +1,89 @@
+"""MZV and the EI family: their defining conditions, bands, durations and the CLI."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jflex._robust_shapers import ei_family, insensitivity_band, mzv
+from jflex._shaping import residual_vibration, zvdd
+from jflex.cli import main
+
+W = 3.0
+
+
+def v(s, r, zeta):
+    return np.asarray(residual_vibration(s, np.asarray(r) * W, zeta))
+
+
+def local_extrema(s, zeta, kind):
+    r = np.linspace(0.3, 2.2, 40001)
+    V = v(s, r, zeta)
+    i = np.arange(1, r.size - 1)
+    pick = (V[i] > V[i - 1]) & (V[i] >= V[i + 1]) if kind == "max" else (V[i] < V[i - 1]) & (V[i] <= V[i + 1])
+    return r[i[pick]], V[i[pick]]
+
+
+@pytest.mark.parametrize("kind,zetas", [("ei", [0.0, 0.15, 0.3]), ("2hump_ei", [0.0, 0.15, 0.3]),
+                                        ("3hump_ei", [0.0, 0.12, 0.25])])
+def test_ei_family_meets_its_conditions(kind, zetas):
+    for zeta in zetas:
+        s = ei_family(kind, W, zeta, 0.05)
+        A = np.asarray(s.amplitudes)
+        assert abs(A.sum() - 1) < 1e-12 and np.all(A >= 0) and float(s.times[0]) == 0
+        at_design = float(v(s, 1.0, zeta))
+        if kind == "2hump_ei":
+            assert at_design < 1e-9                                 # zero at the design point
+        else:
+            assert abs(at_design - 0.05) < 1e-9                     # a hump of height vtol there
+            g = jax.grad(lambda r: residual_vibration(s, r * W, zeta))(1.0)
+            assert abs(float(g)) < 1e-6
+        humps_r, humps_v = local_extrema(s, zeta, "max")
+        inside = (humps_r > 0.4) & (humps_r < 1.9) & (humps_v < 0.5)
+        n_humps = {"ei": 1, "2hump_ei": 2, "3hump_ei": 3}[kind]
+        assert inside.sum() >= n_humps
+        np.testing.assert_allclose(np.sort(humps_v[inside])[-n_humps:], 0.05, atol=1e-5)   # grid max of a smooth hump
+
+
+@pytest.mark.parametrize("kind,width,periods", [("ei", 0.3995, 1.0), ("2hump_ei", 0.7245, 1.5), ("3hump_ei", 0.964, 2.0)])
+def test_undamped_widths_and_durations(kind, width, periods):
+    s = ei_family(kind, W, 0.0, 0.05)
+    lo, hi = insensitivity_band(s, W, 0.0, 0.05)
+    assert abs((hi - lo) - width) < 5e-4
+    np.testing.assert_allclose(float(s.times[-1]) * W / (2 * np.pi), periods, rtol=1e-9)
+
+
+def test_mzv_and_zvdd_leave_no_vibration():
+    for zeta in (0.0, 0.3, 0.9):
+        assert float(v(mzv(W, zeta), 1.0, zeta)) < 1e-12
+        assert float(v(zvdd(W, zeta), 1.0, zeta)) < 1e-12
+
+
+def test_robustness_is_bought_with_duration():
+    widths = []
+    for kind in ("ei", "2hump_ei", "3hump_ei"):
+        s = ei_family(kind, W, 0.05, 0.05)
+        lo, hi = insensitivity_band(s, W, 0.05, 0.05)
+        widths.append((float(s.times[-1]), hi - lo))
+    assert widths[0][0] < widths[1][0] < widths[2][0]
+    assert widths[0][1] < widths[1][1] < widths[2][1]
+
+
+def test_cli_shaper_json(tmp_path):
+    out = tmp_path / "s.json"
+    assert main(["shaper", "ei", "--omega-n", "10", "--zeta", "0.05", "--json", str(out), "--plot", str(tmp_path / "s.png")]) == 0
+    res = json.loads(out.read_text())
+    for key in ("amplitudes", "times", "duration", "max_vibration_in_band"):
+        assert key in res
+    assert res["max_vibration_in_band"] <= 0.05 + 1e-9 and res["duration"] == res["times"][-1]
+
+
+@pytest.mark.parametrize("args,word", [(["--omega-n", "0"], "omega_n"), (["--omega-n", "1", "--zeta", "1.0"], "zeta"),
+                                       (["--omega-n", "1", "--zeta", "-0.1"], "zeta"),
+                                       (["--omega-n", "1", "--vtol", "0"], "vtol")])
+def test_cli_shaper_bad_input(capsys, args, word):
+    assert main(["shaper", "ei", *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and word in err[0]
