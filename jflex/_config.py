@@ -41,9 +41,6 @@ DEFAULTS: dict = {
     },
 }
 
-_SECTIONS_OPEN: set[str] = set()  # top-level sections that later modules validate themselves
-
-
 def _merge(base: dict, new: dict, path: str = "") -> dict:
     out = copy.deepcopy(base)
     for key, val in new.items():
@@ -53,9 +50,6 @@ def _merge(base: dict, new: dict, path: str = "") -> dict:
             out[key] = _beam_table({**earlier, **val} if isinstance(val, dict) else val)
             continue
         if key not in base:
-            if not path and key in _SECTIONS_OPEN:
-                out[key] = copy.deepcopy(val)
-                continue
             known = ", ".join(sorted(base))
             raise ValueError(f"unknown config key '{where}' (known keys here: {known})")
         if isinstance(base[key], dict):

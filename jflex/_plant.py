@@ -199,11 +199,8 @@ def forward_dynamics_scalar(consts, q, dq, force):
         for l in range(j, N):
             Mp[j + 1][l + 1] = Mp[l + 1][j + 1] = D[j, l] * (cp[j] * cp[l] + sp[j] * sp[l])
     # right-hand side: T⁻ᵀ(τ − K q) − h_φ − g_φ
-    kq = [k[i] * th[i] for i in range(N)]
-    gen = [force] + [kq[i] * 0.0 for i in range(N)]
-    tq = [-kq[i] for i in range(N)]
-    for j in range(N):
-        gen[j + 1] = tq[j] - (tq[j + 1] if j + 1 < N else 0.0)
+    tq = [-k[i] * th[i] for i in range(N)]                     # spring torques on θ
+    gen = [force] + [tq[j] - (tq[j + 1] if j + 1 < N else 0.0) for j in range(N)]   # T⁻ᵀ
     rhs = [gen[0] + sum(c[j] * sp[j] * w2[j] for j in range(N))]
     for j in range(N):
         h = sum(D[j, l] * (sp[j] * cp[l] - cp[j] * sp[l]) * w2[l] for l in range(N))
