@@ -1,0 +1,107 @@
+"""How the rollout's wall time grows with the batch, the horizon and the number of links.
+
+    python benchmarks/scaling.py --json FILE [--plot FILE.png] [--quick]
+
+Each point is the median of repeated runs after compilation (compile time listed apart). The
+N-link plants are uniform beams (jflex._beam, L = 2 m, EI = 10 N·m², ρA = 0.05 kg/m) under the
+paper's weights on x, θ1 and ẋ, with observer poles -20 and -(20+6k) ± (40+25k)i.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jflex
+from jflex._beam import beam_plant
+from jflex._design import mode_shapers, multi_mode_shaper
+from jflex._simulate import default_options, rollout
+
+
+def design_for(n_links):
+    if n_links == 2:
+        cfg = jflex.resolve_config()
+        plant, model, d = jflex.design_from_config(cfg)
+    else:
+        plant = beam_plant(2.0, 10.0, 0.05, n_links)
+        n = 2 * (n_links + 1)
+        Q = np.zeros(n)
+        Q[0], Q[1], Q[n_links + 1] = 5000.0, 500.0, 20.0
+        poles = [-20.0] + sum(([complex(-(20 + 6 * k), 40 + 25 * k), complex(-(20 + 6 * k), -(40 + 25 * k))]
+                               for k in range(n_links)), [])
+        cfg = jflex.resolve_config(sets=[f"plant.beam={{length = 2.0, EI = 10.0, rho_A = 0.05, n_links = {n_links}}}",
+                                         f"lqr.Q={Q.tolist()}", f"observer.poles={[str(p) for p in poles]}"])
+        plant, model, d = jflex.design_from_config(cfg)
+    ref = jflex.step_reference(multi_mode_shaper(mode_shapers(model, d), 2))
+    return plant, d, ref
+
+
+def time_batch(plant, d, ref, batch, t_final, dt=1e-3, repeat=3):
+    scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, plant.n_links)))
+    plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(scale)
+    f = jax.jit(jax.vmap(lambda p: rollout(p, d, ref, default_options(plant.n_links), t_final=t_final, dt=dt)[0]))
+    t = time.perf_counter()
+    f.lower(plants).compile()
+    compile_s = time.perf_counter() - t
+    jax.block_until_ready(f(plants))
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        jax.block_until_ready(f(plants))
+        times.append(time.perf_counter() - t)
+    wall = float(np.median(times))
+    return {"batch": batch, "t_final": t_final, "n_links": plant.n_links, "wall_s": wall,
+            "compile_s": compile_s, "sim_s_per_s": batch * t_final / wall}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", required=True)
+    ap.add_argument("--plot")
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    batches = [1, 16, 256, 1024] if args.quick else [1, 16, 256, 1024, 4096, 16384, 65536]
+    horizons = [0.5, 1.0, 2.0] if args.quick else [1.0, 2.0, 5.0, 10.0]
+    links = [2, 3, 5] if args.quick else [2, 3, 5, 10, 20]
+    rows = {"batch": [], "horizon": [], "links": []}
+    plant, d, ref = design_for(2)
+    for b in batches:
+        rows["batch"].append(time_batch(plant, d, ref, b, 0.5, repeat=1 if b > 4096 else 3))
+        print("batch", rows["batch"][-1], flush=True)
+    for T in horizons:
+        rows["horizon"].append(time_batch(plant, d, ref, 64, T))
+        print("horizon", rows["horizon"][-1], flush=True)
+    for n in links:
+        p, dn, rn = design_for(n)
+        rows["links"].append(time_batch(p, dn, rn, 64, 0.5))
+        print("links", rows["links"][-1], flush=True)
+    with open(args.json, "w") as f:
+        json.dump(rows, f, indent=2)
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
+        for ax, (key, xk, label) in zip(axes, [("batch", "batch", "batch (0.5 s moves)"),
+                                               ("horizon", "t_final", "horizon (s), batch 64"),
+                                               ("links", "n_links", "links, batch 64, 0.5 s")]):
+            x = [r[xk] for r in rows[key]]
+            ax.loglog(x, [r["wall_s"] for r in rows[key]], "o-", label="wall s")
+            ax.loglog(x, [r["sim_s_per_s"] for r in rows[key]], "s--", label="sim-s per wall s")
+            ax.set_xlabel(label)
+            ax.grid(alpha=0.3, which="both")
+        axes[0].legend()
+        fig.suptitle("jflex rollout scaling (2-core CPU, dt = 1 ms)")
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=110)
+
+
+if __name__ == "__main__":
+    main()
