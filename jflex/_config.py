@@ -212,6 +212,10 @@ def validate_config(cfg: dict) -> None:
             raise ValueError(f"simulation.{key} = {sim[key]!r} is invalid: it must be positive")
     if sim["dt"] > sim["t_final"]:
         raise ValueError(f"simulation.dt = {sim['dt']} is larger than simulation.t_final = {sim['t_final']}")
+    steps = sim["t_final"] / sim["dt"]
+    if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+        raise ValueError(f"simulation.t_final = {sim['t_final']} is not a whole number of steps "
+                         f"dt = {sim['dt']}; choose t_final as a multiple of dt")
     for key in ("saturation", "noise_std", "settle_x_tol", "settle_theta_tol_deg"):
         if _number(sim[key], f"simulation.{key}", "a non-negative number") < 0:
             raise ValueError(f"simulation.{key} = {sim[key]!r} is invalid: it must be ≥ 0")

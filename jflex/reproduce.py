@@ -56,8 +56,10 @@ def reproduce(args) -> int:
     plots = not args.no_plots
     t0 = time.perf_counter()
     rows, trajs, full, status = {}, {}, {}, 0
+    n_steps = int(round(cfg["simulation"]["t_final"] / cfg["simulation"]["dt"]))
+    save_every = (2 if n_steps % 2 == 0 else 1) if plots else 0
     for case in cases:
-        m, traj = run_case(plant, model, d, cfg, case, save_every=2 if plots else 0)
+        m, traj = run_case(plant, model, d, cfg, case, save_every=save_every)
         s = summary(m)
         full[case] = s
         if s["diverged"]:

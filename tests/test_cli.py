@@ -22,6 +22,7 @@ BAD_SETS = [
     ('observer.poles=["-20", "-22+60j", "-22-61j", "-60+69j", "-60-69j"]', "conjugation"),
     ("plant.nonsense=3", "unknown config key 'plant.nonsense'"),
     ("simulation.t_final=-1", "simulation.t_final"),
+    ("simulation.dt=0.003", "whole number of steps"),
     ("noequals", "malformed"),
     ("plant.gravity=nine", "TOML literal"),
 ]
