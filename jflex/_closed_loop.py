@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -38,7 +40,7 @@ def case_inputs(model, design, cfg: dict, case: str):
 
 def padded(ref: Reference, size: int) -> Reference:
     """The reference with its shaper padded to ``size`` impulses (one compilation for all cases)."""
-    return Reference(pad_shaper(ref.shaper, size), ref.move, ref.duration, ref.kind)
+    return dataclasses.replace(ref, shaper=pad_shaper(ref.shaper, size))
 
 
 def run_case(plant, model, design, cfg: dict, case: str, save_every: int = 0, pad_to: int = 27):

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._shaping import Shaper, validate_mode
+from ._shaping import Shaper, validate_mode, vibration_components
 
 
 def validate_vtol(vtol) -> float:
@@ -64,11 +64,8 @@ _SPEC = {"ei": (False, 2, 0), "2hump_ei": (True, 2, 2), "3hump_ei": (False, 4, 2
 
 
 def _vc_vs(A, tau, r, zeta):
-    """V_C, V_S of eq. (31) for the mode r·ω_n (times τ in periods of ω_n, 2π τ = ω_n t)."""
-    wt = 2 * np.pi * r * tau
-    e = jnp.exp(zeta * wt - zeta * 2 * np.pi * r * tau[-1])
-    wd = jnp.sqrt(1 - zeta**2)
-    return jnp.sum(A * e * jnp.cos(wd * wt)), jnp.sum(A * e * jnp.sin(wd * wt))
+    """V_C, V_S of eq. (31) for the mode r·ω_n, with times τ in periods of ω_n (ω_n t = 2πτ)."""
+    return vibration_components(Shaper(A, 2 * np.pi * tau), r, zeta)
 
 
 def _v2(A, tau, r, zeta):

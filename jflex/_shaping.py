@@ -84,11 +84,12 @@ def convolve(*shapers: Shaper) -> Shaper:
     return Shaper(amps, times)
 
 
-def residual_vibration(shaper: Shaper, omega, zeta):
-    """Percentage residual vibration ``V(ω, ζ)`` of eq. (31), as a fraction (1 = unshaped).
+def vibration_components(shaper: Shaper, omega, zeta):
+    """``(e^{−ζωt_N} V_C, e^{−ζωt_N} V_S)`` of eq. (31): the two parts of `residual_vibration`.
 
-    Broadcasts over ``omega`` (rad/s) and ``zeta``: pass arrays to get a sensitivity curve.
-    Computed with ``e^{−ζω(t_N − t_i)}`` so that large ``ζωt`` cannot overflow.
+    Both vanish at a frequency where the shaper leaves no vibration. Broadcasts over ``omega``
+    (rad/s) and ``zeta``; computed with ``e^{−ζω(t_N − t_i)}`` so that large ``ζωt`` cannot
+    overflow.
     """
     omega, zeta = jnp.broadcast_arrays(jnp.asarray(omega, dtype=float), jnp.asarray(zeta, dtype=float))
     lead = (1,) * omega.ndim
@@ -100,6 +101,15 @@ def residual_vibration(shaper: Shaper, omega, zeta):
     decay = jnp.exp(-zeta * omega * (t_N - t))
     vc = jnp.sum(A * decay * jnp.cos(wd * t), axis=-1)
     vs = jnp.sum(A * decay * jnp.sin(wd * t), axis=-1)
+    return vc, vs
+
+
+def residual_vibration(shaper: Shaper, omega, zeta):
+    """Percentage residual vibration ``V(ω, ζ)`` of eq. (31), as a fraction (1 = unshaped).
+
+    Broadcasts over ``omega`` (rad/s) and ``zeta``: pass arrays to get a sensitivity curve.
+    """
+    vc, vs = vibration_components(shaper, omega, zeta)
     return jnp.sqrt(vc**2 + vs**2)
 
 
