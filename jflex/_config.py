@@ -39,6 +39,31 @@ DEFAULTS: dict = {
         "settle_theta_tol_deg": 0.25,
         "bound": 1e3,          # a state beyond this (m, rad, m/s, rad/s) counts as diverged
     },
+    # gradient tuning of the LQR weights (`jflex tune`, the `tuning` package; validated there)
+    "tuning": {
+        "steps": 150,            # optimiser steps (--steps overrides)
+        "optimizer": "adam",     # adam | sgd
+        "learning_rate": 0.05,   # in the log of the weights
+        "schedule": "cosine",    # cosine (decay to 10% over the steps) | constant
+        "seed": 0,               # robust-batch draw (--seed overrides)
+        "case": "two_mode",      # shaping of the tuned loop: unshaped, one_mode, two_mode, three_mode
+        "tune": ["Q", "R"],      # parameters: Q (its diagonal), R, observer (one log-scale of the poles)
+        "t_final": 5.0,          # s, horizon of the tuning rollouts (before/after use simulation.t_final)
+        "u_max": 10.0,           # N, bound on the peak |u|
+        "theta_max_deg": 10.0,   # bound on every peak |θ_i|
+        "weight_u": 100.0,       # penalty weights on the relative excess over the bounds, squared
+        "weight_theta": 100.0,
+        "soft_rate": 10.0,       # 1/s, β of the smooth settling time
+        "soft_width": 0.1,       # relative width of the smooth settling band edges
+        "zero_floor": 1e-9,      # a zero weight starts at this fraction of the largest one
+        "robust": {
+            "mode": "none",          # none | mean | worst: objective over perturbed plants
+            "samples": 16,
+            "stiffness_error": 0.2,  # ± fraction, every joint stiffness drawn independently
+            "mass_error": 0.2,       # ± fraction, every link mass
+            "worst_temperature": 0.05,  # s, soft maximum of the batch (0 = hard max)
+        },
+    },
 }
 
 def _merge(base: dict, new: dict, path: str = "") -> dict:
@@ -225,6 +250,9 @@ def validate_config(cfg: dict) -> None:
     ang = _number_list(sim["initial_angles"], "simulation.initial_angles")
     if ang and len(ang) != plant.n_links:
         raise ValueError(f"simulation.initial_angles has {len(ang)} values, expected {plant.n_links} (one per link) or []")
+    from tuning._spec import tuning_spec
+
+    tuning_spec(cfg)
 
 
 def to_toml(cfg: dict) -> str:

@@ -51,3 +51,30 @@ def expm(A, order: int = 14, max_squarings: int = 40):
         term = term @ X / k
         E = E + term
     return lax.fori_loop(0, max_squarings, lambda i, E: jnp.where(i < s, E @ E, E), E)
+
+
+def balance(A, sweeps: int = 12):
+    """Diagonal ``d`` (powers of two) such that ``diag(d)⁻¹ A diag(d)`` has rows and columns of
+    comparable norm (Osborne's balancing, all indices per sweep). Exact in floating point, so
+    ``e^A = D e^{D⁻¹AD} D⁻¹`` loses nothing, and piecewise constant (no gradient)."""
+    A = lax.stop_gradient(A)
+    n = A.shape[-1]
+    off = 1.0 - jnp.eye(n)
+
+    def sweep(_, d):
+        B = A * (1.0 / d)[:, None] * d[None, :]
+        c = jnp.sum(jnp.abs(B) * off, axis=0)
+        r = jnp.sum(jnp.abs(B) * off, axis=1)
+        ok = (c > 0) & (r > 0)
+        f = jnp.exp2(jnp.round(0.5 * jnp.log2(jnp.where(ok, r, 1.0) / jnp.where(ok, c, 1.0))))
+        return d * f
+
+    return lax.fori_loop(0, sweeps, sweep, jnp.ones(n, dtype=A.dtype))
+
+
+def expm_balanced(A, **kw):
+    """`expm` after `balance`: accurate for badly scaled matrices (an observer's gains next to
+    the plant's states make ‖A‖ large and the squarings amplify rounding)."""
+    d = balance(A)
+    return expm(A * (1.0 / d)[:, None] * d[None, :], **kw) * d[:, None] * (1.0 / d)[None, :]
+

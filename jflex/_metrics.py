@@ -23,6 +23,12 @@ class Metrics(NamedTuple):
     (N), ``t_settle`` the last time the cart is outside its band or |θ1| above its tolerance (s),
     ``settled`` whether it is inside both at the end, ``residual`` (N,) peak |θ_i| after
     ``residual_start`` (rad), ``diverged`` and ``t_diverged`` (s, ``inf`` if not).
+
+    ``t_settle_soft`` (s) is a smooth surrogate of ``t_settle`` for gradients:
+    ``(1/β) log(∫₀ᵀ β e^{βt} s(t) dt + 1)`` with ``s`` a C¹ smoothstep indicator of being outside
+    the bands (rising over ±``soft_width`` of each tolerance) and β = ``soft_rate``. If ``s`` is 1 up to
+    ``t_s`` and 0 after, it equals ``t_s`` exactly; earlier excursions count with weight
+    ``e^{−β(t_s − t)}``, so it tracks the *last* exit, and every term is differentiable.
     """
 
     q_max: jnp.ndarray
@@ -33,13 +39,15 @@ class Metrics(NamedTuple):
     residual: jnp.ndarray
     diverged: jnp.ndarray
     t_diverged: jnp.ndarray
+    t_settle_soft: jnp.ndarray
 
 
 def _cubic_absmax(a, b, c, d, lo, hi):
     """Max of |a + b s + c s² + d s³| over s ∈ [lo, hi], in closed form."""
     # p'(s) = b + 2c s + 3d s²: numerically stable roots of the quadratic
-    disc = jnp.maximum(4 * c**2 - 12 * d * b, 0.0)
-    sq = jnp.sqrt(disc)
+    disc = 4 * c**2 - 12 * d * b
+    pos = disc > 0   # sqrt only where positive: its derivative at 0 would poison gradients
+    sq = jnp.where(pos, jnp.sqrt(jnp.where(pos, disc, 1.0)), 0.0)
     qq = -0.5 * (2 * c + jnp.where(c >= 0, sq, -sq))
     safe_qq = jnp.where(qq == 0, 1.0, qq)
     safe_d = jnp.where(d == 0, 1.0, d)
@@ -99,6 +107,7 @@ def summary(m: Metrics) -> dict:
     """Table IV cells plus settling, residual vibration and divergence, JSON-ready."""
     out = table4(m)
     out["t_s"] = float(m.t_settle)
+    out["t_s_soft"] = float(m.t_settle_soft)
     out["settled"] = bool(m.settled)
     out["residual_deg"] = [float(v) for v in np.degrees(np.asarray(m.residual))]
     out["diverged"] = bool(m.diverged)

@@ -26,7 +26,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from ._design import Design
-from ._linalg import expm
+from ._linalg import expm_balanced
 from ._linear import linearize
 from ._metrics import Metrics, hermite_absmax, kinked_hermite_absmax
 from ._plant import Plant, dynamics_constants, forward_dynamics_scalar, inverse_dynamics
@@ -40,7 +40,8 @@ class SimOptions(NamedTuple):
     position), ``noise_key`` (a ``jax.random`` key), ``initial_angles`` (N,) rad,
     ``bound`` (a state beyond it counts as diverged), ``settle_x_tol`` (m),
     ``settle_theta_tol`` (rad), ``residual_start`` (s), ``feedforward`` (1 = the inverse-
-    dynamics feedforward of eq. (18) on, 0 = off).
+    dynamics feedforward of eq. (18) on, 0 = off), ``soft_rate`` (1/s) and ``soft_width``
+    (relative to the tolerances) of the smooth settling time `Metrics.t_settle_soft`.
     """
 
     saturation: jnp.ndarray
@@ -52,12 +53,15 @@ class SimOptions(NamedTuple):
     settle_theta_tol: jnp.ndarray
     residual_start: jnp.ndarray
     feedforward: jnp.ndarray
+    soft_rate: jnp.ndarray
+    soft_width: jnp.ndarray
 
 
 def default_options(n_links: int, **kw) -> SimOptions:
     base = dict(saturation=0.0, noise_std=0.0, noise_key=jax.random.PRNGKey(0),
                 initial_angles=jnp.zeros(n_links), bound=1e3, settle_x_tol=0.01,
-                settle_theta_tol=jnp.deg2rad(0.25), residual_start=5.0, feedforward=1.0)
+                settle_theta_tol=jnp.deg2rad(0.25), residual_start=5.0, feedforward=1.0,
+                soft_rate=10.0, soft_width=0.1)
     base.update(kw)
     return SimOptions(**{k: (v if k == "noise_key" else jnp.asarray(v, dtype=float))
                          for k, v in base.items()})
@@ -79,7 +83,7 @@ def _gamma_b(Lcl, b, tau):
     """``(e^{Lτ}, ∫₀^τ e^{Ls} ds b)`` from one exponential of the augmented matrix."""
     nz = Lcl.shape[0]
     aug = jnp.zeros((nz + 1, nz + 1)).at[:nz, :nz].set(Lcl).at[:nz, nz].set(b)
-    E = expm(aug * tau)
+    E = expm_balanced(aug * tau)
     return E[:nz, :nz], E[:nz, nz]
 
 
@@ -197,6 +201,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         return f - Lcl @ z - b * us, f, u
 
     bound = options.bound
+    t_end = n_steps * h
     settle_x_tol, settle_th_tol = options.settle_x_tol, options.settle_theta_tol
     target = reference.move
 
@@ -205,10 +210,24 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         eth = jnp.abs(z[1]) - settle_th_tol
         return ex, eth
 
+    rate, width = options.soft_rate, options.soft_width
+
+    def smoothstep(e, tol):
+        """0 below (1 − w)·tol, 1 above (1 + w)·tol, C¹ cubic between (compact support, so
+        the inside of the band contributes exactly nothing)."""
+        s = jnp.clip((e / tol - (1.0 - width)) / (2.0 * width), 0.0, 1.0)
+        return s * s * (3.0 - 2.0 * s)
+
+    def outside(z):
+        """Smooth indicator (0…1) of being outside the settling bands (probabilistic OR)."""
+        sx = smoothstep(jnp.abs(z[0] - target), settle_x_tol)
+        sth = smoothstep(jnp.abs(z[1]), settle_th_tol)
+        return sx + sth - sx * sth
+
     def step(carry, xs):
         z, f, N1, u1, mets, k = carry
         nu = xs
-        q_max, dq_max, u_max, t_set, res, div, t_div = mets
+        q_max, dq_max, u_max, t_set, res, div, t_div, soft = mets
         us1 = u_step(k, 0.0)
         w_half = g_half * us1 + jnp.sum(c_half * (k_i == k)[:, None], axis=0)
         w_full = g_full * us1 + jnp.sum(c_full * (k_i == k)[:, None], axis=0)
@@ -260,7 +279,11 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         t_set = jnp.where(viol1, t_next, jnp.where((ex0 > 0) | (eth0 > 0), jnp.maximum(t_set, exit_t), t_set))
         res = jnp.where(ok & (t_next >= options.residual_start),
                         jnp.maximum(res, jnp.abs(z_new[1:n])), res)
-        mets = (q_max, dq_max, u_max, t_set, res, div_n, t_div)
+        # smooth settling time: ∫ β e^{β(t−T)} s(t) dt (trapezoid), see Metrics.t_settle_soft
+        s0, s1 = outside(z), jnp.where(div_n, 1.0, outside(z_new))
+        soft = soft + 0.5 * h * rate * (jnp.exp(rate * (k * h - t_end)) * s0
+                                        + jnp.exp(rate * (t_next - t_end)) * s1)
+        mets = (q_max, dq_max, u_max, t_set, res, div_n, t_div, soft)
         carry = (z_new, f_n, N1n, u_n, mets, k + 1)
         return carry, None
 
@@ -280,14 +303,15 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     nus = options.noise_std * jax.random.normal(key, (n_steps,))
     N1, f0, u0 = remainder(z0, 0, 0.0, nus[0])
     mets0 = (jnp.abs(z0[:n]), jnp.zeros(n), jnp.abs(u0), jnp.zeros(()), jnp.zeros(n - 1),
-             jnp.asarray(False), jnp.asarray(jnp.inf))
+             jnp.asarray(False), jnp.asarray(jnp.inf), jnp.zeros(()))
     carry0 = (z0, f0, N1, u0, mets0, jnp.asarray(0))
     carry, saved = lax.scan(block_fn, carry0, nus.reshape(n_steps // block, block))
     z_end = carry[0]
-    q_max, dq_max, u_max, t_set, res, div, t_div = carry[4]
+    q_max, dq_max, u_max, t_set, res, div, t_div, soft = carry[4]
     ex, eth = violation(z_end)
     settled = (ex <= 0) & (eth <= 0) & ~div
-    metrics = Metrics(q_max, dq_max, u_max, t_set, settled, res, div, t_div)
+    t_soft = t_end + jnp.log(soft + jnp.exp(-rate * t_end)) / rate
+    metrics = Metrics(q_max, dq_max, u_max, t_set, settled, res, div, t_div, t_soft)
     if not save_every:
         return metrics, None
     ts, zs, us, rs = saved

@@ -44,6 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
     sh.add_argument("--vtol", type=float, default=0.05, metavar="V", help="vibration limit (default 0.05)")
     sh.add_argument("--json", metavar="FILE")
     sh.add_argument("--plot", metavar="FILE.png", help="sensitivity curve against ZVD and EI")
+    from tuning.cli import add_parser as tune_parser
+
+    tune_parser(sub, _common)
     return parser
 
 
@@ -65,6 +68,12 @@ def _cmd_shaper(args) -> int:
     return shaper(args)
 
 
+def _cmd_tune(args) -> int:
+    from tuning.cli import tune
+
+    return tune(args)
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -72,7 +81,8 @@ def main(argv=None) -> int:
         parser.print_help()
         return 2
     try:
-        return {"reproduce": _cmd_reproduce, "modes": _cmd_modes, "shaper": _cmd_shaper}[args.command](args)
+        return {"reproduce": _cmd_reproduce, "modes": _cmd_modes, "shaper": _cmd_shaper,
+                "tune": _cmd_tune}[args.command](args)
     except ValueError as e:
         sys.stderr.write(f"jflex: error: {e}\n")
         return 2

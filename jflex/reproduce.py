@@ -68,7 +68,7 @@ def reproduce(args) -> int:
             rows[case] = None
             status = 1
         else:
-            rows[case] = {k: s[k] for k in s if k not in ("residual_deg", "settled", "diverged", "t_diverged", "t_s")}
+            rows[case] = {k: s[k] for k in s if k not in ("residual_deg", "settled", "diverged", "t_diverged", "t_s", "t_s_soft")}
             if traj is not None:
                 trajs[case] = traj
     names = [k for k in next((r for r in rows.values() if r), {}) if k != "t_s"]

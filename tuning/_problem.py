@@ -1,0 +1,111 @@
+"""A tuning problem from a resolved config: the nominal design inputs, the plants the objective
+is evaluated on (one, or a seeded batch of perturbed plants), and the loss of the parameters."""
+
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jflex
+from jflex._closed_loop import CASES, options_from_config
+from jflex._config import observer_poles, weight_matrix
+from jflex._simulate import rollout
+
+from ._chain import design_chain, initial_params
+from ._objective import aggregate, settle_objective
+from ._spec import TuningSpec, tuning_spec
+
+
+class Problem(NamedTuple):
+    cfg: dict
+    spec: TuningSpec
+    plant: jflex.Plant          # nominal: the controller is designed on it
+    model: jflex.LinearModel
+    q_diag: np.ndarray
+    r: float
+    poles: np.ndarray
+    plants: jflex.Plant | None  # the perturbed batch (robust tuning), else None
+    options: jflex.SimOptions
+    n_modes: int
+
+
+def diagonal_weights(cfg: dict, n: int) -> tuple[np.ndarray, float]:
+    Q = weight_matrix(cfg["lqr"]["Q"], n, "lqr.Q", definite=False)
+    if not np.allclose(Q, np.diag(np.diag(Q)), rtol=0, atol=0):
+        raise ValueError("lqr.Q is a full matrix: tuning works on a diagonal Q (give lqr.Q as a list)")
+    return np.diag(Q).copy(), float(weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)[0, 0])
+
+
+def perturbed_plants(plant: jflex.Plant, samples: int, stiffness_error: float, mass_error: float, seed: int):
+    """``samples`` plants with every joint stiffness and link mass scaled by an independent
+    uniform factor in ``[1 − e, 1 + e]`` (seeded; a batched `Plant`)."""
+    ks, km = jax.random.split(jax.random.PRNGKey(seed))
+    n = plant.n_links
+    fk = jax.random.uniform(ks, (samples, n), minval=1 - stiffness_error, maxval=1 + stiffness_error)
+    fm = jax.random.uniform(km, (samples, n), minval=1 - mass_error, maxval=1 + mass_error)
+    return jax.vmap(lambda a, b: plant._replace(joint_stiffness=plant.joint_stiffness * a,
+                                                link_masses=plant.link_masses * b))(fk, fm)
+
+
+def make_problem(cfg: dict, seed: int | None = None) -> Problem:
+    """Validate ``cfg`` (``[tuning]`` included) and build the `Problem`; ``seed`` overrides
+    ``tuning.seed`` (the robust batch's draw)."""
+    spec = tuning_spec(cfg)
+    if seed is not None:
+        spec = spec._replace(seed=int(seed))
+    plant, model, _ = jflex.design_from_config(cfg)
+    n = 2 * plant.n_dof
+    q, r = diagonal_weights(cfg, n)
+    poles = observer_poles(cfg, n - 1)
+    n_modes = CASES[spec.case]
+    n_osc = len(jflex.closed_loop_modes(model, jflex.design_from_config(cfg)[2])[0])
+    if n_modes > n_osc:
+        raise ValueError(f"tuning.case = {spec.case!r} shapes {n_modes} modes, but the closed loop has {n_osc}")
+    rb = spec.robust
+    plants = (perturbed_plants(plant, rb.samples, rb.stiffness_error, rb.mass_error, spec.seed)
+              if rb.mode != "none" else None)
+    opts = options_from_config(cfg, plant.n_links)._replace(
+        soft_rate=jnp.asarray(spec.soft_rate), soft_width=jnp.asarray(spec.soft_width))
+    return Problem(cfg, spec, plant, model, q, r, poles, plants, opts, n_modes)
+
+
+def start_params(problem: Problem) -> dict:
+    s = problem.spec
+    return initial_params(problem.q_diag, problem.r, s.tune, s.zero_floor)
+
+
+Objective = Callable[[jflex.Metrics], jnp.ndarray]
+
+
+def make_loss(problem: Problem, objective: Objective | None = None, t_final: float | None = None):
+    """``loss(params) -> (value, metrics)``: the chain, the rollout(s) and the objective.
+
+    ``objective`` maps one rollout's `jflex.Metrics` to a scalar (default: `settle_objective`
+    with the spec's bounds); over a robust batch it is aggregated by ``tuning.robust.mode``.
+    Pure and traceable: wrap it in ``jax.value_and_grad(..., has_aux=True)`` and ``jit``.
+    """
+    spec = problem.spec
+    obj = objective or (lambda m: settle_objective(m, spec))
+    t_final = float(spec.t_final if t_final is None else t_final)
+    dt = float(problem.cfg["simulation"]["dt"])
+    move = float(problem.cfg["simulation"]["move"])
+    observer = problem.n_modes > 0
+
+    def loss(params):
+        d, ref = design_chain(params, problem.plant, problem.model, problem.q_diag, problem.r,
+                              problem.poles, problem.n_modes, move)
+
+        def run(p):
+            return rollout(p, d, ref, problem.options, t_final=t_final, dt=dt, observer=observer)[0]
+
+        if problem.plants is None:
+            m = run(problem.plant)
+            return obj(m), m
+        m = jax.vmap(run)(problem.plants)
+        rb = spec.robust
+        return aggregate(jax.vmap(obj)(m), rb.mode, rb.worst_temperature), m
+
+    return loss

@@ -1,0 +1,215 @@
+"""`tune_lqr`: gradient descent (optax) on the LQR weights through the whole chain and rollout."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import time
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+import jflex
+from jflex._closed_loop import CASES, case_inputs, options_from_config, padded, run_case
+from jflex._config import resolve_config
+from jflex._simulate import rollout_jit
+
+from . import _checkpoint
+from ._chain import weights
+from ._problem import Objective, Problem, make_loss, make_problem, start_params
+from ._spec import TuningSpec
+
+HISTORY = ("objective", "t_s", "t_s_soft", "u_max")
+
+
+class TuneResult(NamedTuple):
+    """What `tune_lqr` found. ``config`` is the input config with the tuned ``lqr`` (and
+    ``observer``) values: `jflex.design_from_config` of it replays the design. ``before`` /
+    ``after`` are `jflex.summary` dicts of ordinary rollouts (``simulation.t_final``) of the
+    tuned case; ``best_step`` the step whose parameters were kept (−1: none feasible, the
+    start); ``robust_before`` / ``robust_after`` the worst case and mean over the robust
+    batch (``None`` without one). ``traces`` counts compilations of the step (1 = none per step).
+    """
+
+    config: dict
+    params: dict
+    history: dict
+    before: dict
+    after: dict
+    robust_before: dict | None
+    robust_after: dict | None
+    steps: int
+    best_step: int
+    traces: int
+    wall_s: float
+
+
+def make_optimizer(spec: TuningSpec, steps: int) -> optax.GradientTransformation:
+    """The ``[tuning]`` optimiser; a cosine schedule decays the rate to 10% over ``steps``."""
+    lr = (optax.cosine_decay_schedule(spec.learning_rate, max(steps, 1), alpha=0.1)
+          if spec.schedule == "cosine" else spec.learning_rate)
+    return {"adam": optax.adam, "sgd": optax.sgd}[spec.optimizer](lr)
+
+
+def feasible(m: jflex.Metrics, spec: TuningSpec):
+    """Every rollout (of a batch) within the bounds on |u| and |θ_i| and not diverged."""
+    return (jnp.all(m.u_max <= spec.u_max) & jnp.all(m.q_max[..., 1:] <= jnp.deg2rad(spec.theta_max_deg))
+            & ~jnp.any(m.diverged))
+
+
+def tuned_config(problem: Problem, params: dict) -> dict:
+    """The config with the tuned weights written back (numbers a TOML file can hold)."""
+    q, r, poles = weights(params, problem.q_diag, problem.r, problem.poles)
+    cfg = copy.deepcopy(problem.cfg)
+    cfg["lqr"]["Q"] = [float(v) for v in np.asarray(q)]
+    cfg["lqr"]["R"] = float(r)
+    if "log_observer" in params:
+        cfg["observer"]["poles"] = [_pole_text(complex(p)) for p in np.asarray(poles)]
+    return cfg
+
+
+def _pole_text(p: complex) -> str:
+    if abs(p.imag) < 1e-300:
+        return repr(p.real)
+    return f"{p.real!r}{'+' if p.imag >= 0 else '-'}{abs(p.imag)!r}j"
+
+
+def _fingerprint(problem: Problem, optimizer_name: str, steps: int) -> str:
+    key = json.dumps([problem.cfg, problem.spec.seed, optimizer_name, steps], sort_keys=True, default=str)
+    return hashlib.sha256(key.encode()).hexdigest()[:16]
+
+
+def evaluate(cfg: dict, case: str, plants=None) -> tuple[dict, dict | None]:
+    """Ordinary rollouts of a config's design: ``(summary, robust)``; ``robust`` holds the worst
+    case and mean of the batch ``plants`` (the nominal design on each) when given."""
+    plant, model, d = jflex.design_from_config(cfg)
+    m, _ = run_case(plant, model, d, cfg, case)
+    nominal = jflex.summary(m)
+    if plants is None:
+        return nominal, None
+    ref, obs = case_inputs(model, d, cfg, case)
+    ref = padded(ref, max(27, ref.shaper.amplitudes.shape[0]))
+    sim = cfg["simulation"]
+    opts = options_from_config(cfg, plant.n_links)
+    mb, _ = jax.vmap(lambda p: rollout_jit(p, d, ref, opts, t_final=float(sim["t_final"]),
+                                           dt=float(sim["dt"]), observer=jnp.asarray(obs)))(plants)
+    rows = [jflex.summary(jax.tree_util.tree_map(lambda v, i=i: v[i], mb)) for i in range(int(mb.u_max.shape[0]))]
+    keys = [k for k, v in rows[0].items() if isinstance(v, float)]
+    robust = {"samples": len(rows), "diverged": sum(r["diverged"] for r in rows),
+              "unsettled": sum(not r["settled"] for r in rows),
+              "worst": {k: max(r[k] for r in rows) for k in keys},
+              "mean": {k: float(np.mean([r[k] for r in rows])) for k in keys}}
+    return nominal, robust
+
+
+class Tuner:
+    """A tuning run's problem and its compiled step, reusable across `run` calls (a notebook
+    can run, inspect, and resume without compiling again). `tune_lqr` is ``Tuner(...).run()``.
+
+    **Arguments:** ``cfg`` a resolved config (default: the paper's, `jflex.resolve_config`);
+    ``steps`` (default ``tuning.steps``); ``seed`` (default ``tuning.seed``: the robust batch);
+    ``objective`` a function of one rollout's `jflex.Metrics` to a scalar to minimise (default
+    `settle_objective`); ``optimizer`` an optax transformation (default from ``[tuning]``).
+    """
+
+    def __init__(self, cfg: dict | None = None, *, steps: int | None = None, seed: int | None = None,
+                 objective: Objective | None = None, optimizer: optax.GradientTransformation | None = None):
+        self.cfg = resolve_config() if cfg is None else cfg
+        self.problem = make_problem(self.cfg, seed)
+        spec = self.problem.spec
+        self.steps = spec.steps if steps is None else int(steps)
+        if self.steps < 0:
+            raise ValueError(f"steps = {self.steps} is invalid: expected a non-negative integer")
+        self.optimizer = optimizer or make_optimizer(spec, self.steps)
+        self.fingerprint = _fingerprint(self.problem, spec.optimizer if optimizer is None else "custom", self.steps)
+        self.traces = 0
+        loss = make_loss(self.problem, objective)
+        opt = self.optimizer
+
+        def update(state):
+            self.traces += 1  # runs only while tracing: counts compilations
+            params, opt_state, best, best_value, best_step, k = state
+            (value, m), grad = jax.value_and_grad(loss, has_aux=True)(params)
+            upd, opt_state = opt.update(grad, opt_state, params)
+            better = feasible(m, spec) & (value < best_value)
+            best = jax.tree_util.tree_map(lambda a, b: jnp.where(better, a, b), params, best)
+            best_value = jnp.where(better, value, best_value)
+            best_step = jnp.where(better, k, best_step)
+            state = (optax.apply_updates(params, upd), opt_state, best, best_value, best_step, k + 1)
+            return state, value, m
+
+        self._update = jax.jit(update)
+
+    def initial_state(self):
+        params = start_params(self.problem)
+        # explicit dtypes (no weak types), so the state after a step has the same types: one trace
+        return (params, self.optimizer.init(params), params, jnp.full((), jnp.inf, jnp.float64),
+                jnp.full((), -1, jnp.int32), jnp.zeros((), jnp.int32))
+
+    def run(self, checkpoint=None, resume: bool = False, progress: bool = True,
+            callback: Callable[[int, dict], None] | None = None, evaluate_result: bool = True) -> TuneResult:
+        """Run to ``steps`` (from the checkpoint with ``resume``), saving after every step to
+        ``checkpoint``; ``callback(step, record)`` after each. An interruption (an exception,
+        Ctrl-C) leaves the last completed step in the checkpoint.
+
+        The result is the best *feasible* iterate (objective lowest among the steps whose
+        rollouts keep within ``tuning.u_max`` and ``tuning.theta_max_deg``; the start if none
+        is), since the penalties let the last iterate hover around a bound. Deterministic: the
+        same config and seed give the same result, interrupted and resumed or not.
+        """
+        t0 = time.perf_counter()
+        if resume and checkpoint is None:
+            raise ValueError("--resume needs --checkpoint DIR (the folder of the interrupted run)")
+        problem, spec = self.problem, self.problem.spec
+        state = self.initial_state()
+        history = {k: [] for k in HISTORY}
+        start = 0
+        if resume:
+            loaded = _checkpoint.load(checkpoint, state, self.fingerprint)
+            if loaded is not None:
+                start, state, history = loaded
+        bar = _progress(range(start, self.steps), self.steps, start, progress)
+        for k in bar:
+            state, value, m = self._update(state)
+            rec = {"objective": float(value), "t_s": float(jnp.max(m.t_settle)),
+                   "t_s_soft": float(jnp.max(m.t_settle_soft)), "u_max": float(jnp.max(m.u_max))}
+            for key in HISTORY:
+                history[key].append(rec[key])
+            if checkpoint is not None:
+                _checkpoint.save(checkpoint, k + 1, state, history, self.fingerprint)
+            if hasattr(bar, "set_postfix"):
+                bar.set_postfix(objective=f"{rec['objective']:.4f}", t_s=f"{rec['t_s']:.3f}", u=f"{rec['u_max']:.2f}")
+            if callback is not None:
+                callback(k, rec)
+        found = int(state[4]) >= 0
+        params, best_step = (state[2], int(state[4])) if found else (start_params(problem), -1)
+        tuned = tuned_config(problem, params)
+        before = after = rb = ra = None
+        if evaluate_result:
+            before, rb = evaluate(self.cfg, spec.case, problem.plants)
+            after, ra = evaluate(tuned, spec.case, problem.plants)
+        return TuneResult(tuned, jax.tree_util.tree_map(np.asarray, params), history, before, after,
+                          rb, ra, self.steps, best_step, self.traces, time.perf_counter() - t0)
+
+
+def tune_lqr(cfg: dict | None = None, *, steps: int | None = None, seed: int | None = None,
+             objective: Objective | None = None, optimizer: optax.GradientTransformation | None = None,
+             checkpoint=None, resume: bool = False, progress: bool = True,
+             callback: Callable[[int, dict], None] | None = None) -> TuneResult:
+    """Tune the diagonal of Q and R (``tuning.tune``) by gradient through design and rollout:
+    ``Tuner(cfg, steps=, seed=, objective=, optimizer=).run(checkpoint, resume, progress,
+    callback)`` (see `Tuner`)."""
+    return Tuner(cfg, steps=steps, seed=seed, objective=objective, optimizer=optimizer).run(
+        checkpoint, resume, progress, callback)
+
+
+def _progress(it, total, start, enabled):
+    if not enabled:
+        return it
+    from tqdm.auto import tqdm
+
+    return tqdm(it, total=total, initial=start, desc="tune", unit="step", dynamic_ncols=True)

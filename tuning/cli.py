@@ -1,0 +1,110 @@
+"""``jflex tune``: the command-line face of `tuning.tune_lqr`."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import jflex
+from jflex._config import resolve_config, to_toml
+from jflex.reproduce import design_report
+
+from ._tune import tune_lqr
+
+ROWS = ("t_s", "u_max", "x_max", "theta1_max_deg", "theta2_max_deg", "dx_max", "dtheta1_max", "dtheta2_max")
+
+
+def add_parser(sub, common) -> None:
+    p = sub.add_parser("tune", help="tune the LQR weights by gradient through design and rollout (optax)")
+    common(p)
+    p.add_argument("--steps", type=int, metavar="N", help="optimiser steps (default tuning.steps)")
+    p.add_argument("--seed", type=int, metavar="S", help="seed of the robust batch (default tuning.seed)")
+    p.add_argument("--checkpoint", metavar="DIR", help="save the state after every step (atomically)")
+    p.add_argument("--resume", action="store_true", help="continue the run saved in --checkpoint DIR")
+    p.add_argument("--write-config", metavar="FILE.toml", help="write the tuned design as a config "
+                   "(jflex reproduce --config FILE.toml replays it)")
+    p.add_argument("--plot", metavar="FILE.png", help="convergence plot (default: next to --json)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _table(before: dict, after: dict) -> str:
+    lines = [f"  {'':18s}{'paper gains':>14s}{'tuned':>14s}"]
+    for k in ROWS:
+        if k in before and k in after:
+            lines.append(f"  {k:18s}{before[k]:14.4f}{after[k]:14.4f}")
+    return "\n".join(lines)
+
+
+def tune(args) -> int:
+    cfg = resolve_config(args.config, args.set)
+    if args.steps is not None and args.steps < 0:
+        raise ValueError(f"--steps {args.steps} is invalid: expected a non-negative integer")
+    res = tune_lqr(cfg, steps=args.steps, seed=args.seed, checkpoint=args.checkpoint,
+                   resume=args.resume, progress=not args.no_progress)
+    case = cfg["tuning"]["case"]
+    print(f"tuned {res.steps} steps ({res.wall_s:.1f} s); kept step {res.best_step} "
+          f"(best feasible: |u| ≤ {cfg['tuning']['u_max']} N, |θ| ≤ {cfg['tuning']['theta_max_deg']}°)")
+    print(f"{case}, ordinary rollouts of {cfg['simulation']['t_final']} s:")
+    print(_table(res.before, res.after))
+    if res.robust_after is not None:
+        print(f"robust batch ({res.robust_after['samples']} plants), worst case:")
+        print(_table(res.robust_before["worst"], res.robust_after["worst"]))
+    report, (plant, model, d) = design_report(res.config)
+    out = {
+        "Q": res.config["lqr"]["Q"], "R": res.config["lqr"]["R"], "K": report["lqr_gain"],
+        "observer_poles": res.config["observer"]["poles"], "shapers": report["shapers"],
+        "case": case, "steps": res.steps, "best_step": res.best_step, "seed": cfg["tuning"]["seed"]
+        if args.seed is None else args.seed,
+        "history": res.history, "before": res.before, "after": res.after,
+        "robust_before": res.robust_before, "robust_after": res.robust_after,
+        "traces": res.traces, "wall_s": res.wall_s, "config": res.config,
+    }
+    if args.write_config:
+        path = Path(args.write_config)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(to_toml(res.config))
+        tmp.replace(path)
+        print(f"wrote {path} (replay: jflex reproduce --config {path})")
+    if args.json:
+        from jflex.cli import write_json
+
+        write_json(args.json, out)
+        print(f"wrote {args.json}")
+    plot = args.plot or (str(Path(args.json).with_suffix(".png")) if args.json else None)
+    if plot:
+        convergence_plot(res.history, cfg["tuning"]["u_max"], plot)
+        print(f"wrote {plot}")
+    return 0 if res.after["settled"] and not res.after["diverged"] else 1
+
+
+def convergence_plot(history: dict, u_bound: float, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    k = np.arange(len(history["objective"]))
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    ax[0].plot(k, history["objective"], label="objective")
+    ax[0].plot(k, history["t_s"], "--", label="t_s (tuning rollout)")
+    ax[0].set_xlabel("step")
+    ax[0].set_ylabel("s")
+    ax[0].legend()
+    ax[1].plot(k, history["u_max"], color="C2", label="peak |u|")
+    ax[1].axhline(u_bound, color="k", lw=0.8, ls=":", label="bound")
+    ax[1].set_xlabel("step")
+    ax[1].set_ylabel("N")
+    ax[1].legend()
+    fig.suptitle("jflex tune: convergence")
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from jflex.cli import main
+
+    sys.exit(main(["tune", *sys.argv[1:]]))
