@@ -17,6 +17,8 @@ from ._design import design as design
 from ._design import design_from_config as design_from_config
 from ._design import mode_shapers as mode_shapers
 from ._design import multi_mode_shaper as multi_mode_shaper
+from ._design import traced_mode_shaper as traced_mode_shaper
+from ._design import traced_modes as traced_modes
 from ._linear import LinearModel as LinearModel
 from ._linear import ctrb as ctrb
 from ._linear import damp as damp

@@ -103,3 +103,27 @@ def multi_mode_shaper(shapers: list[Shaper], n_modes: int) -> Shaper | None:
     if n_modes > len(shapers):
         raise ValueError(f"{n_modes}-mode shaping asked, but the closed loop has only {len(shapers)} oscillatory modes")
     return convolve(*shapers[:n_modes])
+
+
+def traced_modes(model: LinearModel, K, n_modes: int):
+    """``(ω_n, ζ)`` of the ``n_modes`` lowest oscillatory modes of ``A − BK`` — the traceable,
+    differentiable twin of `closed_loop_modes` (jit, vmap, grad; simple eigenvalues). Missing
+    modes come out as NaN."""
+    e = jnp.linalg.eigvals(model.A - model.B @ K[None, :])
+    mag = jnp.abs(e)
+    osc = e.imag > 1e-9 * jnp.maximum(1.0, mag)
+    order = jnp.argsort(jnp.where(osc, mag, jnp.inf))[:n_modes]
+    lam = e[order]
+    wn = jnp.where(osc[order], jnp.abs(lam), jnp.nan)
+    return wn, -lam.real / wn
+
+
+def traced_mode_shaper(d: Design, n_modes: int, model: LinearModel | None = None) -> Shaper:
+    """Convolved ZVD shapers on the ``n_modes`` lowest closed-loop modes of a design, traceable
+    (the shaper follows the design under jit / vmap / grad); one impulse at 0 for ``n_modes = 0``."""
+    if n_modes == 0:
+        return Shaper(jnp.ones(1), jnp.zeros(1))
+    model = linearize(d.plant) if model is None else model
+    wn, zeta = traced_modes(model, d.K, n_modes)
+    return convolve(*[zvd(wn[i], zeta[i]) for i in range(n_modes)])
+

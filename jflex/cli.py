@@ -47,6 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
     from tuning.cli import add_parser as tune_parser
 
     tune_parser(sub, _common)
+    from .sweep_cli import add_parser as sweep_parser
+
+    sweep_parser(sub, _common)
     return parser
 
 
@@ -68,6 +71,12 @@ def _cmd_shaper(args) -> int:
     return shaper(args)
 
 
+def _cmd_sweep(args) -> int:
+    from .sweep_cli import sweep
+
+    return sweep(args)
+
+
 def _cmd_tune(args) -> int:
     from tuning.cli import tune
 
@@ -82,7 +91,7 @@ def main(argv=None) -> int:
         return 2
     try:
         return {"reproduce": _cmd_reproduce, "modes": _cmd_modes, "shaper": _cmd_shaper,
-                "tune": _cmd_tune}[args.command](args)
+                "tune": _cmd_tune, "sweep": _cmd_sweep}[args.command](args)
     except ValueError as e:
         sys.stderr.write(f"jflex: error: {e}\n")
         return 2

@@ -116,3 +116,48 @@ def sensitivity_figure(shapers: dict, omega_n, zeta, vtol, path, r_max: float = 
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def sweep_figure(cfg, setup, varies, values, metrics, summary, args, path) -> None:
+    """A heatmap of ``args.metric`` for a 2-D grid; otherwise histograms of the main metrics
+    and the trajectory of the worst sample of ``args.metric``."""
+    from ._sweep import trajectory
+
+    plt = _plt()
+    metric = args.metric
+    if args.grid and len(varies) == 2:
+        n = args.grid
+        fig, ax = plt.subplots(figsize=(6, 4.8))
+        z = np.asarray(metrics[metric], dtype=float).reshape(n, n)
+        x = values[:, 1].reshape(n, n)[0]
+        y = values[:, 0].reshape(n, n)[:, 0]
+        im = ax.pcolormesh(x, y, z, shading="nearest", cmap="viridis")
+        fig.colorbar(im, ax=ax, label=metric)
+        ax.set(xlabel=varies[1].key, ylabel=varies[0].key, title=f"{args.case}: {metric} over the grid")
+    else:
+        names = [k for k in dict.fromkeys([metric, "theta1_max_deg", "t_s", "u_max"]) if k in metrics]
+        fig, axes = plt.subplots(2, 3, figsize=(13, 7))
+        ok = ~np.asarray(metrics["diverged"], dtype=bool)
+        for ax, k in zip(axes.ravel()[:4], names):
+            ax.hist(np.asarray(metrics[k])[ok], bins=50, color="C0", alpha=0.8)
+            ax.axvline(summary["metrics"][k]["p95"], color="k", ls=":", label="95th percentile")
+            ax.set(xlabel=k, ylabel="samples")
+            ax.legend(fontsize=8)
+        worst = summary["worst"][metric]
+        tr = trajectory(cfg, varies, values[worst["sample"]], args.case, args.redesign)
+        t = np.asarray(tr.t)
+        ax = axes.ravel()[4]
+        ax.plot(t, np.degrees(np.asarray(tr.q)[:, 1:]))
+        ax.set(xlabel="t (s)", ylabel="θ_i (deg)", title=f"worst {metric}: sample {worst['sample']}")
+        ax = axes.ravel()[5]
+        ax.plot(t, np.asarray(tr.q)[:, 0], label="x")
+        ax.plot(t, np.asarray(tr.u) / 10.0, label="u / 10 N")
+        ax.set(xlabel="t (s)", title=", ".join(f"{k}={v:.4g}" for k, v in worst["params"].items())[:80])
+        ax.legend(fontsize=8)
+        for a in axes.ravel()[len(names):4]:
+            a.axis("off")
+        fig.suptitle(f"jflex sweep: {values.shape[0]} samples, {args.case}")
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -7,7 +7,6 @@ user who brings an objective or an optimiser loop of their own.
 
 import jflex as _jflex  # noqa: F401  (enables float64)
 
-from ._chain import closed_loop_modes as closed_loop_modes
 from ._chain import design_chain as design_chain
 from ._objective import aggregate as aggregate
 from ._objective import settle_objective as settle_objective

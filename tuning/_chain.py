@@ -17,8 +17,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import jflex
+from jflex._design import traced_mode_shaper
 from jflex._reference import step_reference
-from jflex._shaping import Shaper, convolve, zvd
 
 
 def initial_params(q_diag, r, tune, zero_floor: float) -> dict:
@@ -46,28 +46,8 @@ def weights(params: dict, q_diag, r, poles):
     return q, rr, p
 
 
-def closed_loop_modes(model: jflex.LinearModel, K, n_modes: int):
-    """``(ω_n, ζ)`` of the ``n_modes`` lowest oscillatory modes of ``A − BK``, traceable and
-    differentiable (simple eigenvalues). Missing modes come out as NaN."""
-    e = jnp.linalg.eigvals(model.A - model.B @ K[None, :])
-    mag = jnp.abs(e)
-    osc = e.imag > 1e-9 * jnp.maximum(1.0, mag)
-    order = jnp.argsort(jnp.where(osc, mag, jnp.inf))[:n_modes]
-    lam = e[order]
-    wn = jnp.where(osc[order], jnp.abs(lam), jnp.nan)
-    return wn, -lam.real / wn
-
-
-def shaper_of(model, K, n_modes: int) -> Shaper:
-    """The convolution of ZVD shapers on the ``n_modes`` lowest closed-loop modes."""
-    if n_modes == 0:
-        return Shaper(jnp.ones(1), jnp.zeros(1))
-    wn, zeta = closed_loop_modes(model, K, n_modes)
-    return convolve(*[zvd(wn[i], zeta[i]) for i in range(n_modes)])
-
-
 def design_chain(params: dict, plant, model, q_diag, r, poles, n_modes: int, move: float):
     """``(design, reference)`` of ``params`` — the whole chain, traceable and differentiable."""
     q, rr, p = weights(params, q_diag, r, poles)
     d = jflex.design(plant, jnp.diag(q), rr, p, model)
-    return d, step_reference(shaper_of(model, d.K, n_modes), move)
+    return d, step_reference(traced_mode_shaper(d, n_modes, model), move)

@@ -1,0 +1,113 @@
+"""``jflex sweep``: robustness of a design over ranges of plant parameters."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import _sweep
+from ._closed_loop import CASES
+from ._config import plant_from_config, resolve_config
+
+# JSON lists of per-sample values up to this many samples; above, they live in the .npz only
+JSON_SAMPLE_LIMIT = 100_000
+NPZ_FROM = 10_000
+
+
+def add_parser(sub, common) -> None:
+    p = sub.add_parser("sweep", help="robustness sweep: the design over ranges of plant parameters")
+    common(p)
+    p.add_argument("--vary", action="append", default=[], metavar="KEY=LOW:HIGH",
+                   help="a plant value and its range, e.g. plant.joint_stiffness[1]=400:600 or "
+                        "plant.cart_mass=-20%%:+20%% (repeatable)")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--samples", type=int, metavar="N", help="Monte Carlo: N uniform draws")
+    g.add_argument("--grid", type=int, metavar="N", help="full grid of N points per --vary")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
+    p.add_argument("--case", default="two_mode", metavar="CASE",
+                   help=f"{', '.join(CASES)}, or a shaper file from jflex shaper (default two_mode)")
+    p.add_argument("--redesign", action="store_true",
+                   help="redesign K, observer and shapers for every sampled plant")
+    p.add_argument("--chunk", type=int, default=1024, metavar="M", help="samples per chunk (default 1024)")
+    p.add_argument("--checkpoint", metavar="DIR", help="save every finished chunk here (atomically)")
+    p.add_argument("--resume", action="store_true", help="continue the sweep saved in --checkpoint DIR")
+    p.add_argument("--npz", metavar="FILE.npz", help=f"per-sample arrays (default beside --json from {NPZ_FROM} samples)")
+    p.add_argument("--plot", metavar="FILE.png", help="heatmap (2-D grid) or histograms + worst-case trajectory")
+    p.add_argument("--metric", default="theta1_max_deg", metavar="NAME",
+                   help="metric of the heatmap and worst-case trajectory (default theta1_max_deg)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _validate(args, cfg):
+    if args.case not in CASES and not args.case.endswith(".json"):
+        raise ValueError(f"--case '{args.case}' is unknown: one of {', '.join(CASES)} or a shaper .json file")
+    if args.chunk < 1:
+        raise ValueError(f"--chunk {args.chunk} is invalid: expected a positive integer")
+    plant = plant_from_config(cfg)
+    return _sweep.parse_varies(args.vary, plant)
+
+
+def _table(summary: dict) -> str:
+    rows = [f"  {'metric':18s}{'p5':>11s}{'p50':>11s}{'p95':>11s}{'worst':>11s}   worst at"]
+    for k, s in summary["metrics"].items():
+        at = ", ".join(f"{p}={v:.4g}" for p, v in summary["worst"][k]["params"].items())
+        rows.append(f"  {k:18s}{s['p5']:11.4g}{s['p50']:11.4g}{s['p95']:11.4g}{s['max']:11.4g}   {at}")
+    return "\n".join(rows)
+
+
+def sweep(args) -> int:
+    cfg = resolve_config(args.config, args.set)
+    varies = _validate(args, cfg)
+    values = _sweep.draw(varies, args.samples, args.grid, args.seed)
+    if args.metric not in _metric_names(cfg):
+        raise ValueError(f"--metric '{args.metric}' is unknown: one of {', '.join(_metric_names(cfg))}")
+    setup = _sweep.setup(cfg, varies, args.case, redesign=args.redesign, chunk=args.chunk)
+    import jax
+
+    print(f"sweep: {values.shape[0]} samples of {args.case}, {cfg['simulation']['t_final']} s each, "
+          f"chunks of {setup.chunk} on {jax.device_count()} device(s) ({jax.devices()[0].platform})"
+          + (", redesigned per sample" if args.redesign else ""))
+    metrics, wall = _sweep.run(setup, values, checkpoint=args.checkpoint, resume=args.resume,
+                               progress=not args.no_progress)
+    summary = _sweep.summarise(varies, values, metrics)
+    print(_table(summary))
+    print(f"  {summary['diverged']} diverged, {summary['unsettled']} not settled; "
+          f"{wall:.2f} s wall ({values.shape[0] * cfg['simulation']['t_final'] / wall:.0f} simulated s per s, "
+          f"incl. compilation of the first chunk)")
+    S = values.shape[0]
+    npz = args.npz or (str(Path(args.json).with_suffix(".npz")) if args.json and S >= NPZ_FROM else None)
+    if npz:
+        Path(npz).parent.mkdir(parents=True, exist_ok=True)
+        np.savez(npz, params=values, param_keys=np.asarray([v.key for v in varies]), **metrics)
+        print(f"  wrote {npz}")
+    if args.json:
+        from .cli import write_json
+
+        big = S > JSON_SAMPLE_LIMIT
+        out = {"samples": S, "case": args.case, "redesign": args.redesign,
+               "vary": {v.key: [v.low, v.high] for v in varies},
+               "mode": "grid" if args.grid else "monte_carlo", "seed": args.seed,
+               "params": (f"in {npz}" if big else {v.key: values[:, j] for j, v in enumerate(varies)}),
+               "metrics": (f"in {npz}" if big else {k: a for k, a in metrics.items()}),
+               "summary": summary, "wall_s": wall, "devices": jax.device_count(),
+               "t_final": cfg["simulation"]["t_final"], "config": cfg}
+        write_json(args.json, out)
+        print(f"  wrote {args.json}")
+    if args.plot:
+        from .plots import sweep_figure
+
+        sweep_figure(cfg, setup, varies, values, metrics, summary, args, args.plot)
+        print(f"  wrote {args.plot}")
+    return 0 if summary["diverged"] == 0 else 1
+
+
+def _metric_names(cfg) -> list[str]:
+    return [k for k in _sweep.metric_names(plant_from_config(cfg).n_links) if k not in ("settled", "diverged")]
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from .cli import main
+
+    sys.exit(main(["sweep", *sys.argv[1:]]))
