@@ -37,9 +37,16 @@ def build_parser() -> argparse.ArgumentParser:
     modes.add_argument("--no-gravity", action="store_true", help="set gravity to zero")
     modes.add_argument("--plot", metavar="FILE.png", help="plot the mode shapes")
     modes.add_argument("--count", type=int, default=6, metavar="K", help="modes to print (default 6)")
-    sh = sub.add_parser("shaper", help="an input shaper for a mode: zv, zvd, zvdd, mzv, ei, 2hump_ei, 3hump_ei")
-    sh.add_argument("name", choices=["zv", "zvd", "zvdd", "mzv", "ei", "2hump_ei", "3hump_ei"])
-    sh.add_argument("--omega-n", type=float, required=True, metavar="W", help="natural frequency, rad/s")
+    sh = sub.add_parser("shaper", help="an input shaper: zv, zvd, zvdd, mzv, ei, 2hump_ei, 3hump_ei for a "
+                        "mode, or robust (the shortest shaper for bands of frequency error, by gradient)")
+    sh.add_argument("name", choices=["zv", "zvd", "zvdd", "mzv", "ei", "2hump_ei", "3hump_ei", "robust"])
+    sh.add_argument("--omega-n", type=float, metavar="W", help="natural frequency, rad/s (named shapers)")
+    sh.add_argument("--mode", action="append", default=[], metavar="W,Z",
+                    help="robust: a mode, ω_n rad/s and ζ (repeatable, one --band each)")
+    sh.add_argument("--band", action="append", default=[], metavar="LOW:HIGH",
+                    help="robust: the band of ω/ω_n of the matching --mode where V ≤ vtol")
+    sh.add_argument("--starts", type=int, default=64, metavar="N", help="robust: random starts (default 64)")
+    sh.add_argument("--seed", type=int, default=0, metavar="S", help="robust: seed of the starts")
     sh.add_argument("--zeta", type=float, default=0.0, metavar="Z", help="damping ratio in [0, 1)")
     sh.add_argument("--vtol", type=float, default=0.05, metavar="V", help="vibration limit (default 0.05)")
     sh.add_argument("--json", metavar="FILE")

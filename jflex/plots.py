@@ -152,7 +152,8 @@ def sweep_figure(cfg, setup, varies, values, metrics, summary, args, path) -> No
         ax = axes.ravel()[5]
         ax.plot(t, np.asarray(tr.q)[:, 0], label="x")
         ax.plot(t, np.asarray(tr.u) / 10.0, label="u / 10 N")
-        ax.set(xlabel="t (s)", title=", ".join(f"{k}={v:.4g}" for k, v in worst["params"].items())[:80])
+        ax.set_xlabel("t (s)")
+        ax.set_title("\n".join(f"{k} = {v:.4g}" for k, v in worst["params"].items()), fontsize=7)
         ax.legend(fontsize=8)
         for a in axes.ravel()[len(names):4]:
             a.axis("off")

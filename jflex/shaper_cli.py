@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import jax.numpy as jnp
 import numpy as np
 
 from ._robust_shapers import ei, insensitivity_band, mzv, three_hump_ei, two_hump_ei, validate_vtol
@@ -22,7 +23,64 @@ def named_shaper(name: str, omega_n: float, zeta: float, vtol: float = 0.05):
     return f(omega_n, zeta, vtol) if name in _NEEDS_VTOL else f(omega_n, zeta)
 
 
+def _pair(text: str, sep: str, what: str) -> tuple[float, float]:
+    parts = text.split(sep)
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ValueError(f"{what} '{text}' is malformed: expected two numbers separated by '{sep}'") from None
+
+
+def robust(args) -> int:
+    from tuning._shaper_design import shortest_shaper
+
+    from ._robust_shapers import ei as ei_shaper
+    from ._shaping import convolve
+
+    modes = [_pair(m, ",", "--mode") for m in args.mode]
+    bands = [_pair(b, ":", "--band") for b in args.band]
+    if args.starts < 1:
+        raise ValueError(f"--starts {args.starts} is invalid: expected a positive integer")
+    res = shortest_shaper(modes, bands, args.vtol, starts=args.starts, seed=args.seed)
+    s = res.shaper
+    A, t = np.asarray(s.amplitudes), np.asarray(s.times)
+    zvd_conv = convolve(*[zvd(w, z) for w, z in res.modes])
+    print(f"robust shaper for {len(res.modes)} mode(s), V ≤ {res.vtol:g} over "
+          + "; ".join(f"ω/ω_n ∈ [{lo:g}, {hi:g}] of ω_n = {w:g} rad/s (ζ = {z:g})"
+                      for (w, z), (lo, hi) in zip(res.modes, res.bands)))
+    for i, (a, ti) in enumerate(zip(A, t)):
+        print(f"  A{i + 1} = {a:.6f} at t = {ti:.6f} s")
+    Td = [2 * np.pi / (w * np.sqrt(1 - z**2)) for w, z in res.modes]
+    print(f"  duration {res.duration:.6g} s ({res.duration / Td[0]:.4f} damped periods of the first mode); "
+          f"max V in the bands (dense check) {res.max_vibration_in_band:.4g}; "
+          f"ZVD{'s convolved' if len(res.modes) > 1 else ''}: {float(jnp.max(zvd_conv.times)):.6g} s")
+    out = {"name": "robust", "modes": [list(m) for m in res.modes], "bands": [list(b) for b in res.bands],
+           "vtol": res.vtol, "amplitudes": A.tolist(), "times": t.tolist(), "duration": res.duration,
+           "duration_periods": [res.duration / T for T in Td],
+           "max_vibration_in_band": res.max_vibration_in_band,
+           "zvd_duration": float(jnp.max(zvd_conv.times))}
+    if args.plot:
+        from .plots import sensitivity_figure
+
+        w, z = res.modes[0]
+        others = {"zvd": zvd(w, z), "ei": ei_shaper(w, z, res.vtol)} if len(res.modes) == 1 else {"zvd ⊗ zvd": zvd_conv}
+        sensitivity_figure({"robust": s, **others}, w, z, res.vtol, args.plot)
+        print(f"  wrote {args.plot}")
+    if args.json:
+        from .cli import write_json
+
+        write_json(args.json, out)
+        print(f"  wrote {args.json}")
+    return 0
+
+
 def shaper(args) -> int:
+    if args.name == "robust":
+        return robust(args)
+    if args.omega_n is None:
+        raise ValueError(f"shaper {args.name} needs --omega-n W (rad/s)")
     s = named_shaper(args.name, args.omega_n, args.zeta, args.vtol)
     A, t = np.asarray(s.amplitudes), np.asarray(s.times)
     lo, hi = insensitivity_band(s, args.omega_n, args.zeta, args.vtol)
