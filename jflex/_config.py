@@ -191,8 +191,8 @@ def weight_matrix(value, n: int, where: str, definite: bool) -> np.ndarray:
         raise ValueError(f"{where} = {value!r} is invalid: expected a diagonal list or an {n}x{n} matrix")
     if arr.ndim == 1:
         if arr.size != n:
-            raise ValueError(f"{where} has {arr.size} diagonal entries, expected {n} (one per state)"
-                             if n > 1 else f"{where} has {arr.size} entries, expected 1")
+            raise ValueError(f"{where} has {arr.size} diagonal entries, expected {n} (one per state; "
+                             f"or {where} = \"auto\")" if n > 1 else f"{where} has {arr.size} entries, expected 1")
         arr = np.diag(arr)
     if arr.shape != (n, n):
         raise ValueError(f"{where} has shape {arr.shape}, expected ({n}, {n}) or a diagonal of {n}")
@@ -209,10 +209,41 @@ def weight_matrix(value, n: int, where: str, definite: bool) -> np.ndarray:
     return arr
 
 
+AUTO = "auto"
+
+
+def auto_Q(n_states: int) -> np.ndarray:
+    """``lqr.Q = "auto"``: the paper's weights on the cart position (5000), the first link
+    angle (500) and the cart velocity (20), zero elsewhere — for a pole of any number of links
+    (for two links it is the paper's Q)."""
+    N = n_states // 2 - 1
+    q = np.zeros(n_states)
+    q[0], q[1], q[N + 1] = 5000.0, 500.0, 20.0
+    return np.diag(q)
+
+
+def auto_poles(n_unmeasured: int) -> np.ndarray:
+    """``observer.poles = "auto"``: -20 and the pairs -(20 + 6k) ± (40 + 25k)i, k = 0 … N−1,
+    for the 2N+1 unmeasured states of an N-link pole (the rule of benchmarks/scaling.py; for
+    two links -20, -20 ± 40i, -26 ± 65i, close to the paper's -20, -22 ± 60i, -60 ± 69i)."""
+    N = (n_unmeasured - 1) // 2
+    pairs = [complex(-(20 + 6 * k), s * (40 + 25 * k)) for k in range(N) for s in (1, -1)]
+    return np.asarray([-20.0 + 0j] + pairs)
+
+
+def lqr_Q(cfg: dict, n_states: int) -> np.ndarray:
+    """Q of a config: a number, a diagonal, a full matrix, or ``"auto"`` (`auto_Q`)."""
+    if cfg["lqr"]["Q"] == AUTO:
+        return auto_Q(n_states)
+    return weight_matrix(cfg["lqr"]["Q"], n_states, "lqr.Q", definite=False)
+
+
 def observer_poles(cfg: dict, n_unmeasured: int) -> np.ndarray:
     from ._place import validate_poles
 
     raw = cfg["observer"]["poles"]
+    if raw == AUTO:
+        return validate_poles(auto_poles(n_unmeasured), n_unmeasured, "observer.poles")
     if not isinstance(raw, list):
         raise ValueError(f"observer.poles = {raw!r} is invalid: expected a list like [\"-20\", \"-22+60j\"]")
     vals = []
@@ -228,7 +259,7 @@ def validate_config(cfg: dict) -> None:
     """Check every section that can be checked without designing anything."""
     plant = plant_from_config(cfg)
     n = 2 * plant.n_dof
-    weight_matrix(cfg["lqr"]["Q"], n, "lqr.Q", definite=False)
+    lqr_Q(cfg, n)
     weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)
     observer_poles(cfg, n - 1)
     sim = cfg["simulation"]

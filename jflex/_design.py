@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._config import observer_poles, plant_from_config, weight_matrix
+from ._config import lqr_Q, observer_poles, plant_from_config, weight_matrix
 from ._linear import LinearModel, linearize, oscillatory_modes
 from ._lqr import lqr_gain
 from ._observer import Observer, reduced_order_observer
@@ -69,7 +69,7 @@ def design_from_config(cfg: dict) -> tuple[Plant, LinearModel, Design]:
     """Validate a resolved config and design on its plant: ``(plant, model, design)``."""
     plant = plant_from_config(cfg)
     n = 2 * plant.n_dof
-    Q = weight_matrix(cfg["lqr"]["Q"], n, "lqr.Q", definite=False)
+    Q = lqr_Q(cfg, n)
     R = weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)
     poles = observer_poles(cfg, n - 1)
     model = _linearize_jit(plant)

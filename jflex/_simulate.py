@@ -96,8 +96,12 @@ def closed_loop_linear(plant: Plant, design: Design, observer: bool):
     K, obs = design.K, design.observer
     e1 = jnp.zeros(nx).at[0].set(1.0)
     observer = jnp.asarray(observer)
-    u_x = jnp.where(observer, -(K[0] + K[1:] @ obs.L) * e1, -K)
-    u_w = jnp.where(observer, -K[1:], jnp.zeros(nx - 1))
+    u_x_obs = -(K[0] + K[1:] @ obs.L) * e1
+    if K.shape[0] != nx:   # a controller designed on another model: it sees the plant through y only
+        u_x, u_w = u_x_obs, -K[1:]
+    else:
+        u_x = jnp.where(observer, u_x_obs, -K)
+        u_w = jnp.where(observer, -K[1:], jnp.zeros(nx - 1))
     top = jnp.concatenate([A + jnp.outer(B, u_x), jnp.outer(B, u_w)], axis=1)
     bot = jnp.concatenate([jnp.outer(obs.G, e1) + jnp.outer(obs.H, u_x), obs.F + jnp.outer(obs.H, u_w)], axis=1)
     return jnp.concatenate([top, bot], axis=0), jnp.concatenate([B, obs.H]), u_x, u_w
@@ -132,8 +136,16 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     traced boolean, so both kinds of feedback share one compilation;
     ``save_every`` — keep every k-th state in a `Trajectory` (0: metrics only).
 
+    The design may come from a different model than ``plant`` (say a two-link design on a
+    twenty-link pole): the hybrid controller sees the plant only through the measured cart
+    position, so it then always runs with its observer, and ``x_hat`` in the `Trajectory` is
+    the design model's estimate.
+
     **Returns:** ``(Metrics, Trajectory | None)``. Pure: ``jit``, ``vmap`` and ``grad`` apply.
     """
+    if design.K.shape[0] != 2 * plant.n_dof and isinstance(observer, bool) and not observer:
+        raise ValueError(f"full-state feedback needs a design of the plant's own size: the gain has "
+                         f"{design.K.shape[0]} entries, the plant {2 * plant.n_dof} states (use the observer)")
     n_steps = int(round(t_final / dt))
     # Steps run in blocks: the saved samples are taken at block ends, and reverse mode keeps
     # only the carry at each block boundary (jax.checkpoint), recomputing inside a block.
@@ -174,16 +186,20 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         if is_step:
             return us
         r, dr, ddr = command(reference, (k + frac) * h)
-        q_n = jnp.zeros(n).at[0].set(r)
-        dq_n = jnp.zeros(n).at[0].set(dr)
-        ddq_n = jnp.zeros(n).at[0].set(ddr)
+        nd = design.plant.n_dof      # the feedforward inverts the design model
+        q_n = jnp.zeros(nd).at[0].set(r)
+        dq_n = jnp.zeros(nd).at[0].set(dr)
+        ddq_n = jnp.zeros(nd).at[0].set(ddr)
         u_ff = inverse_dynamics(design.plant, q_n, dq_n, ddq_n)[0]
-        return options.feedforward * u_ff + K[0] * r + K[n] * dr
+        return options.feedforward * u_ff + K[0] * r + K[nd] * dr
+
+    mismatched = K.shape[0] != nx
 
     def estimate(z, nu):
         x, w = z[:nx], z[nx:]
         y = x[0] + nu
-        x_hat = jnp.where(observer, jnp.concatenate([y[None], obs.L * y + w]), x.at[0].set(y))
+        from_observer = jnp.concatenate([y[None], obs.L * y + w])
+        x_hat = from_observer if mismatched else jnp.where(observer, from_observer, x.at[0].set(y))
         return y, x_hat
 
     def f_true(z, u_ref, nu):
@@ -298,7 +314,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         return carry, (k * h, z, u, r)
 
     x0 = jnp.zeros(nx).at[1:n].set(options.initial_angles)
-    z0 = jnp.concatenate([x0, jnp.zeros(nx - 1)])
+    z0 = jnp.concatenate([x0, jnp.zeros(K.shape[0] - 1)])
     key = options.noise_key
     nus = options.noise_std * jax.random.normal(key, (n_steps,))
     N1, f0, u0 = remainder(z0, 0, 0.0, nus[0])

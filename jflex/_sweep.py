@@ -23,7 +23,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._closed_loop import case_inputs, options_from_config, padded
-from ._config import observer_poles, weight_matrix
+from ._config import lqr_Q, observer_poles, weight_matrix
 from ._design import design, design_from_config, traced_mode_shaper
 from ._plant import Plant
 from ._reference import step_reference
@@ -195,7 +195,7 @@ def setup(cfg: dict, varies: list[Vary], case: str, *, redesign: bool = False, c
     opts = options_from_config(cfg, plant.n_links)
     t_final, dt = float(sim["t_final"]), float(sim["dt"])
     n = 2 * plant.n_dof
-    Q = jnp.asarray(weight_matrix(cfg["lqr"]["Q"], n, "lqr.Q", definite=False))
+    Q = jnp.asarray(lqr_Q(cfg, n))
     R = jnp.asarray(weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True))
     poles = jnp.asarray(observer_poles(cfg, n - 1))
     if redesign and n_modes is None:
@@ -339,7 +339,7 @@ def trajectory(cfg: dict, varies: list[Vary], row, case: str, redesign: bool = F
         from ._closed_loop import CASES
 
         n = 2 * plant.n_dof
-        d = design(p, weight_matrix(cfg["lqr"]["Q"], n, "lqr.Q", definite=False),
+        d = design(p, lqr_Q(cfg, n),
                    weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True), observer_poles(cfg, n - 1))
         if CASES[case]:
             ref = step_reference(traced_mode_shaper(d, CASES[case]), sim["move"])

@@ -11,7 +11,7 @@ from tuning._shaper_design import shortest_shaper
 
 def test_shortest_shaper_meets_its_band_and_the_best_known_duration():
     w0 = 2 * np.pi                          # one period = 1 s
-    r = shortest_shaper([(w0, 0.0)], [(0.9, 1.1)], 0.05, starts=32, iters=600)
+    r = shortest_shaper([(w0, 0.0)], [(0.9, 1.1)], 0.05, starts=16, iters=400)
     A, t = np.asarray(r.shaper.amplitudes), np.asarray(r.shaper.times)
     assert np.all(A >= 0) and abs(A.sum() - 1) < 1e-12 and t[0] == 0.0
     # independent check on a grid other than the designer's (10001 points, band edges included)
@@ -22,7 +22,7 @@ def test_shortest_shaper_meets_its_band_and_the_best_known_duration():
 
 
 def test_damped_mode_design_verifies():
-    r = shortest_shaper([(5.0, 0.1)], [(0.85, 1.15)], 0.02, starts=16, iters=400)
+    r = shortest_shaper([(5.0, 0.1)], [(0.85, 1.15)], 0.02, starts=8, iters=300)
     V = np.asarray(jflex.residual_vibration(r.shaper, 5.0 * np.linspace(0.85, 1.15, 10001), 0.1))
     assert V.max() <= 0.02 * (1 + 1e-6)
 

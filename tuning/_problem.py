@@ -11,7 +11,7 @@ import numpy as np
 
 import jflex
 from jflex._closed_loop import CASES, options_from_config
-from jflex._config import observer_poles, weight_matrix
+from jflex._config import lqr_Q, observer_poles, weight_matrix
 from jflex._simulate import rollout
 
 from ._chain import design_chain, initial_params
@@ -33,7 +33,7 @@ class Problem(NamedTuple):
 
 
 def diagonal_weights(cfg: dict, n: int) -> tuple[np.ndarray, float]:
-    Q = weight_matrix(cfg["lqr"]["Q"], n, "lqr.Q", definite=False)
+    Q = lqr_Q(cfg, n)
     if not np.allclose(Q, np.diag(np.diag(Q)), rtol=0, atol=0):
         raise ValueError("lqr.Q is a full matrix: tuning works on a diagonal Q (give lqr.Q as a list)")
     return np.diag(Q).copy(), float(weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)[0, 0])

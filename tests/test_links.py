@@ -1,0 +1,48 @@
+"""The pipeline for N links (issue 8): automatic weights, design, rollout and sweep on beams."""
+
+import numpy as np
+import pytest
+
+import jflex
+from jflex import _sweep
+from jflex._closed_loop import run_case
+from jflex._config import auto_poles, auto_Q
+
+
+def beam(n, t_final=1.6):
+    return jflex.resolve_config(sets=[f"plant.beam={{length = 2.0, EI = 10.0, rho_A = 0.05, n_links = {n}}}",
+                                      'lqr.Q="auto"', 'observer.poles="auto"', f"simulation.t_final={t_final}"])
+
+
+def test_auto_weights_for_two_links_are_the_papers_Q():
+    np.testing.assert_array_equal(np.diag(auto_Q(6)), jflex.DEFAULTS["lqr"]["Q"])
+    p = auto_poles(41)                                  # 20 links: 2N+1 unmeasured states
+    assert p.size == 41 and np.all(p.real < 0)
+    np.testing.assert_allclose(np.sort_complex(p), np.sort_complex(np.conj(p)))
+
+
+def test_five_link_beam_pipeline_runs_with_metrics_for_every_link():
+    cfg = beam(5)
+    plant, model, d = jflex.design_from_config(cfg)
+    assert plant.n_links == 5 and d.K.shape == (12,)
+    wn, zeta = jflex.closed_loop_modes(model, d)
+    assert np.all(np.linalg.eigvals(np.asarray(model.A - model.B @ d.K[None, :])).real < 0)
+    m, _ = run_case(plant, model, d, cfg, "two_mode")
+    cells = jflex.table4(m)
+    assert [k for k in cells if k.startswith("theta")] == [f"theta{i}_max_deg" for i in range(1, 6)]
+    assert [k for k in cells if k.startswith("dtheta")] == [f"dtheta{i}_max" for i in range(1, 6)]
+    assert not bool(m.diverged) and all(np.isfinite(v) for v in cells.values())
+    assert 0.5 < cells["x_max"] < 1.1                     # the cart is on its way to 1 m
+
+
+def test_three_link_sweep_equals_individual_rollouts():
+    cfg = beam(3)
+    plant, model, d = jflex.design_from_config(cfg)
+    varies = _sweep.parse_varies(["plant.joint_stiffness[2]=-20%:+20%"], plant)
+    vals = np.array([[float(plant.joint_stiffness[2]) * 0.8], [float(plant.joint_stiffness[2]) * 1.2]])
+    metrics, _ = _sweep.run(_sweep.setup(cfg, varies, "two_mode", chunk=2), vals, progress=False)
+    for i, k in enumerate(vals[:, 0]):
+        p = plant._replace(joint_stiffness=plant.joint_stiffness.at[2].set(k))
+        ref = jflex.table4(run_case(p, model, d, cfg, "two_mode")[0])
+        for key, v in ref.items():
+            assert metrics[key][i] == pytest.approx(v, rel=1e-10, abs=1e-13)
