@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jflex
+from jflex._beam import beam_plant
 from jflex._closed_loop import case_inputs, options_from_config, padded
 from jflex._linear import oscillatory_modes
 
@@ -28,9 +29,7 @@ EI, RHO_A, LENGTH, K_BASE = 500.0, 0.05, 2.0, 5.0
 
 
 def pole(n_links: int) -> jflex.Plant:
-    l = LENGTH / n_links
-    return jflex.make_plant(1.0, [RHO_A * l] * n_links, [l] * n_links,
-                            [K_BASE] + [EI / l] * (n_links - 1), 9.8)
+    return beam_plant(LENGTH, EI, RHO_A, n_links, cart_mass=1.0, gravity=9.8, base_stiffness=K_BASE)
 
 
 def main():

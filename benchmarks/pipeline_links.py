@@ -16,8 +16,6 @@ import platform
 import time
 
 import jax
-import jax.numpy as jnp
-import numpy as np
 
 import jflex
 from jflex import _sweep

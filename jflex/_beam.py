@@ -9,6 +9,11 @@ curvature is ``κ ≈ Δθ/l``, so the energy ``½ EI κ² l`` of that stretch o
 the clamp to the first midpoint, ``l/2``, so ``k_1 = EI/(l/2) = 2EI/l``. With these, the
 cart-held, gravity-free frequencies converge to the clamped–free beam's
 ``(β_i L)² √(EI/(ρA L⁴))`` as N grows (measured order in the README and tests).
+
+**A compliant base.** ``base_stiffness`` (optional) replaces the clamp spring by a joint of that
+stiffness — a pole on a soft mount. The paper's pole is such a pole: ``base_stiffness = 5``,
+``EI = 500``, ``rho_A = 0.05``, ``length = 2`` lumped into two links is exactly its model
+(masses 0.05 kg, lengths 1 m, springs 5 and 500).
 """
 
 from __future__ import annotations
@@ -20,11 +25,13 @@ from ._linear import linearize
 from ._plant import Plant, make_plant
 
 BEAM_KEYS = ("length", "EI", "rho_A", "n_links")
+BEAM_OPTIONAL = ("base_stiffness",)
 CLAMPED_FREE_BETA_L = (1.875104068711961, 4.694091132974175, 7.854757438237613)
 
 
-def beam_plant(length, EI, rho_A, n_links, cart_mass=1.0, gravity=9.8) -> Plant:
-    """The N-link plant of a uniform beam (see the module docstring for the lumping rule)."""
+def beam_plant(length, EI, rho_A, n_links, cart_mass=1.0, gravity=9.8, base_stiffness=None) -> Plant:
+    """The N-link plant of a uniform beam (see the module docstring for the lumping rule);
+    ``base_stiffness`` (N·m/rad) replaces the clamp spring ``2EI/l`` by a compliant mount."""
     for name, v in (("length", length), ("EI", EI), ("rho_A", rho_A)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
             raise ValueError(f"plant.beam.{name} = {v!r} is invalid: it must be a positive number")
@@ -33,6 +40,11 @@ def beam_plant(length, EI, rho_A, n_links, cart_mass=1.0, gravity=9.8) -> Plant:
     l = float(length) / n_links
     k = np.full(n_links, float(EI) / l)
     k[0] = 2.0 * float(EI) / l
+    if base_stiffness is not None:
+        if isinstance(base_stiffness, bool) or not isinstance(base_stiffness, (int, float)) \
+                or not np.isfinite(base_stiffness) or base_stiffness <= 0:
+            raise ValueError(f"plant.beam.base_stiffness = {base_stiffness!r} is invalid: it must be a positive number")
+        k[0] = float(base_stiffness)
     return make_plant(cart_mass, np.full(n_links, float(rho_A) * l), np.full(n_links, l), k, gravity)
 
 

@@ -88,13 +88,14 @@ def _merge(base: dict, new: dict, path: str = "") -> dict:
 
 def _beam_table(val) -> dict:
     """``[plant.beam]``: a uniform beam given by length, EI, rho_A and n_links (see `jflex._beam`)."""
-    from ._beam import BEAM_KEYS
+    from ._beam import BEAM_KEYS, BEAM_OPTIONAL
 
     if not isinstance(val, dict):
         raise ValueError(f"config key 'plant.beam' must be a table with {', '.join(BEAM_KEYS)}, got {val!r}")
-    unknown = sorted(set(val) - set(BEAM_KEYS))
+    unknown = sorted(set(val) - set(BEAM_KEYS) - set(BEAM_OPTIONAL))
     if unknown:
-        raise ValueError(f"unknown config key 'plant.beam.{unknown[0]}' (known keys here: {', '.join(BEAM_KEYS)})")
+        raise ValueError(f"unknown config key 'plant.beam.{unknown[0]}' (known keys here: "
+                         f"{', '.join(BEAM_KEYS + BEAM_OPTIONAL)})")
     missing = [k for k in BEAM_KEYS if k not in val]
     if missing:
         raise ValueError(f"plant.beam needs {', '.join(missing)} (a beam is given by {', '.join(BEAM_KEYS)})")

@@ -9,7 +9,6 @@ matrix (``custom_vjp``) instead of unrolling the iterations.
 
 from __future__ import annotations
 
-import functools
 
 import jax
 import jax.numpy as jnp

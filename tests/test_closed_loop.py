@@ -7,7 +7,7 @@ import pytest
 
 import jflex
 from jflex._closed_loop import case_inputs, options_from_config
-from jflex._reference import min_jerk_reference, step_reference
+from jflex._reference import min_jerk_reference
 from jflex._scipy_reference import reference_rollout
 from jflex._simulate import default_options, rollout, rollout_jit
 

@@ -46,3 +46,39 @@ def test_three_link_sweep_equals_individual_rollouts():
         ref = jflex.table4(run_case(p, model, d, cfg, "two_mode")[0])
         for key, v in ref.items():
             assert metrics[key][i] == pytest.approx(v, rel=1e-10, abs=1e-13)
+
+
+PAPER_POLE = "plant.beam={length = 2.0, EI = 500.0, rho_A = 0.05, n_links = %d, base_stiffness = 5.0}"
+
+
+def test_paper_pole_as_a_two_link_beam_is_the_papers_model(paper):
+    cfg0, plant0, model0, d0 = paper
+    cfg = jflex.resolve_config(sets=[PAPER_POLE % 2])
+    plant, model, d = jflex.design_from_config(cfg)
+    for a, b in zip(plant, plant0):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-15)
+    np.testing.assert_allclose(d.K, d0.K, rtol=1e-12)
+    np.testing.assert_allclose(d.observer.L, d0.observer.L, rtol=1e-12)
+    short = [PAPER_POLE % 2, "simulation.t_final=1.6"]
+    m = jflex.table4(run_case(plant, model, d, jflex.resolve_config(sets=short), "two_mode")[0])
+    m0 = jflex.table4(run_case(plant0, model0, d0, jflex.resolve_config(sets=["simulation.t_final=1.6"]), "two_mode")[0])
+    assert m == pytest.approx(m0, rel=1e-12)
+
+
+def test_paper_controller_runs_on_a_four_link_pole(paper):
+    cfg0, _, model0, d0 = paper
+    cfg = jflex.resolve_config(sets=[PAPER_POLE % 4, "simulation.t_final=1.6"], validate="plant")
+    plant4 = jflex.plant_from_config(cfg)
+    from jflex._closed_loop import case_inputs, options_from_config, padded
+    import jax.numpy as jnp
+
+    ref, _ = case_inputs(model0, d0, cfg0, "two_mode")
+    m, _ = jflex.rollout_jit(plant4, d0, padded(ref, 27), options_from_config(cfg, 4), t_final=1.6, dt=1e-3,
+                             observer=jnp.asarray(True))
+    cells = jflex.table4(m)
+    assert not bool(m.diverged) and "theta4_max_deg" in cells
+    # the two-link model is a good model of this pole at the move's time scale (README study)
+    m2 = jflex.table4(run_case(*paper[1:], jflex.resolve_config(sets=["simulation.t_final=1.6"]), "two_mode")[0])
+    assert cells["theta1_max_deg"] == pytest.approx(m2["theta1_max_deg"], rel=0.05)
+    with pytest.raises(ValueError, match="full-state feedback"):
+        jflex.rollout(plant4, d0, padded(ref, 27), options_from_config(cfg, 4), t_final=1.6, dt=1e-3, observer=False)

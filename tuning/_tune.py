@@ -14,7 +14,7 @@ import numpy as np
 import optax
 
 import jflex
-from jflex._closed_loop import CASES, case_inputs, options_from_config, padded, run_case
+from jflex._closed_loop import case_inputs, options_from_config, padded, run_case
 from jflex._config import resolve_config
 from jflex._simulate import rollout_jit
 

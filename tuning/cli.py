@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 
-import jflex
 from jflex._config import resolve_config, to_toml
 from jflex.reproduce import design_report
 
