@@ -16,6 +16,7 @@ import platform
 import time
 
 import jax
+import numpy as np
 
 import jflex
 from jflex import _sweep
@@ -50,8 +51,10 @@ def one(n_links: int, batch: int, t_final: float) -> dict:
     s = _sweep.setup(cfg, varies, "two_mode", chunk=batch)
     vals = _sweep.draw(varies, samples=batch, seed=0)
     first, again = timed(s.run_chunk, vals)
+    out = s.run_chunk(vals)
     row.update(sweep_chunk_first_s=first, sweep_chunk_s=again, batch=batch, t_final=t_final,
-               sim_s_per_s=batch * t_final / again)
+               sim_s_per_s=batch * t_final / again, diverged=int(np.sum(np.asarray(out["diverged"]))),
+               observer_gain_max=float(np.max(np.abs(np.asarray(d.observer.L)))))
     problem = make_problem(cfg)
     vg = jax.jit(jax.value_and_grad(lambda p: make_loss(problem)(p)[0]))
     first, again = timed(vg, start_params(problem))

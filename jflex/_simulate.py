@@ -29,7 +29,9 @@ from ._design import Design
 from ._linalg import expm_balanced
 from ._linear import linearize
 from ._metrics import Metrics, hermite_absmax, kinked_hermite_absmax
-from ._plant import Plant, dynamics_constants, forward_dynamics_scalar, inverse_dynamics
+from ._plant import Plant, dynamics_constants, forward_dynamics, forward_dynamics_scalar, inverse_dynamics
+
+SCALAR_DYNAMICS_MAX_LINKS = 5
 from ._reference import STEP, Reference, command
 
 
@@ -158,6 +160,9 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     K, obs = design.K, design.observer
     Lcl, b, _, _ = closed_loop_linear(plant, design, observer)
     consts = dynamics_constants(plant)
+    # the unrolled scalar form is fastest for short poles, but its program grows as N² (and
+    # its gradient faster): beyond SCALAR_DYNAMICS_MAX_LINKS the matrix form keeps compiles short
+    scalar_dynamics = plant.n_links <= SCALAR_DYNAMICS_MAX_LINKS
     E, g_full = _gamma_b(Lcl, b, h)
     E2, g_half = _gamma_b(Lcl, b, h / 2)
 
@@ -207,7 +212,10 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         y, x_hat = estimate(z, nu)
         u = u_ref - K @ x_hat
         u = jnp.where(options.saturation > 0, jnp.clip(u, -options.saturation, options.saturation), u)
-        ddq = forward_dynamics_scalar(consts, x[:n], x[n:], u)
+        if scalar_dynamics:
+            ddq = forward_dynamics_scalar(consts, x[:n], x[n:], u)
+        else:
+            ddq = forward_dynamics(plant, x[:n], x[n:], u)
         dw = obs.F @ w + obs.G * y + obs.H * u
         return jnp.concatenate([x[n:], ddq, dw]), u
 
