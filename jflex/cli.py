@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -106,12 +105,9 @@ def main(argv=None) -> int:
 
 def write_json(path, obj) -> None:
     """Write JSON atomically (a temporary file renamed into place)."""
-    path = Path(path)
-    if path.parent and not path.parent.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, default=_default))
-    tmp.replace(path)
+    from ._atomic import write_text_atomic
+
+    write_text_atomic(path, json.dumps(obj, indent=2, default=_default))
 
 
 def _default(o):

@@ -4,11 +4,12 @@ history, in one ``.npz`` written to a temporary file and renamed into place."""
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import jax
 import numpy as np
+
+from jflex._atomic import atomic_file
 
 FILE = "state.npz"
 
@@ -17,18 +18,13 @@ def save(directory, step: int, state, history: dict, fingerprint: str) -> Path:
     """Write ``(params, opt_state)`` leaves, ``history`` (name → list) and a fingerprint of the
     problem (so that `load` refuses a checkpoint of a different run)."""
     d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
     leaves = jax.tree_util.tree_leaves(state)
     arrays = {f"leaf_{i}": np.asarray(v) for i, v in enumerate(leaves)}
     arrays.update({f"history_{k}": np.asarray(v, dtype=float) for k, v in history.items()})
     meta = json.dumps({"step": step, "fingerprint": fingerprint, "n_leaves": len(leaves),
                        "history": list(history)})
-    tmp = d / (FILE + ".tmp")
-    with open(tmp, "wb") as fh:
+    with atomic_file(d / FILE) as fh:
         np.savez(fh, meta=np.asarray(meta), **arrays)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, d / FILE)
     return d / FILE
 
 

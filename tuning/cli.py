@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jflex._atomic import write_text_atomic
 from jflex._config import resolve_config, to_toml
 from jflex.reproduce import design_report
 
@@ -62,9 +63,7 @@ def tune(args) -> int:
     }
     if args.write_config:
         path = Path(args.write_config)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(to_toml(res.config))
-        tmp.replace(path)
+        write_text_atomic(path, to_toml(res.config))
         print(f"wrote {path} (replay: jflex reproduce --config {path})")
     if args.json:
         from jflex.cli import write_json
