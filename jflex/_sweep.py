@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
 import time
 from pathlib import Path
@@ -22,8 +21,9 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._closed_loop import case_inputs, options_from_config, padded
-from ._config import lqr_Q, observer_poles, weight_matrix
+from ._atomic import atomic_file
+from ._closed_loop import CASES, case_inputs, options_from_config, padded
+from ._config import observer_poles
 from ._design import design, design_from_config, traced_mode_shaper
 from ._plant import Plant
 from ._reference import step_reference
@@ -179,25 +179,33 @@ class SweepSetup(NamedTuple):
     fingerprint: str
 
 
+def _case_reference(cfg: dict, model, d, case: str):
+    """``(reference padded to ≥ 27 impulses, observer, n_modes)`` of a named case or a shaper
+    file (``n_modes`` None: the shaper does not follow the design)."""
+    if case.endswith(".json"):
+        ref, observer, n_modes = step_reference(shaper_from_file(case), cfg["simulation"]["move"]), True, None
+    else:
+        (ref, observer), n_modes = case_inputs(model, d, cfg, case), CASES[case]
+    return padded(ref, max(27, ref.shaper.amplitudes.shape[0])), observer, n_modes
+
+
+def _redesigned(p: Plant, nominal, poles, ref, n_modes: int, move: float):
+    """``(design, reference)`` for plant ``p``: the nominal Q, R and observer poles, and the
+    ZVD shapers on ``p``'s own closed-loop modes (traceable: vmapped over a chunk)."""
+    dp = design(p, nominal.Q, nominal.R, poles)
+    if n_modes == 0:
+        return dp, ref
+    return dp, padded(step_reference(traced_mode_shaper(dp, n_modes), move), ref.shaper.amplitudes.shape[0])
+
+
 def setup(cfg: dict, varies: list[Vary], case: str, *, redesign: bool = False, chunk: int = 1024) -> SweepSetup:
     """Design on the nominal config and compile-ready chunk function (sharded over devices)."""
     plant, model, d = design_from_config(cfg)
     sim = cfg["simulation"]
-    if case.endswith(".json"):
-        ref, observer = step_reference(shaper_from_file(case), sim["move"]), True
-        n_modes = None
-    else:
-        ref, observer = case_inputs(model, d, cfg, case)
-        from ._closed_loop import CASES
-
-        n_modes = CASES[case]
-    ref = padded(ref, max(27, ref.shaper.amplitudes.shape[0]))
+    ref, observer, n_modes = _case_reference(cfg, model, d, case)
     opts = options_from_config(cfg, plant.n_links)
     t_final, dt = float(sim["t_final"]), float(sim["dt"])
-    n = 2 * plant.n_dof
-    Q = jnp.asarray(lqr_Q(cfg, n))
-    R = jnp.asarray(weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True))
-    poles = jnp.asarray(observer_poles(cfg, n - 1))
+    poles = jnp.asarray(observer_poles(cfg, 2 * plant.n_dof - 1))
     if redesign and n_modes is None:
         raise ValueError("--redesign needs a named case (the shaper follows each plant's modes), not a shaper file")
     n_dev = jax.device_count()
@@ -206,11 +214,7 @@ def setup(cfg: dict, varies: list[Vary], case: str, *, redesign: bool = False, c
     batch = NamedSharding(mesh, PartitionSpec("batch"))
 
     def one(p):
-        if not redesign:
-            return rollout(p, d, ref, opts, t_final=t_final, dt=dt, observer=observer)[0]
-        dp = design(p, Q, R, poles)
-        rp = ref if n_modes == 0 else padded(step_reference(traced_mode_shaper(dp, n_modes), sim["move"]),
-                                             ref.shaper.amplitudes.shape[0])
+        dp, rp = _redesigned(p, d, poles, ref, n_modes, sim["move"]) if redesign else (d, ref)
         return rollout(p, dp, rp, opts, t_final=t_final, dt=dt, observer=observer)[0]
 
     @jax.jit
@@ -236,13 +240,8 @@ def _chunk_path(directory, i: int) -> Path:
 
 
 def _save_chunk(directory, i: int, values: np.ndarray, metrics: dict, fingerprint: str) -> None:
-    path = _chunk_path(directory, i)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
+    with atomic_file(_chunk_path(directory, i)) as fh:
         np.savez(fh, fingerprint=np.asarray(fingerprint), values=values, **metrics)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def _load_chunk(directory, i: int, values: np.ndarray, fingerprint: str) -> dict | None:
@@ -331,21 +330,11 @@ def trajectory(cfg: dict, varies: list[Vary], row, case: str, redesign: bool = F
     plant, model, d = design_from_config(cfg)
     p = jax.tree_util.tree_map(lambda a: a[0], plants_of(plant, varies, np.asarray(row)[None, :]))
     sim = cfg["simulation"]
-    if case.endswith(".json"):
-        ref, observer = step_reference(shaper_from_file(case), sim["move"]), True
-    else:
-        ref, observer = case_inputs(model, d, cfg, case)
+    ref, observer, n_modes = _case_reference(cfg, model, d, case)
     if redesign:
-        from ._closed_loop import CASES
-
-        n = 2 * plant.n_dof
-        d = design(p, lqr_Q(cfg, n),
-                   weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True), observer_poles(cfg, n - 1))
-        if CASES[case]:
-            ref = step_reference(traced_mode_shaper(d, CASES[case]), sim["move"])
+        d, ref = _redesigned(p, d, observer_poles(cfg, 2 * plant.n_dof - 1), ref, n_modes, sim["move"])
     steps = int(round(sim["t_final"] / sim["dt"]))
     every = max(k for k in range(1, save_every + 1) if steps % k == 0)
-    _, tr = rollout_jit(p, d, padded(ref, max(27, ref.shaper.amplitudes.shape[0])),
-                        options_from_config(cfg, plant.n_links), t_final=float(sim["t_final"]),
+    _, tr = rollout_jit(p, d, ref, options_from_config(cfg, plant.n_links), t_final=float(sim["t_final"]),
                         dt=float(sim["dt"]), observer=jnp.asarray(observer), save_every=every)
     return tr

@@ -7,6 +7,20 @@ jax.config.update("jax_numpy_rank_promotion", "raise")
 import jflex  # noqa: E402
 
 
+@pytest.fixture
+def cli_error(capsys):
+    """Run ``jflex ARGV``; assert exit status 2 and exactly one line on stderr; return it."""
+    from jflex.cli import main
+
+    def run(argv):
+        assert main(list(argv)) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1, err
+        return err[0]
+
+    return run
+
+
 @pytest.fixture(scope="session")
 def paper():
     """(cfg, plant, model, design) of the paper's defaults."""

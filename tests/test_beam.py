@@ -64,9 +64,7 @@ def test_jflex_modes_json(tmp_path):
 @pytest.mark.parametrize("item,word", [("plant.beam.EI=0.0", "EI"), ("plant.beam.rho_A=-1.0", "rho_A"),
                                        ("plant.beam.length=0", "length"), ("plant.beam.n_links=0", "n_links"),
                                        ("plant.beam.colour=1", "unknown config key")])
-def test_bad_beam_is_refused_in_one_line(tmp_path, capsys, item, word):
+def test_bad_beam_is_refused_in_one_line(tmp_path, cli_error, item, word):
     cfg = tmp_path / "beam.toml"
     cfg.write_text(f"[plant.beam]\nlength = {L}\nEI = {EI}\nrho_A = {RHO_A}\nn_links = 4\n")
-    assert main(["modes", "--config", str(cfg), "--set", item]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and word in err[0]
+    assert word in cli_error(["modes", "--config", str(cfg), "--set", item])

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 import jflex
-from jflex.cli import main
 from tuning._shaper_design import shortest_shaper
 
 
@@ -37,7 +36,5 @@ def test_damped_mode_design_verifies():
     (["--mode", "3,0.1", "--band", "0.9-1.1"], "malformed"),
     (["--mode", "3,0.0", "--band", "0.02:40", "--vtol", "0.001", "--starts", "4"], "infeasible"),
 ])
-def test_bad_robust_input_is_one_line(argv, expected, capsys):
-    assert main(["shaper", "robust", *argv]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "\n" not in err and expected in err, err
+def test_bad_robust_input_is_one_line(argv, expected, cli_error):
+    assert expected in cli_error(["shaper", "robust", *argv])

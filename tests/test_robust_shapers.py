@@ -82,7 +82,5 @@ def test_cli_shaper_json(tmp_path):
 @pytest.mark.parametrize("args,word", [(["--omega-n", "0"], "omega_n"), (["--omega-n", "1", "--zeta", "1.0"], "zeta"),
                                        (["--omega-n", "1", "--zeta", "-0.1"], "zeta"),
                                        (["--omega-n", "1", "--vtol", "0"], "vtol")])
-def test_cli_shaper_bad_input(capsys, args, word):
-    assert main(["shaper", "ei", *args]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and word in err[0]
+def test_cli_shaper_bad_input(cli_error, args, word):
+    assert word in cli_error(["shaper", "ei", *args])

@@ -116,10 +116,8 @@ def test_sharded_over_four_devices_equals_one():
     ("plant.cart_mass=-150%:+20%", "must stay positive"),
     ("joint_stiffness=1:2", "malformed"),
 ])
-def test_bad_sweep_input_is_one_line(vary, expected, capsys):
-    assert main(["sweep", "--vary", vary, "--samples", "4"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "\n" not in err and expected in err, err
+def test_bad_sweep_input_is_one_line(vary, expected, cli_error):
+    assert expected in cli_error(["sweep", "--vary", vary, "--samples", "4"])
 
 
 def test_cli_json_keys_and_grid(tmp_path, capsys):

@@ -110,7 +110,5 @@ def test_cli_writes_json_and_a_replayable_config(tmp_path, capsys):
     ("tuning.steps=2.5", "tuning.steps"),
     ("tuning.nonsense=1", "unknown config key 'tuning.nonsense'"),
 ])
-def test_bad_tuning_value_is_one_line(item, expected, capsys):
-    assert main(["tune", "--set", item, "--steps", "1"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "\n" not in err and expected in err, err
+def test_bad_tuning_value_is_one_line(item, expected, cli_error):
+    assert expected in cli_error(["tune", "--set", item, "--steps", "1"])

@@ -26,9 +26,7 @@ def settle_objective(m: Metrics, spec: TuningSpec):
 def aggregate(values, mode: str, temperature: float):
     """One number from the objectives of a batch: ``mean``, or ``worst`` as a soft maximum
     ``τ log Σ exp(v/τ)`` (an upper bound of the maximum within ``τ log n``; hard max at τ = 0)."""
-    if values.ndim == 0 or mode == "none":
-        return jnp.mean(values)
-    if mode == "mean":
+    if mode in ("none", "mean"):
         return jnp.mean(values)
     if temperature == 0:
         return jnp.max(values)

@@ -11,7 +11,7 @@ import numpy as np
 
 import jflex
 from jflex._closed_loop import CASES, options_from_config
-from jflex._config import lqr_Q, observer_poles, weight_matrix
+from jflex._config import observer_poles
 from jflex._simulate import rollout
 
 from ._chain import design_chain, initial_params
@@ -32,11 +32,12 @@ class Problem(NamedTuple):
     n_modes: int
 
 
-def diagonal_weights(cfg: dict, n: int) -> tuple[np.ndarray, float]:
-    Q = lqr_Q(cfg, n)
+def diagonal_weights(d: jflex.Design) -> tuple[np.ndarray, float]:
+    """The diagonal of Q and the scalar R of a design (refused if Q is a full matrix)."""
+    Q = np.asarray(d.Q)
     if not np.allclose(Q, np.diag(np.diag(Q)), rtol=0, atol=0):
         raise ValueError("lqr.Q is a full matrix: tuning works on a diagonal Q (give lqr.Q as a list)")
-    return np.diag(Q).copy(), float(weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)[0, 0])
+    return np.diag(Q).copy(), float(np.asarray(d.R)[0, 0])
 
 
 def perturbed_plants(plant: jflex.Plant, samples: int, stiffness_error: float, mass_error: float, seed: int):
@@ -56,12 +57,11 @@ def make_problem(cfg: dict, seed: int | None = None) -> Problem:
     spec = tuning_spec(cfg)
     if seed is not None:
         spec = spec._replace(seed=int(seed))
-    plant, model, _ = jflex.design_from_config(cfg)
-    n = 2 * plant.n_dof
-    q, r = diagonal_weights(cfg, n)
-    poles = observer_poles(cfg, n - 1)
+    plant, model, d = jflex.design_from_config(cfg)
+    q, r = diagonal_weights(d)
+    poles = observer_poles(cfg, 2 * plant.n_dof - 1)
     n_modes = CASES[spec.case]
-    n_osc = len(jflex.closed_loop_modes(model, jflex.design_from_config(cfg)[2])[0])
+    n_osc = len(jflex.closed_loop_modes(model, d)[0])
     if n_modes > n_osc:
         raise ValueError(f"tuning.case = {spec.case!r} shapes {n_modes} modes, but the closed loop has {n_osc}")
     rb = spec.robust

@@ -113,9 +113,9 @@ def _search(T, w, z, n_impulses: int, starts: int, iters: int, key):
 _search_jit = jax.jit(_search, static_argnames=("n_impulses", "starts", "iters"))
 
 
-def _polish(amps, times, w, z, vtol, objective: str, scale=None):
-    """SLSQP on ``x = (T, s_interior, A)``: min T (``objective="duration"``) subject to
-    ``V ≤ vtol`` on the grid. Returns ``(amps, times, ok)``."""
+def _polish(amps, times, w, z, vtol):
+    """SLSQP on ``x = (T, s_interior, A)``: min T subject to ``V ≤ vtol`` on the grid.
+    Returns ``(amps, times)``."""
     from scipy.optimize import minimize
 
     n = amps.size
@@ -145,13 +145,14 @@ def _polish(amps, times, w, z, vtol, objective: str, scale=None):
                    options={"maxiter": 500, "ftol": 1e-12})
     A, t = split(jnp.asarray(res.x))
     A = np.clip(np.asarray(A), 0.0, None)
-    return A / A.sum(), np.asarray(t), bool(res.success)
+    return A / A.sum(), np.asarray(t)
 
 
-def _dense_max(A, t, modes, bands):
+def _dense_vib(A, t, modes, bands):
+    """``(max V, V)`` on the dense grid of the bands (the verification)."""
     w, z = _grid(modes, bands, DENSE)
     V = np.asarray(_vib(jnp.asarray(A), jnp.asarray(t), jnp.asarray(w), jnp.asarray(z)))
-    return float(V.max()), w[V > 0], V
+    return float(V.max()), V
 
 
 def _tidy(A, t):
@@ -206,15 +207,15 @@ def shortest_shaper(modes, bands, vtol: float = 0.05, *, n_impulses: int | None 
     T, peaks, thetas = best
     # polish the best few starts: minimise the duration under the grid constraints, verify densely
     result = None
+    wd_all, zd_all = _grid(modes, bands, DENSE)
     for i in np.argsort(np.asarray(peaks))[:4]:
         A, t = (np.asarray(v) for v in _unpack(thetas[i], T))
         wg, zg = w.copy(), z.copy()
         for _ in range(6):
-            A, t, _ok = _polish(A, t, wg, zg, vtol * (1 - 1e-6), "duration")
-            vmax, _, Vd = _dense_max(A, t, modes, bands)
+            A, t = _polish(A, t, wg, zg, vtol * (1 - 1e-6))
+            vmax, Vd = _dense_vib(A, t, modes, bands)
             if vmax <= vtol * (1 + 1e-6):
                 break
-            wd_all, zd_all = _grid(modes, bands, DENSE)
             bad = Vd > vtol
             wg, zg = np.concatenate([wg, wd_all[bad]]), np.concatenate([zg, zd_all[bad]])
         if vmax <= vtol * (1 + 1e-6) and (result is None or t.max() < result[1].max()):
@@ -222,7 +223,7 @@ def shortest_shaper(modes, bands, vtol: float = 0.05, *, n_impulses: int | None 
     if result is None:
         raise ValueError("the robust design did not verify on the dense grid (try more --starts)")
     s = _tidy(result[0], result[1])
-    vmax = _dense_max(np.asarray(s.amplitudes), np.asarray(s.times), modes, bands)[0]
+    vmax = _dense_vib(np.asarray(s.amplitudes), np.asarray(s.times), modes, bands)[0]
     return RobustShaper(s, float(jnp.max(s.times)), vmax, modes, bands, vtol)
 
 
@@ -290,7 +291,7 @@ def widest_band(mode, duration: float, vtol: float = 0.05, *, n_impulses: int = 
         A, t = (np.asarray(v) for v in _unpack(thetas[i], duration))
         w, A, t = _polish_width(A, t, mode, duration, vtol * (1 - 1e-6), lo, grid_points)
         for _ in range(40):   # shrink until the dense grid agrees
-            vmax = _dense_max(A, t, (mode,), ((1 - w / 2, 1 + w / 2),))[0]
+            vmax = _dense_vib(A, t, (mode,), ((1 - w / 2, 1 + w / 2),))[0]
             if vmax <= vtol * (1 + 1e-6):
                 break
             w *= 0.999
@@ -301,5 +302,5 @@ def widest_band(mode, duration: float, vtol: float = 0.05, *, n_impulses: int = 
     w, A, t, _ = out
     s = _tidy(A, t)
     band = ((1 - w / 2, 1 + w / 2),)
-    vmax = _dense_max(np.asarray(s.amplitudes), np.asarray(s.times), (mode,), band)[0]
+    vmax = _dense_vib(np.asarray(s.amplitudes), np.asarray(s.times), (mode,), band)[0]
     return w, RobustShaper(s, float(jnp.max(s.times)), vmax, (mode,), band, vtol)
