@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._linalg import spd_solve
+from ._trig import sincos
 
 
 class Plant(NamedTuple):
@@ -174,9 +175,11 @@ def forward_dynamics_scalar(consts, q, dq, force):
 
     Same equations, solved in absolute angles: with ``a = (ẍ, φ̈)``,
     ``M_φ(φ) a = T⁻ᵀ(τ − K q) − h_φ − g_φ``, then ``θ̈_i = φ̈_i − φ̈_{i−1}``. ``M_φ`` is
-    factorised by an unrolled Cholesky on scalars: no small-matrix kernels, so XLA fuses the
-    whole evaluation into one loop over the batch (measured ~10× faster on CPU than the matrix
-    form under ``vmap``). Tests check it against `forward_dynamics`.
+    factorised by an unrolled LDLᵀ on scalars (no square roots, one division per pivot) and the
+    angles' sines and cosines come from one `sincos` each: no small-matrix kernels and no
+    library calls, so XLA fuses the whole evaluation into one loop over the batch (measured
+    ~10× faster on CPU than the matrix form under ``vmap``). Tests check it against
+    `forward_dynamics`.
     """
     m_tot, c, D, k, g = consts
     N = c.shape[0]
@@ -188,8 +191,7 @@ def forward_dynamics_scalar(consts, q, dq, force):
         acc, dacc = acc + th[i], dacc + dth[i]
         phi.append(acc)
         dphi.append(dacc)
-    cp = [jnp.cos(p) for p in phi]
-    sp = [jnp.sin(p) for p in phi]
+    sp, cp = zip(*(sincos(p) for p in phi))
     w2 = [d * d for d in dphi]
     # M_φ entries, index 0 = cart, 1..N = absolute angles
     Mp = [[None] * (N + 1) for _ in range(N + 1)]
@@ -205,18 +207,20 @@ def forward_dynamics_scalar(consts, q, dq, force):
     for j in range(N):
         h = sum(D[j, l] * (sp[j] * cp[l] - cp[j] * sp[l]) * w2[l] for l in range(N))
         rhs.append(gen[j + 1] - h + g * c[j] * sp[j])
-    # Cholesky M_φ = L Lᵀ on scalars, then two triangular solves
+    # M_φ = L D Lᵀ on scalars (unit lower L), then the two triangular solves
     n = N + 1
     Lc = [[None] * n for _ in range(n)]
+    Dg, inv = [None] * n, [None] * n
     for i in range(n):
-        for j in range(i + 1):
-            s = Mp[i][j] - sum(Lc[i][p] * Lc[j][p] for p in range(j))
-            Lc[i][j] = jnp.sqrt(s) if i == j else s / Lc[j][j]
+        for j in range(i):
+            Lc[i][j] = (Mp[i][j] - sum(Lc[i][p] * Lc[j][p] * Dg[p] for p in range(j))) * inv[j]
+        Dg[i] = Mp[i][i] - sum(Lc[i][p] * Lc[i][p] * Dg[p] for p in range(i))
+        inv[i] = 1.0 / Dg[i]
     y = []
     for i in range(n):
-        y.append((rhs[i] - sum(Lc[i][p] * y[p] for p in range(i))) / Lc[i][i])
+        y.append(rhs[i] - sum(Lc[i][p] * y[p] for p in range(i)))
     a = [None] * n
     for i in reversed(range(n)):
-        a[i] = (y[i] - sum(Lc[p][i] * a[p] for p in range(i + 1, n))) / Lc[i][i]
+        a[i] = y[i] * inv[i] - sum(Lc[p][i] * a[p] for p in range(i + 1, n))
     ddth = [a[1]] + [a[i + 1] - a[i] for i in range(1, N)]
     return jnp.stack([a[0]] + ddth)

@@ -1,13 +1,19 @@
 """The closed-loop rollout: nonlinear plant + hybrid controller + observer under ``lax.scan``.
 
-**Integrator.** The closed loop is written ``ż = L z + b u_s(t) + N(z, t)``: ``L`` is the
-closed loop linearised at the upright rest point (plant, feedback and observer), ``u_s`` the
-piecewise-constant part of the reference input (the shaped step through the gain), and ``N``
-the rest — the plant's nonlinearity, saturation, noise and any smooth reference. The linear part
-is integrated exactly (matrix exponentials, computed once per rollout) and ``N`` by the
-integrating-factor (Lawson) fourth-order Runge–Kutta method. So the 639 rad/s structural mode
-keeps its amplitude and phase at any step, and the step is chosen for the accuracy of the small
-nonlinear remainder, not for the stiffness.
+**Integrator.** The closed loop is written ``ż = L z + b u_s(t) + b_ν ν + N(z, t)``: ``L`` is
+the closed loop linearised at the upright rest point (plant, feedback and observer), ``u_s`` the
+piecewise-constant part of the reference input (the shaped step through the gain), ``ν`` the
+per-step measurement noise, and ``N`` the rest — the plant's nonlinearity, saturation and any
+smooth reference. ``N`` is nonzero only in the accelerations and, through ``δu = u − u_lin``,
+along the observer's input vector, so it is carried as ``n + 1`` numbers. The linear part is
+integrated exactly (``e^{Lh}`` and the φ-functions from one matrix exponential per rollout) and
+``N`` by an exponential Adams–Bashforth-2 predictor with a trapezoidal corrector evaluated at
+the predicted state (PEC): **one** evaluation of the dynamics per step. The 639 rad/s structural
+mode keeps its amplitude and phase at any step; the step is set by the small remainder and by
+the peak search. Every Table IV cell is within 2.8·10⁻⁴ of a tight DOP853 integration at 1 ms
+in every case (the predictor alone: 3.8·10⁻³ unshaped, from the remainder's resonant part).
+Matrix–vector products are written as sums of columns (`matvec`) so XLA fuses each step into a
+few loops over the batch.
 
 **Shaper impulses between grid points.** The jump of ``u_s`` at an impulse time ``t_i`` inside
 a step is integrated exactly, ``ΔU_i ∫_{t_i}^{t_k+h} e^{L(t_k+h−s)} b ds``, so results do not
@@ -89,6 +95,28 @@ def _gamma_b(Lcl, b, tau):
     return E[:nz, :nz], E[:nz, nz]
 
 
+def matvec(Mt, v):
+    """``M @ v`` from ``Mt = Mᵀ``, as a sum of the columns of M (the rows of Mt, contiguous):
+    elementwise under ``vmap``, so XLA fuses it with the arithmetic around it (a batched
+    ``dot`` of tiny matrices is a separate, slower kernel)."""
+    return sum(Mt[j] * v[j] for j in range(Mt.shape[0]))
+
+
+def dot(a, v):
+    """``a @ v`` for vectors, written out (see `matvec`)."""
+    return sum(a[j] * v[j] for j in range(a.shape[0]))
+
+
+def _phi_blocks(Lcl, V, h):
+    """``(e^{Lh}, Φ₁V, Φ₂V)`` from one exponential, with ``Φ₁V = ∫₀^h e^{L(h−s)} V ds`` and
+    ``Φ₂V = ∫₀^h e^{L(h−s)} V (s/h) ds`` (the responses to a constant and to a ramp)."""
+    nz, m = Lcl.shape[0], V.shape[1]
+    aug = (jnp.zeros((nz + 2 * m, nz + 2 * m)).at[:nz, :nz].set(Lcl * h).at[:nz, nz:nz + m].set(V * h)
+           .at[nz:nz + m, nz + m:].set(jnp.eye(m)))
+    X = expm_balanced(aug)
+    return X[:nz, :nz], X[:nz, nz:nz + m], X[:nz, nz + m:]
+
+
 def closed_loop_linear(plant: Plant, design: Design, observer: bool):
     """``(L, b, u_x, u_w)``: the linearised closed loop and the linear control law
     ``u = u_x·x + u_w·w + u_ref`` (full-state feedback when ``observer`` is False)."""
@@ -158,39 +186,53 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     n = plant.n_dof
     nx = 2 * n
     K, obs = design.K, design.observer
-    Lcl, b, _, _ = closed_loop_linear(plant, design, observer)
+    Lcl, b, u_x, _ = closed_loop_linear(plant, design, observer)
+    nz = Lcl.shape[0]
     consts = dynamics_constants(plant)
+    lin = linearize(plant)
+    A_acc, B_acc = lin.A[n:], lin.B[n:, 0]
     # the unrolled scalar form is fastest for short poles, but its program grows as N² (and
     # its gradient faster): beyond SCALAR_DYNAMICS_MAX_LINKS the matrix form keeps compiles short
     scalar_dynamics = plant.n_links <= SCALAR_DYNAMICS_MAX_LINKS
-    E, g_full = _gamma_b(Lcl, b, h)
-    E2, g_half = _gamma_b(Lcl, b, h / 2)
+    # the measurement noise ν enters linearly: y = x₀ + ν, so u moves by u_x[0]·ν
+    b_nu = b * u_x[0] + jnp.concatenate([jnp.zeros(nx), obs.G])
+    # the remainder lives in the accelerations and, through δu = u − u_lin, along H
+    h_ext = jnp.concatenate([jnp.zeros(nx), obs.H])
+    V = jnp.concatenate([jnp.eye(nz)[:, n:nx], h_ext[:, None], b[:, None], b_nu[:, None]], axis=1)
+    E, Phi1, Phi2 = _phi_blocks(Lcl, V, h)
+    # transposed for `matvec`
+    Et, P12t, P2t = E.T, (Phi1[:, :n + 1] + Phi2[:, :n + 1]).T, Phi2[:, :n + 1].T
+    A_acc_t = A_acc.T
+    g_full, g_nu = Phi1[:, n + 1], Phi1[:, n + 2]
 
-    # the shaped step through the gain: impulses i with jump ΔU_i at t_i = k_i h + σ_i
-    A_i, t_i = reference.shaper.amplitudes, reference.shaper.times
+    # the shaped step through the gain: impulses i with jump ΔU_i at t_i = k_i h + σ_i, σ ∈ [0, h),
+    # sorted by time so that the impulses of step k are the range lo(k) ≤ i < hi(k)
+    order = jnp.argsort(lax.stop_gradient(reference.shaper.times))
+    A_i, t_i = reference.shaper.amplitudes[order], reference.shaper.times[order]
     is_step = reference.kind == STEP
     dU = K[0] * reference.move * A_i if is_step else jnp.zeros_like(A_i)
     k_i = jnp.floor(lax.stop_gradient(t_i) / h + 1e-9)
     sigma = t_i - k_i * h
     off_grid = sigma > 1e-12 * h
-    c_full = jax.vmap(lambda s: _gamma_b(Lcl, b, h - s)[1])(jnp.where(off_grid, sigma, 0.0))
-    c_half = jax.vmap(lambda s: _gamma_b(Lcl, b, jnp.maximum(h / 2 - s, 0.0))[1])(jnp.where(off_grid, sigma, h))
-    c_full = (dU * off_grid)[:, None] * c_full
-    c_half = (dU * off_grid)[:, None] * c_half
-    order_after = (t_i[None, :] <= t_i[:, None])
-    u_after = jnp.sum(order_after * dU[None, :], axis=1)   # u_s just after each impulse
+    # step k integrates u_s(k) = Σ_{k_i < k} ΔU_i exactly and adds each impulse of the step
+    # as ΔU_i ∫_{σ_i}^{h} e^{L(h−s)} b ds (σ = 0 gives g_full: on-grid impulses need no case);
+    # cumulative sums turn the per-step sums over impulses into two lookups
+    c_imp = dU[:, None] * jax.vmap(lambda s: _gamma_b(Lcl, b, h - s)[1])(sigma)
+    C_imp = jnp.concatenate([jnp.zeros((1, nz)), jnp.cumsum(c_imp, axis=0)])
+    U_cum = jnp.concatenate([jnp.zeros(1), jnp.cumsum(dU)])
+    u_after = U_cum[1:]                                    # u_s just after each impulse
 
-    def u_step(k, frac):
-        """u_s at t_k + frac·h (frac 0 = right limit at t_k; 1 = left limit at t_{k+1})."""
-        if not is_step:
-            return jnp.zeros(())
-        before = (k_i < k) | ((k_i == k) & ((~off_grid) | ((sigma <= frac * h) & (frac > 0))))
-        return jnp.sum(dU * before)
+    def lo(k):
+        return jnp.sum(k_i < k).astype(jnp.int32)
 
-    def u_reference(k, frac, us):
+    def u_before(k):
+        """u_s on step k before its own impulses (the right limit at t_k of the earlier ones)."""
+        return U_cum[lo(k)] if is_step else jnp.zeros(())
+
+    def u_reference(k, us):
         if is_step:
             return us
-        r, dr, ddr = command(reference, (k + frac) * h)
+        r, dr, ddr = command(reference, k * h)
         nd = design.plant.n_dof      # the feedforward inverts the design model
         q_n = jnp.zeros(nd).at[0].set(r)
         dq_n = jnp.zeros(nd).at[0].set(dr)
@@ -207,22 +249,22 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         x_hat = from_observer if mismatched else jnp.where(observer, from_observer, x.at[0].set(y))
         return y, x_hat
 
-    def f_true(z, u_ref, nu):
-        x, w = z[:nx], z[nx:]
-        y, x_hat = estimate(z, nu)
-        u = u_ref - K @ x_hat
+    def evaluate(z, k, nu):
+        """At t_k: the accelerations, the input u and the remainder ``(ddq − A x − B u_lin, δu)``
+        of the nonlinear closed loop over its linear part, with ``δu = u − u_lin``."""
+        x = z[:nx]
+        us = u_before(k)
+        _, x_hat = estimate(z, nu)
+        fb = -dot(K, x_hat)
+        u_lin = us + fb
+        u = u_reference(k, us) + fb
         u = jnp.where(options.saturation > 0, jnp.clip(u, -options.saturation, options.saturation), u)
         if scalar_dynamics:
             ddq = forward_dynamics_scalar(consts, x[:n], x[n:], u)
         else:
             ddq = forward_dynamics(plant, x[:n], x[n:], u)
-        dw = obs.F @ w + obs.G * y + obs.H * u
-        return jnp.concatenate([x[n:], ddq, dw]), u
-
-    def remainder(z, k, frac, nu):
-        us = u_step(k, frac)
-        f, u = f_true(z, u_reference(k, frac, us), nu)
-        return f - Lcl @ z - b * us, f, u
+        rem = jnp.concatenate([ddq - matvec(A_acc_t, x) - B_acc * u_lin, (u - u_lin)[None]])
+        return ddq, u, rem
 
     bound = options.bound
     t_end = n_steps * h
@@ -235,6 +277,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         return ex, eth
 
     rate, width = options.soft_rate, options.soft_width
+    growth = jnp.exp(rate * h)
 
     def smoothstep(e, tol):
         """0 below (1 − w)·tol, 1 above (1 + w)·tol, C¹ cubic between (compact support, so
@@ -248,47 +291,44 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         sth = smoothstep(jnp.abs(z[1]), settle_th_tol)
         return sx + sth - sx * sth
 
-    def step(carry, xs):
-        z, f, N1, u1, mets, k = carry
-        nu = xs
+    def step(carry, nus):
+        z, ddq, u1, rem, rem_prev, weight, mets, k = carry
+        nu, nu_next = nus[0], nus[1]
         q_max, dq_max, u_max, t_set, res, div, t_div, soft = mets
-        us1 = u_step(k, 0.0)
-        w_half = g_half * us1 + jnp.sum(c_half * (k_i == k)[:, None], axis=0)
-        w_full = g_full * us1 + jnp.sum(c_full * (k_i == k)[:, None], axis=0)
-        E2z, Ez = E2 @ z, E @ z
-        z2 = E2z + 0.5 * h * (E2 @ N1) + w_half
-        N2, _, _ = remainder(z2, k, 0.5, nu)
-        z3 = E2z + 0.5 * h * N2 + w_half
-        N3, _, _ = remainder(z3, k, 0.5, nu)
-        z4 = Ez + h * (E2 @ N3) + w_full
-        N4, _, _ = remainder(z4, k, 1.0, nu)
-        z_new = Ez + w_full + (h / 6) * (E @ N1 + 2 * (E2 @ (N2 + N3)) + N4)
+        here = k_i == k
+        lo_k, hi_k = lo(k), jnp.sum(k_i <= k).astype(jnp.int32)
+        # exponential Adams–Bashforth 2: the linear part and u_s exactly, the remainder linear in t
+        z_new = (matvec(Et, z) + g_full * U_cum[lo_k] + g_nu * nu + (C_imp[hi_k] - C_imp[lo_k])
+                 + matvec(P12t, rem) - matvec(P2t, rem_prev))
         bad = ~jnp.all(jnp.isfinite(z_new)) | jnp.any(jnp.abs(z_new[:nx]) > bound)
         newly = bad & ~div
         div_n = div | bad
         t_next = (k + 1) * h
         t_div = jnp.where(newly, t_next, t_div)
         z_new = jnp.where(div_n, z, z_new)
-        N1n, f_n, u_n = remainder(z_new, k + 1, 0.0, nu)
+        ddq_n, u_n, rem_n = evaluate(z_new, k + 1, nu_next)
+        # trapezoidal corrector with the remainder at the predicted state (PEC: no second
+        # evaluation): the remainder's ramp over the step becomes (rem_n − rem)/h
+        z_new = jnp.where(div_n, z, z_new + matvec(P2t, rem_n - 2.0 * rem + rem_prev))
 
         ok = ~div_n
         # continuous-time peaks on [t_k, t_{k+1}] from the cubic Hermite interpolants
-        qp = hermite_absmax(z[:n], z_new[:n], f[:n], f_n[:n], h)
+        qp = hermite_absmax(z[:n], z_new[:n], z[n:nx], z_new[n:nx], h)
         # impulses inside the step kink the velocities: jump of q̈ ≈ ΔU M_L⁻¹e1 (one kink per
         # step is resolved exactly; several in one step are lumped at their weighted time)
-        in_step = ((k_i == k) & off_grid) * dU
+        in_step = (here & off_grid) * dU
         jump_u = jnp.sum(in_step)
         s_kink = jnp.where(jump_u == 0, 0.5, jnp.sum(in_step * sigma) / jnp.where(jump_u == 0, 1.0, jump_u) / h)
         s_kink = jnp.clip(s_kink, 0.0, 1.0)
-        dqp = kinked_hermite_absmax(z[n:nx], z_new[n:nx], f[n:nx], f_n[n:nx], h, jump_u * b[n:nx], s_kink)
+        dqp = kinked_hermite_absmax(z[n:nx], z_new[n:nx], ddq, ddq_n, h, jump_u * b[n:nx], s_kink)
         # u just after impulses inside the step (feedback interpolated linearly)
         _, xh0 = estimate(z, nu)
         _, xh1 = estimate(z_new, nu)
-        fb0, fb1 = -K @ xh0, -K @ xh1
+        fb0, fb1 = -dot(K, xh0), -dot(K, xh1)
         frac = sigma / h
         u_imp = u_after + fb0 + frac * (fb1 - fb0)
         u_imp = jnp.where(options.saturation > 0, jnp.clip(u_imp, -options.saturation, options.saturation), u_imp)
-        u_imp_max = jnp.max(jnp.where((k_i == k) & off_grid, jnp.abs(u_imp), 0.0))
+        u_imp_max = jnp.max(jnp.where(here, jnp.abs(u_imp), 0.0))
         u_peak = jnp.maximum(jnp.maximum(jnp.abs(u1), jnp.abs(u_n)), u_imp_max)
         q_max = jnp.where(ok, jnp.maximum(q_max, qp), q_max)
         dq_max = jnp.where(ok, jnp.maximum(dq_max, dqp), dq_max)
@@ -303,12 +343,13 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         t_set = jnp.where(viol1, t_next, jnp.where((ex0 > 0) | (eth0 > 0), jnp.maximum(t_set, exit_t), t_set))
         res = jnp.where(ok & (t_next >= options.residual_start),
                         jnp.maximum(res, jnp.abs(z_new[1:n])), res)
-        # smooth settling time: ∫ β e^{β(t−T)} s(t) dt (trapezoid), see Metrics.t_settle_soft
+        # smooth settling time: ∫ β e^{β(t−T)} s(t) dt (trapezoid), see Metrics.t_settle_soft;
+        # the weight e^{β(t_k−T)} is carried and grown by e^{βh} (no exponential per step)
+        weight_n = weight * growth
         s0, s1 = outside(z), jnp.where(div_n, 1.0, outside(z_new))
-        soft = soft + 0.5 * h * rate * (jnp.exp(rate * (k * h - t_end)) * s0
-                                        + jnp.exp(rate * (t_next - t_end)) * s1)
+        soft = soft + 0.5 * h * rate * (weight * s0 + weight_n * s1)
         mets = (q_max, dq_max, u_max, t_set, res, div_n, t_div, soft)
-        carry = (z_new, f_n, N1n, u_n, mets, k + 1)
+        carry = (z_new, ddq_n, u_n, rem_n, rem, weight_n, mets, k + 1)
         return carry, None
 
     @jax.checkpoint
@@ -317,21 +358,22 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
 
     def block_fn(carry, nus):
         carry = run_block(carry, nus)
-        z, _, _, u, _, k = carry
+        z, u, k = carry[0], carry[2], carry[-1]
         r = command(reference, k * h)[0]
         return carry, (k * h, z, u, r)
 
     x0 = jnp.zeros(nx).at[1:n].set(options.initial_angles)
     z0 = jnp.concatenate([x0, jnp.zeros(K.shape[0] - 1)])
     key = options.noise_key
-    nus = options.noise_std * jax.random.normal(key, (n_steps,))
-    N1, f0, u0 = remainder(z0, 0, 0.0, nus[0])
+    nus = options.noise_std * jax.random.normal(key, (n_steps + 1,))
+    pairs = jnp.stack([nus[:-1], nus[1:]], axis=1).reshape(n_steps // block, block, 2)
+    ddq0, u0, rem0 = evaluate(z0, 0, nus[0])
     mets0 = (jnp.abs(z0[:n]), jnp.zeros(n), jnp.abs(u0), jnp.zeros(()), jnp.zeros(n - 1),
              jnp.asarray(False), jnp.asarray(jnp.inf), jnp.zeros(()))
-    carry0 = (z0, f0, N1, u0, mets0, jnp.asarray(0))
-    carry, saved = lax.scan(block_fn, carry0, nus.reshape(n_steps // block, block))
+    carry0 = (z0, ddq0, u0, rem0, rem0, jnp.exp(-rate * t_end), mets0, jnp.asarray(0))
+    carry, saved = lax.scan(block_fn, carry0, pairs)
     z_end = carry[0]
-    q_max, dq_max, u_max, t_set, res, div, t_div, soft = carry[4]
+    q_max, dq_max, u_max, t_set, res, div, t_div, soft = carry[6]
     ex, eth = violation(z_end)
     settled = (ex <= 0) & (eth <= 0) & ~div
     t_soft = t_end + jnp.log(soft + jnp.exp(-rate * t_end)) / rate

@@ -28,8 +28,10 @@ def test_table_IV_cells_equal_a_converged_reference(paper, case):
     ref, obs = case_inputs(model, d, cfg, case)
     m, _ = rollout_jit(plant, d, ref, default_options(2), t_final=T_SHORT, dt=1e-3, observer=obs)
     r = reference_rollout(plant, d, ref, t_final=T_SHORT, observer=obs)
-    # the issue asks for 1%; the exponential integrator at dt = 1 ms is measured at < 0.07%
-    np.testing.assert_allclose(_jflex_cells(m), _ref_cells(r), rtol=2e-3)
+    # issue 4 asks for 0.1 %: the exponential AB2 predictor + trapezoidal corrector at 1 ms is
+    # measured at ≤ 2.8e-4 in every case (θ̇2's 639 rad/s mode through the cubic Hermite peak);
+    # the predictor alone gave 3.8e-3 unshaped, which this bound would catch
+    np.testing.assert_allclose(_jflex_cells(m), _ref_cells(r), rtol=5e-4)
 
 
 def test_other_configuration_equals_reference():

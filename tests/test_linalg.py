@@ -56,3 +56,18 @@ def test_a_batch_of_64_rollouts_runs(paper):
     plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(jnp.linspace(0.8, 1.2, 64))
     m = jax.jit(jax.vmap(lambda p: rollout(p, d, ref, default_options(2), t_final=0.05, dt=1e-3)[0]))(plants)
     assert m.q_max.shape == (64, 3) and bool(jnp.all(jnp.isfinite(m.q_max)))
+
+
+def test_sincos_equals_numpy_with_its_derivative():
+    from jflex._trig import sincos
+
+    x = np.concatenate([np.random.default_rng(1).uniform(-1e3, 1e3, 200_000),
+                        np.linspace(-7, 7, 20_001), [0.0, np.pi / 4, np.pi / 2, -np.pi]])
+    s, c = jax.jit(sincos)(jnp.asarray(x))
+    assert np.max(np.abs(np.asarray(s) - np.sin(x))) < 4e-16
+    assert np.max(np.abs(np.asarray(c) - np.cos(x))) < 4e-16
+    ds = jax.vmap(jax.grad(lambda t: sincos(t)[0]))(jnp.asarray(x[:2000]))
+    dc = jax.vmap(jax.grad(lambda t: sincos(t)[1]))(jnp.asarray(x[:2000]))
+    np.testing.assert_allclose(ds, np.cos(x[:2000]), atol=1e-14)
+    np.testing.assert_allclose(dc, -np.sin(x[:2000]), atol=1e-14)
+
