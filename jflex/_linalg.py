@@ -39,18 +39,21 @@ def expm(A, order: int = 14, max_squarings: int = 40):
 
     ``A / 2^s`` is brought to 1-norm ≤ 1/2, where the order-14 Taylor remainder is below
     ``2^-15/15! ≈ 2·10⁻¹⁷``; the squarings are a fixed-length loop masked by s, so the
-    function is reverse-differentiable and static in shape.
+    function is reverse-differentiable and static in shape. A matrix that needs more than
+    ``max_squarings`` gives NaN (never a silently wrong exponential).
     """
     n = A.shape[-1]
     nrm = jnp.max(jnp.sum(jnp.abs(A), axis=0))
-    s = jnp.clip(jnp.ceil(jnp.log2(jnp.maximum(nrm, 1e-300) / 0.5)), 0, max_squarings)
+    needed = jnp.ceil(jnp.log2(jnp.maximum(nrm, 1e-300) / 0.5))
+    s = jnp.clip(needed, 0, max_squarings)
     X = A * jnp.exp2(-s)
     E = jnp.eye(n)
     term = jnp.eye(n)
     for k in range(1, order + 1):
         term = term @ X / k
         E = E + term
-    return lax.fori_loop(0, max_squarings, lambda i, E: jnp.where(i < s, E @ E, E), E)
+    E = lax.fori_loop(0, max_squarings, lambda i, E: jnp.where(i < s, E @ E, E), E)
+    return jnp.where(needed > max_squarings, jnp.nan, E)
 
 
 def balance(A, sweeps: int = 12):

@@ -36,9 +36,13 @@ from ._linalg import expm_balanced
 from ._linear import linearize
 from ._metrics import Metrics, hermite_absmax, kinked_hermite_absmax
 from ._plant import Plant, dynamics_constants, forward_dynamics, forward_dynamics_scalar, inverse_dynamics
+from ._reference import STEP, Reference, command
 
 SCALAR_DYNAMICS_MAX_LINKS = 5
-from ._reference import STEP, Reference, command
+# squarings of the rollout's exponentials: the balanced ‖L h‖₁ of the paper's loop at 1 ms needs
+# 3; 16 covers loops ~10⁴ times stiffer (beyond, the exponential is NaN and the rollout reports
+# itself diverged at its first step). Each costs every time (a fixed loop), in the gradient too.
+ROLLOUT_SQUARINGS = 16
 
 
 class SimOptions(NamedTuple):
@@ -91,15 +95,24 @@ def _gamma_b(Lcl, b, tau):
     """``(e^{Lτ}, ∫₀^τ e^{Ls} ds b)`` from one exponential of the augmented matrix."""
     nz = Lcl.shape[0]
     aug = jnp.zeros((nz + 1, nz + 1)).at[:nz, :nz].set(Lcl).at[:nz, nz].set(b)
-    E = expm_balanced(aug * tau)
+    E = expm_balanced(aug * tau, max_squarings=ROLLOUT_SQUARINGS)
     return E[:nz, :nz], E[:nz, nz]
 
 
+@jax.custom_jvp
 def matvec(Mt, v):
     """``M @ v`` from ``Mt = Mᵀ``, as a sum of the columns of M (the rows of Mt, contiguous):
     elementwise under ``vmap``, so XLA fuses it with the arithmetic around it (a batched
-    ``dot`` of tiny matrices is a separate, slower kernel)."""
+    ``dot`` of tiny matrices is a separate, slower kernel). Its derivative is written with
+    ``dot``, whose transpose is a ``dot`` again: the transpose of the column sums would be a
+    chain of pads (measured several times slower in the backward pass)."""
     return sum(Mt[j] * v[j] for j in range(Mt.shape[0]))
+
+
+@matvec.defjvp
+def _matvec_jvp(primals, tangents):
+    (Mt, v), (dMt, dv) = primals, tangents
+    return matvec(Mt, v), jnp.dot(dv, Mt) + jnp.dot(v, dMt)
 
 
 def dot(a, v):
@@ -113,7 +126,7 @@ def _phi_blocks(Lcl, V, h):
     nz, m = Lcl.shape[0], V.shape[1]
     aug = (jnp.zeros((nz + 2 * m, nz + 2 * m)).at[:nz, :nz].set(Lcl * h).at[:nz, nz:nz + m].set(V * h)
            .at[nz:nz + m, nz + m:].set(jnp.eye(m)))
-    X = expm_balanced(aug)
+    X = expm_balanced(aug, max_squarings=ROLLOUT_SQUARINGS)
     return X[:nz, :nz], X[:nz, nz:nz + m], X[:nz, nz + m:]
 
 
@@ -206,7 +219,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     g_full, g_nu = Phi1[:, n + 1], Phi1[:, n + 2]
 
     # the shaped step through the gain: impulses i with jump ΔU_i at t_i = k_i h + σ_i, σ ∈ [0, h),
-    # sorted by time so that the impulses of step k are the range lo(k) ≤ i < hi(k)
+    # sorted by time (for the input just after each, a cumulative sum)
     order = jnp.argsort(lax.stop_gradient(reference.shaper.times))
     A_i, t_i = reference.shaper.amplitudes[order], reference.shaper.times[order]
     is_step = reference.kind == STEP
@@ -215,19 +228,11 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     sigma = t_i - k_i * h
     off_grid = sigma > 1e-12 * h
     # step k integrates u_s(k) = Σ_{k_i < k} ΔU_i exactly and adds each impulse of the step
-    # as ΔU_i ∫_{σ_i}^{h} e^{L(h−s)} b ds (σ = 0 gives g_full: on-grid impulses need no case);
-    # cumulative sums turn the per-step sums over impulses into two lookups
+    # as ΔU_i ∫_{σ_i}^{h} e^{L(h−s)} b ds (σ = 0 gives g_full: on-grid impulses need no case).
+    # Only a handful of steps hold an impulse: their work sits in a lax.cond, which stays a
+    # branch under vmap when the batch shares its shaper (and its gradient stays cheap)
     c_imp = dU[:, None] * jax.vmap(lambda s: _gamma_b(Lcl, b, h - s)[1])(sigma)
-    C_imp = jnp.concatenate([jnp.zeros((1, nz)), jnp.cumsum(c_imp, axis=0)])
-    U_cum = jnp.concatenate([jnp.zeros(1), jnp.cumsum(dU)])
-    u_after = U_cum[1:]                                    # u_s just after each impulse
-
-    def lo(k):
-        return jnp.sum(k_i < k).astype(jnp.int32)
-
-    def u_before(k):
-        """u_s on step k before its own impulses (the right limit at t_k of the earlier ones)."""
-        return U_cum[lo(k)] if is_step else jnp.zeros(())
+    u_after = jnp.cumsum(dU)                              # u_s just after each impulse
 
     def u_reference(k, us):
         if is_step:
@@ -249,11 +254,11 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         x_hat = from_observer if mismatched else jnp.where(observer, from_observer, x.at[0].set(y))
         return y, x_hat
 
-    def evaluate(z, k, nu):
-        """At t_k: the accelerations, the input u and the remainder ``(ddq − A x − B u_lin, δu)``
-        of the nonlinear closed loop over its linear part, with ``δu = u − u_lin``."""
+    def evaluate(z, k, us, nu):
+        """At t_k, with ``us`` the piecewise-constant input then: the accelerations, the input u
+        and the remainder ``(ddq − A x − B u_lin, δu)`` of the nonlinear closed loop over its
+        linear part, with ``δu = u − u_lin``."""
         x = z[:nx]
-        us = u_before(k)
         _, x_hat = estimate(z, nu)
         fb = -dot(K, x_hat)
         u_lin = us + fb
@@ -292,13 +297,15 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         return sx + sth - sx * sth
 
     def step(carry, nus):
-        z, ddq, u1, rem, rem_prev, weight, mets, k = carry
+        z, ddq, u1, us, rem, rem_prev, weight, mets, k = carry
         nu, nu_next = nus[0], nus[1]
         q_max, dq_max, u_max, t_set, res, div, t_div, soft = mets
         here = k_i == k
-        lo_k, hi_k = lo(k), jnp.sum(k_i <= k).astype(jnp.int32)
+        impulse_step = jnp.any(here)
+        us_next, kick = lax.cond(impulse_step, lambda: (us + jnp.sum(dU * here), jnp.sum(c_imp * here[:, None], axis=0)),
+                                 lambda: (us, jnp.zeros(nz)))
         # exponential Adams–Bashforth 2: the linear part and u_s exactly, the remainder linear in t
-        z_new = (matvec(Et, z) + g_full * U_cum[lo_k] + g_nu * nu + (C_imp[hi_k] - C_imp[lo_k])
+        z_new = (matvec(Et, z) + g_full * us + g_nu * nu + kick
                  + matvec(P12t, rem) - matvec(P2t, rem_prev))
         bad = ~jnp.all(jnp.isfinite(z_new)) | jnp.any(jnp.abs(z_new[:nx]) > bound)
         newly = bad & ~div
@@ -306,7 +313,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         t_next = (k + 1) * h
         t_div = jnp.where(newly, t_next, t_div)
         z_new = jnp.where(div_n, z, z_new)
-        ddq_n, u_n, rem_n = evaluate(z_new, k + 1, nu_next)
+        ddq_n, u_n, rem_n = evaluate(z_new, k + 1, us_next, nu_next)
         # trapezoidal corrector with the remainder at the predicted state (PEC: no second
         # evaluation): the remainder's ramp over the step becomes (rem_n − rem)/h
         z_new = jnp.where(div_n, z, z_new + matvec(P2t, rem_n - 2.0 * rem + rem_prev))
@@ -314,21 +321,27 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         ok = ~div_n
         # continuous-time peaks on [t_k, t_{k+1}] from the cubic Hermite interpolants
         qp = hermite_absmax(z[:n], z_new[:n], z[n:nx], z_new[n:nx], h)
-        # impulses inside the step kink the velocities: jump of q̈ ≈ ΔU M_L⁻¹e1 (one kink per
-        # step is resolved exactly; several in one step are lumped at their weighted time)
-        in_step = (here & off_grid) * dU
-        jump_u = jnp.sum(in_step)
-        s_kink = jnp.where(jump_u == 0, 0.5, jnp.sum(in_step * sigma) / jnp.where(jump_u == 0, 1.0, jump_u) / h)
-        s_kink = jnp.clip(s_kink, 0.0, 1.0)
-        dqp = kinked_hermite_absmax(z[n:nx], z_new[n:nx], ddq, ddq_n, h, jump_u * b[n:nx], s_kink)
-        # u just after impulses inside the step (feedback interpolated linearly)
-        _, xh0 = estimate(z, nu)
-        _, xh1 = estimate(z_new, nu)
-        fb0, fb1 = -dot(K, xh0), -dot(K, xh1)
-        frac = sigma / h
-        u_imp = u_after + fb0 + frac * (fb1 - fb0)
-        u_imp = jnp.where(options.saturation > 0, jnp.clip(u_imp, -options.saturation, options.saturation), u_imp)
-        u_imp_max = jnp.max(jnp.where(here, jnp.abs(u_imp), 0.0))
+
+        def kinked():
+            """Impulses inside the step kink the velocities: jump of q̈ ≈ ΔU M_L⁻¹e1 (one kink
+            per step is resolved exactly; several in one step are lumped at their weighted time),
+            and u peaks just after them (feedback interpolated linearly)."""
+            in_step = (here & off_grid) * dU
+            jump_u = jnp.sum(in_step)
+            s_kink = jnp.where(jump_u == 0, 0.5, jnp.sum(in_step * sigma) / jnp.where(jump_u == 0, 1.0, jump_u) / h)
+            s_kink = jnp.clip(s_kink, 0.0, 1.0)
+            dqp = kinked_hermite_absmax(z[n:nx], z_new[n:nx], ddq, ddq_n, h, jump_u * b[n:nx], s_kink)
+            _, xh0 = estimate(z, nu)
+            _, xh1 = estimate(z_new, nu)
+            fb0, fb1 = -dot(K, xh0), -dot(K, xh1)
+            u_imp = u_after + fb0 + (sigma / h) * (fb1 - fb0)
+            u_imp = jnp.where(options.saturation > 0, jnp.clip(u_imp, -options.saturation, options.saturation), u_imp)
+            return dqp, jnp.max(jnp.where(here, jnp.abs(u_imp), 0.0))
+
+        def smooth():
+            return hermite_absmax(z[n:nx], z_new[n:nx], ddq, ddq_n, h), jnp.zeros(())
+
+        dqp, u_imp_max = lax.cond(impulse_step, kinked, smooth)
         u_peak = jnp.maximum(jnp.maximum(jnp.abs(u1), jnp.abs(u_n)), u_imp_max)
         q_max = jnp.where(ok, jnp.maximum(q_max, qp), q_max)
         dq_max = jnp.where(ok, jnp.maximum(dq_max, dqp), dq_max)
@@ -349,7 +362,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         s0, s1 = outside(z), jnp.where(div_n, 1.0, outside(z_new))
         soft = soft + 0.5 * h * rate * (weight * s0 + weight_n * s1)
         mets = (q_max, dq_max, u_max, t_set, res, div_n, t_div, soft)
-        carry = (z_new, ddq_n, u_n, rem_n, rem, weight_n, mets, k + 1)
+        carry = (z_new, ddq_n, u_n, us_next, rem_n, rem, weight_n, mets, k + 1)
         return carry, None
 
     @jax.checkpoint
@@ -367,13 +380,13 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     key = options.noise_key
     nus = options.noise_std * jax.random.normal(key, (n_steps + 1,))
     pairs = jnp.stack([nus[:-1], nus[1:]], axis=1).reshape(n_steps // block, block, 2)
-    ddq0, u0, rem0 = evaluate(z0, 0, nus[0])
+    ddq0, u0, rem0 = evaluate(z0, 0, jnp.zeros(()), nus[0])
     mets0 = (jnp.abs(z0[:n]), jnp.zeros(n), jnp.abs(u0), jnp.zeros(()), jnp.zeros(n - 1),
              jnp.asarray(False), jnp.asarray(jnp.inf), jnp.zeros(()))
-    carry0 = (z0, ddq0, u0, rem0, rem0, jnp.exp(-rate * t_end), mets0, jnp.asarray(0))
+    carry0 = (z0, ddq0, u0, jnp.zeros(()), rem0, rem0, jnp.exp(-rate * t_end), mets0, jnp.asarray(0))
     carry, saved = lax.scan(block_fn, carry0, pairs)
     z_end = carry[0]
-    q_max, dq_max, u_max, t_set, res, div, t_div, soft = carry[6]
+    q_max, dq_max, u_max, t_set, res, div, t_div, soft = carry[7]
     ex, eth = violation(z_end)
     settled = (ex <= 0) & (eth <= 0) & ~div
     t_soft = t_end + jnp.log(soft + jnp.exp(-rate * t_end)) / rate
