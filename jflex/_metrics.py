@@ -89,6 +89,28 @@ def kinked_hermite_absmax(y0, y1, m0, m1, h, jump, s_kink):
     return jnp.maximum(left, right)
 
 
+def kinked_hermite_at(y0, y1, m0, m1, h, jump, s_kink, s):
+    """The interpolant of `kinked_hermite_absmax` evaluated at ``s`` ∈ [0, 1] (any shape)."""
+    a, b, c, d = _hermite_coeffs(y0, y1 - jump * h * (1.0 - s_kink), m0, m1 - jump, h)
+    return a + s * (b + s * (c + s * d)) + jump * h * jnp.maximum(s - s_kink, 0.0)
+
+
+def quintic_midpoint(y0, y1, m0, m1, a0, a1, h):
+    """Value and slope at the middle of the step of the quintic Hermite interpolant with values
+    y, slopes m and second derivatives a at both ends (error O(h⁶) against O(h⁴) for a cubic):
+    a cubic on each half then follows a 639 rad/s mode at 2 ms as one cubic does at 1 ms."""
+    ym = 0.5 * (y0 + y1) + (5 * h / 32) * (m0 - m1) + (h * h / 64) * (a0 + a1)
+    mm = (15 / (8 * h)) * (y1 - y0) - (7 / 16) * (m0 + m1) + (h / 32) * (a1 - a0)
+    return ym, mm
+
+
+def quintic_absmax(y0, y1, m0, m1, a0, a1, h):
+    """Max of |p| over one step for the quintic Hermite ``p``, through `quintic_midpoint` and
+    the exact maximum of the cubic Hermite on each half."""
+    ym, mm = quintic_midpoint(y0, y1, m0, m1, a0, a1, h)
+    return jnp.maximum(hermite_absmax(y0, ym, m0, mm, h / 2), hermite_absmax(ym, y1, mm, m1, h / 2))
+
+
 def table4(m: Metrics) -> dict:
     """The Table IV cells of one rollout as the paper prints them (degrees, rad/s, m, N).
 

@@ -223,4 +223,6 @@ def forward_dynamics_scalar(consts, q, dq, force):
     for i in reversed(range(n)):
         a[i] = y[i] * inv[i] - sum(Lc[p][i] * a[p] for p in range(i + 1, n))
     ddth = [a[1]] + [a[i + 1] - a[i] for i in range(1, N)]
-    return jnp.stack([a[0]] + ddth)
+    # Σ aᵢ eᵢ rather than a stack: under vmap a stack of batched scalars comes out batch-minor,
+    # and XLA then recomputes the whole evaluation for a transposed copy (measured in a rollout)
+    return sum(v * e for v, e in zip([a[0]] + ddth, jnp.eye(n)))

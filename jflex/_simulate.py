@@ -34,15 +34,16 @@ from jax import lax
 from ._design import Design
 from ._linalg import expm_balanced
 from ._linear import linearize
-from ._metrics import Metrics, hermite_absmax, kinked_hermite_absmax
+from ._metrics import Metrics, hermite_absmax, kinked_hermite_absmax, kinked_hermite_at, quintic_absmax
 from ._plant import Plant, dynamics_constants, forward_dynamics, forward_dynamics_scalar, inverse_dynamics
 from ._reference import STEP, Reference, command
 
 SCALAR_DYNAMICS_MAX_LINKS = 5
 # squarings of the rollout's exponentials: the balanced ‖L h‖₁ of the paper's loop at 1 ms needs
-# 3; 16 covers loops ~10⁴ times stiffer (beyond, the exponential is NaN and the rollout reports
+# 3, the paper's controller on a 4-link pole 17 (a cart-only observer of another model balances
+# badly); 24 covers ‖L h‖₁ up to 8·10⁶ (beyond, the exponential is NaN and the rollout reports
 # itself diverged at its first step). Each costs every time (a fixed loop), in the gradient too.
-ROLLOUT_SQUARINGS = 16
+ROLLOUT_SQUARINGS = 24
 
 
 class SimOptions(NamedTuple):
@@ -199,7 +200,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     n = plant.n_dof
     nx = 2 * n
     K, obs = design.K, design.observer
-    Lcl, b, u_x, _ = closed_loop_linear(plant, design, observer)
+    Lcl, b, u_x, u_w = closed_loop_linear(plant, design, observer)
     nz = Lcl.shape[0]
     consts = dynamics_constants(plant)
     lin = linearize(plant)
@@ -226,7 +227,6 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     dU = K[0] * reference.move * A_i if is_step else jnp.zeros_like(A_i)
     k_i = jnp.floor(lax.stop_gradient(t_i) / h + 1e-9)
     sigma = t_i - k_i * h
-    off_grid = sigma > 1e-12 * h
     # step k integrates u_s(k) = Σ_{k_i < k} ΔU_i exactly and adds each impulse of the step
     # as ΔU_i ∫_{σ_i}^{h} e^{L(h−s)} b ds (σ = 0 gives g_full: on-grid impulses need no case).
     # Only a handful of steps hold an impulse: their work sits in a lax.cond, which stays a
@@ -254,12 +254,15 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         x_hat = from_observer if mismatched else jnp.where(observer, from_observer, x.at[0].set(y))
         return y, x_hat
 
+    # the feedback fb = u_x·x + u_w·w is linear in the state: its rate is u_x·ẋ + u_w·ẇ
+    w_rate = (obs.F.T @ u_w, u_w @ obs.G, u_w @ obs.H)
+
     def evaluate(z, k, us, nu):
-        """At t_k, with ``us`` the piecewise-constant input then: the accelerations, the input u
-        and the remainder ``(ddq − A x − B u_lin, δu)`` of the nonlinear closed loop over its
-        linear part, with ``δu = u − u_lin``."""
-        x = z[:nx]
-        _, x_hat = estimate(z, nu)
+        """At t_k, with ``us`` the piecewise-constant input then: the accelerations, the input u,
+        the remainder ``(ddq − A x − B u_lin, δu)`` of the nonlinear closed loop over its linear
+        part (``δu = u − u_lin``) and the rate of the feedback."""
+        x, w = z[:nx], z[nx:]
+        y, x_hat = estimate(z, nu)
         fb = -dot(K, x_hat)
         u_lin = us + fb
         u = u_reference(k, us) + fb
@@ -269,7 +272,12 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         else:
             ddq = forward_dynamics(plant, x[:n], x[n:], u)
         rem = jnp.concatenate([ddq - matvec(A_acc_t, x) - B_acc * u_lin, (u - u_lin)[None]])
-        return ddq, u, rem
+        fb_rate = dot(u_x[:n], x[n:]) + dot(u_x[n:], ddq) + dot(w_rate[0], w) + w_rate[1] * y + w_rate[2] * u
+        return ddq, u, rem, fb_rate
+
+    def jerk(x, ddq, fb_rate, rem, rem_before):
+        """d³q/dt³ from the linear part and the remainder's backward difference."""
+        return matvec(A_acc_t, jnp.concatenate([x[n:], ddq])) + B_acc * fb_rate + (rem[:n] - rem_before[:n]) / h
 
     bound = options.bound
     t_end = n_steps * h
@@ -297,7 +305,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         return sx + sth - sx * sth
 
     def step(carry, nus):
-        z, ddq, u1, us, rem, rem_prev, weight, mets, k = carry
+        z, ddq, dddq, u1, fbr, us, rem, rem_prev, weight, mets, k = carry
         nu, nu_next = nus[0], nus[1]
         q_max, dq_max, u_max, t_set, res, div, t_div, soft = mets
         here = k_i == k
@@ -313,35 +321,46 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         t_next = (k + 1) * h
         t_div = jnp.where(newly, t_next, t_div)
         z_new = jnp.where(div_n, z, z_new)
-        ddq_n, u_n, rem_n = evaluate(z_new, k + 1, us_next, nu_next)
+        ddq_n, u_n, rem_n, fbr_n = evaluate(z_new, k + 1, us_next, nu_next)
+        dddq_n = jerk(z_new[:nx], ddq_n, fbr_n, rem_n, rem)
         # trapezoidal corrector with the remainder at the predicted state (PEC: no second
         # evaluation): the remainder's ramp over the step becomes (rem_n − rem)/h
         z_new = jnp.where(div_n, z, z_new + matvec(P2t, rem_n - 2.0 * rem + rem_prev))
 
         ok = ~div_n
         # continuous-time peaks on [t_k, t_{k+1}] from the cubic Hermite interpolants
-        qp = hermite_absmax(z[:n], z_new[:n], z[n:nx], z_new[n:nx], h)
 
         def kinked():
             """Impulses inside the step kink the velocities: jump of q̈ ≈ ΔU M_L⁻¹e1 (one kink
             per step is resolved exactly; several in one step are lumped at their weighted time),
             and u peaks just after them (feedback interpolated linearly)."""
-            in_step = (here & off_grid) * dU
+            in_step = here * dU         # an impulse at t_k itself is a kink at s = 0
             jump_u = jnp.sum(in_step)
             s_kink = jnp.where(jump_u == 0, 0.5, jnp.sum(in_step * sigma) / jnp.where(jump_u == 0, 1.0, jump_u) / h)
             s_kink = jnp.clip(s_kink, 0.0, 1.0)
+            qp = hermite_absmax(z[:n], z_new[:n], z[n:nx], z_new[n:nx], h)    # q̈ jumps: no quintic
             dqp = kinked_hermite_absmax(z[n:nx], z_new[n:nx], ddq, ddq_n, h, jump_u * b[n:nx], s_kink)
             _, xh0 = estimate(z, nu)
             _, xh1 = estimate(z_new, nu)
             fb0, fb1 = -dot(K, xh0), -dot(K, xh1)
-            u_imp = u_after + fb0 + (sigma / h) * (fb1 - fb0)
+            # the feedback's rate jumps with the input: by (u_x·b_x + u_w·b_w)·ΔU
+            fb_jump = (dot(u_x, b[:nx]) + dot(u_w, b[nx:])) * jump_u
+            u_imp = u_after + kinked_hermite_at(fb0, fb1, fbr, fbr_n, h, fb_jump, s_kink, sigma / h)
             u_imp = jnp.where(options.saturation > 0, jnp.clip(u_imp, -options.saturation, options.saturation), u_imp)
-            return dqp, jnp.max(jnp.where(here, jnp.abs(u_imp), 0.0))
+            return qp, dqp, jnp.max(jnp.where(here, jnp.abs(u_imp), 0.0))
 
         def smooth():
-            return hermite_absmax(z[n:nx], z_new[n:nx], ddq, ddq_n, h), jnp.zeros(())
+            """No impulse: the velocities' peak from the quintic Hermite (accelerations and
+            jerks at both ends) through its midpoint and a cubic on each half, and u's from
+            the cubic of the feedback."""
+            qp = quintic_absmax(z[:n], z_new[:n], z[n:nx], z_new[n:nx], ddq, ddq_n, h)
+            dqp = quintic_absmax(z[n:nx], z_new[n:nx], ddq, ddq_n, dddq, dddq_n, h)
+            if not is_step:
+                return qp, dqp, jnp.zeros(())
+            up = hermite_absmax(u1, u_n, fbr, fbr_n, h)
+            return qp, dqp, jnp.where(options.saturation > 0, jnp.minimum(up, options.saturation), up)
 
-        dqp, u_imp_max = lax.cond(impulse_step, kinked, smooth)
+        qp, dqp, u_imp_max = lax.cond(impulse_step, kinked, smooth)
         u_peak = jnp.maximum(jnp.maximum(jnp.abs(u1), jnp.abs(u_n)), u_imp_max)
         q_max = jnp.where(ok, jnp.maximum(q_max, qp), q_max)
         dq_max = jnp.where(ok, jnp.maximum(dq_max, dqp), dq_max)
@@ -362,7 +381,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         s0, s1 = outside(z), jnp.where(div_n, 1.0, outside(z_new))
         soft = soft + 0.5 * h * rate * (weight * s0 + weight_n * s1)
         mets = (q_max, dq_max, u_max, t_set, res, div_n, t_div, soft)
-        carry = (z_new, ddq_n, u_n, us_next, rem_n, rem, weight_n, mets, k + 1)
+        carry = (z_new, ddq_n, dddq_n, u_n, fbr_n, us_next, rem_n, rem, weight_n, mets, k + 1)
         return carry, None
 
     @jax.checkpoint
@@ -371,7 +390,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
 
     def block_fn(carry, nus):
         carry = run_block(carry, nus)
-        z, u, k = carry[0], carry[2], carry[-1]
+        z, u, k = carry[0], carry[3], carry[-1]
         r = command(reference, k * h)[0]
         return carry, (k * h, z, u, r)
 
@@ -380,13 +399,14 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     key = options.noise_key
     nus = options.noise_std * jax.random.normal(key, (n_steps + 1,))
     pairs = jnp.stack([nus[:-1], nus[1:]], axis=1).reshape(n_steps // block, block, 2)
-    ddq0, u0, rem0 = evaluate(z0, 0, jnp.zeros(()), nus[0])
+    ddq0, u0, rem0, fbr0 = evaluate(z0, 0, jnp.zeros(()), nus[0])
+    dddq0 = jerk(z0[:nx], ddq0, fbr0, rem0, rem0)
     mets0 = (jnp.abs(z0[:n]), jnp.zeros(n), jnp.abs(u0), jnp.zeros(()), jnp.zeros(n - 1),
              jnp.asarray(False), jnp.asarray(jnp.inf), jnp.zeros(()))
-    carry0 = (z0, ddq0, u0, jnp.zeros(()), rem0, rem0, jnp.exp(-rate * t_end), mets0, jnp.asarray(0))
+    carry0 = (z0, ddq0, dddq0, u0, fbr0, jnp.zeros(()), rem0, rem0, jnp.exp(-rate * t_end), mets0, jnp.asarray(0))
     carry, saved = lax.scan(block_fn, carry0, pairs)
     z_end = carry[0]
-    q_max, dq_max, u_max, t_set, res, div, t_div, soft = carry[7]
+    q_max, dq_max, u_max, t_set, res, div, t_div, soft = carry[9]
     ex, eth = violation(z_end)
     settled = (ex <= 0) & (eth <= 0) & ~div
     t_soft = t_end + jnp.log(soft + jnp.exp(-rate * t_end)) / rate
