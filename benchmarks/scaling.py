@@ -1,26 +1,35 @@
 """How the rollout's wall time grows with the batch, the horizon and the number of links.
 
-    python benchmarks/scaling.py --json FILE [--plot FILE.png] [--quick]
+    python benchmarks/scaling.py --json FILE [--plot FILE.png] [--quick] [--one-device]
 
 Each point is the median of repeated runs after compilation (compile time listed apart). The
 N-link plants are uniform beams (jflex._beam, L = 2 m, EI = 10 N·m², ρA = 0.05 kg/m) under the
-paper's weights on x, θ1 and ẋ, with observer poles -20 and -(20+6k) ± (40+25k)i.
+paper's weights on x, θ1 and ẋ, with observer poles -20 and -(20+6k) ± (40+25k)i. On CPU a
+batch that divides evenly is sharded over one single-threaded host device per core, as in
+benchmarks/throughput.py (``--one-device``: not).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 
-import jax
-import jax.numpy as jnp
-import numpy as np
+if "--one-device" not in sys.argv:
+    from jflex._devices import use_host_devices
 
-import jflex
-from jflex._beam import beam_plant
-from jflex._design import mode_shapers, multi_mode_shaper
-from jflex._simulate import default_options, rollout
+    use_host_devices()
+
+import jax  # noqa: E402  (after XLA_FLAGS)
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
+
+import jflex  # noqa: E402
+from jflex._beam import beam_plant  # noqa: E402
+from jflex._design import mode_shapers, multi_mode_shaper  # noqa: E402
+from jflex._simulate import default_options, rollout  # noqa: E402
 
 
 def design_for(n_links):
@@ -44,6 +53,8 @@ def design_for(n_links):
 def time_batch(plant, d, ref, batch, t_final, dt=1e-3, repeat=3):
     scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, plant.n_links)))
     plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(scale)
+    if batch % len(jax.devices()) == 0:
+        plants = jax.device_put(plants, NamedSharding(Mesh(np.array(jax.devices()), ("b",)), PartitionSpec("b")))
     f = jax.jit(jax.vmap(lambda p: rollout(p, d, ref, default_options(plant.n_links), t_final=t_final, dt=dt)[0]))
     t = time.perf_counter()
     f.lower(plants).compile()
@@ -64,6 +75,7 @@ def main():
     ap.add_argument("--json", required=True)
     ap.add_argument("--plot")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--one-device", action="store_true", help="no host-device sharding on CPU")
     args = ap.parse_args()
     batches = [1, 16, 256, 1024] if args.quick else [1, 16, 256, 1024, 4096, 16384, 65536]
     horizons = [0.5, 1.0, 2.0] if args.quick else [1.0, 2.0, 5.0, 10.0]

@@ -25,9 +25,10 @@ import statistics
 import sys
 import time
 
-if "XLA_FLAGS" not in os.environ and "--one-device" not in sys.argv:
-    os.environ["XLA_FLAGS"] = (f"--xla_force_host_platform_device_count={os.cpu_count()} "
-                               "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
+if "--one-device" not in sys.argv:
+    from jflex._devices import use_host_devices
+
+    use_host_devices()
 
 import jax  # noqa: E402  (after XLA_FLAGS)
 import jax.numpy as jnp  # noqa: E402

@@ -5,7 +5,10 @@ integrator hands over the values and derivatives at both ends, and the exact max
 cubic Hermite interpolant is found in closed form (its derivative is a quadratic). For a
 sinusoid sampled at phase step ωh the interpolation error is below ``(ωh)⁴/384`` of its
 amplitude — 4·10⁻⁴ for the 639 rad/s mode at h = 1 ms — where sampling alone would miss the
-peak by up to ``1 − cos(ωh/2)`` ≈ 5 %.
+peak by up to ``1 − cos(ωh/2)`` ≈ 5 %. Where second derivatives are known too (steps without
+a shaper impulse), `quintic_absmax` first evaluates the quintic Hermite at the midpoint
+(error O((ωh)⁶)) and takes the cubic's exact maximum on each half: measured 5·10⁻⁶ at 1 ms and
+6·10⁻⁴ at 2 ms against a tight reference for the worst Table IV cell.
 """
 
 from __future__ import annotations

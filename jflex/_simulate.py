@@ -328,12 +328,12 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         z_new = jnp.where(div_n, z, z_new + matvec(P2t, rem_n - 2.0 * rem + rem_prev))
 
         ok = ~div_n
-        # continuous-time peaks on [t_k, t_{k+1}] from the cubic Hermite interpolants
+        # continuous-time peaks on [t_k, t_{k+1}] from Hermite interpolants (see _metrics)
 
         def kinked():
             """Impulses inside the step kink the velocities: jump of q̈ ≈ ΔU M_L⁻¹e1 (one kink
             per step is resolved exactly; several in one step are lumped at their weighted time),
-            and u peaks just after them (feedback interpolated linearly)."""
+            and u peaks just after them (the feedback's cubic, kinked there too)."""
             in_step = here * dU         # an impulse at t_k itself is a kink at s = 0
             jump_u = jnp.sum(in_step)
             s_kink = jnp.where(jump_u == 0, 0.5, jnp.sum(in_step * sigma) / jnp.where(jump_u == 0, 1.0, jump_u) / h)
@@ -350,9 +350,9 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
             return qp, dqp, jnp.max(jnp.where(here, jnp.abs(u_imp), 0.0))
 
         def smooth():
-            """No impulse: the velocities' peak from the quintic Hermite (accelerations and
-            jerks at both ends) through its midpoint and a cubic on each half, and u's from
-            the cubic of the feedback."""
+            """No impulse: the peaks of q and q̇ from quintic Hermites (up to the accelerations,
+            resp. jerks, at both ends) through the midpoint and a cubic on each half, and u's
+            from the cubic of the feedback."""
             qp = quintic_absmax(z[:n], z_new[:n], z[n:nx], z_new[n:nx], ddq, ddq_n, h)
             dqp = quintic_absmax(z[n:nx], z_new[n:nx], ddq, ddq_n, dddq, dddq_n, h)
             if not is_step:

@@ -9,6 +9,7 @@ completed chunks without losing or repeating a sample.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import re
@@ -177,6 +178,7 @@ class SweepSetup(NamedTuple):
     run_chunk: Callable        # values (chunk, d) → dict of (chunk,) arrays
     chunk: int
     fingerprint: str
+    compile: Callable          # () → run_chunk bound to the ahead-of-time compiled executable
 
 
 def _case_reference(cfg: dict, model, d, case: str):
@@ -221,18 +223,23 @@ def setup(cfg: dict, varies: list[Vary], case: str, *, redesign: bool = False, c
     def run_values(values):
         return metric_arrays(jax.vmap(one)(plants_of(plant, varies, values)), plant.n_links)
 
-    def run_chunk(values):
+    def run_chunk(values, fn=run_values):
         values = np.asarray(values, dtype=float)
         arr = jax.make_array_from_callback(values.shape, batch, lambda idx: values[idx])
-        out = run_values(arr)
+        out = fn(arr)
         if jax.process_count() > 1:  # pragma: no cover - multi-host
             from jax.experimental import multihost_utils
 
             out = multihost_utils.process_allgather(out, tiled=True)
         return out
 
+    def compile_chunk():
+        spec = jax.ShapeDtypeStruct((chunk, len(varies)), jnp.float64, sharding=batch)
+        return functools.partial(run_chunk, fn=run_values.lower(spec).compile())
+
     key = json.dumps([cfg, [tuple(v) for v in varies], case, redesign, chunk], sort_keys=True, default=str)
-    return SweepSetup(plant, varies, case, run_chunk, chunk, hashlib.sha256(key.encode()).hexdigest()[:16])
+    return SweepSetup(plant, varies, case, run_chunk, chunk, hashlib.sha256(key.encode()).hexdigest()[:16],
+                      compile_chunk)
 
 
 def _chunk_path(directory, i: int) -> Path:
@@ -256,8 +263,10 @@ def _load_chunk(directory, i: int, values: np.ndarray, fingerprint: str) -> dict
 
 
 def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = False,
-        progress: bool = True, on_chunk: Callable[[int], None] | None = None) -> tuple[dict, float]:
-    """All samples, chunk by chunk: ``(metrics, wall_s)``, metrics a dict of (S,) numpy arrays.
+        progress: bool = True, on_chunk: Callable[[int], None] | None = None) -> tuple[dict, dict]:
+    """All samples, chunk by chunk: ``(metrics, timing)``, metrics a dict of (S,) numpy arrays,
+    timing ``{"wall_s", "compile_s", "run_s"}`` (s): the chunk function is compiled ahead of
+    time, so ``run_s`` is the sweep after compilation (``wall_s`` = both).
 
     The last chunk is padded (repeating its last sample) to the fixed size and trimmed after.
     With ``checkpoint``, each finished chunk is saved; with ``resume``, saved chunks are loaded
@@ -274,6 +283,7 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
     n_chunks = -(-S // s.chunk)
     parts: list[dict] = []
     t0 = time.perf_counter()
+    compiled = None
     bar = _progress(S, progress)
     for i in range(n_chunks):
         v = values[i * s.chunk:(i + 1) * s.chunk]
@@ -281,7 +291,10 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
         full = np.concatenate([v, np.repeat(v[-1:], s.chunk - size, axis=0)]) if size < s.chunk else v
         got = _load_chunk(checkpoint, i, full, s.fingerprint) if (checkpoint is not None and resume) else None
         if got is None:
-            got = {k: np.asarray(a) for k, a in s.run_chunk(full).items()}
+            if compiled is None:
+                compiled, compile_s = s.compile(), time.perf_counter() - t0
+                t1 = time.perf_counter()
+            got = {k: np.asarray(a) for k, a in compiled(full).items()}
             if checkpoint is not None:
                 _save_chunk(checkpoint, i, full, got, s.fingerprint)
             if on_chunk is not None:
@@ -293,7 +306,10 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
         bar.close()
     names = metric_names(s.plant.n_links)
     metrics = {k: np.concatenate([p[k] for p in parts]) for k in names}
-    return metrics, time.perf_counter() - t0
+    end = time.perf_counter()
+    if compiled is None:           # every chunk came from the checkpoint
+        compile_s, t1 = 0.0, t0
+    return metrics, {"wall_s": end - t0, "compile_s": compile_s, "run_s": end - t1}
 
 
 def _progress(total: int, enabled: bool):

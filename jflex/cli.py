@@ -103,6 +103,16 @@ def main(argv=None) -> int:
         return 2
 
 
+def entry() -> int:
+    """The ``jflex`` console script: `main` on ``sys.argv``, with one single-threaded CPU device
+    per core for ``jflex sweep`` (`jflex._devices`; a set ``XLA_FLAGS`` wins)."""
+    if "sweep" in sys.argv[1:2]:
+        from ._devices import use_host_devices
+
+        use_host_devices()
+    return main()
+
+
 def write_json(path, obj) -> None:
     """Write JSON atomically (a temporary file renamed into place)."""
     from ._atomic import write_text_atomic
@@ -119,4 +129,4 @@ def _default(o):
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(entry())

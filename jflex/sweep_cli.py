@@ -69,13 +69,14 @@ def sweep(args) -> int:
     print(f"sweep: {values.shape[0]} samples of {args.case}, {cfg['simulation']['t_final']} s each, "
           f"chunks of {setup.chunk} on {jax.device_count()} device(s) ({jax.devices()[0].platform})"
           + (", redesigned per sample" if args.redesign else ""))
-    metrics, wall = _sweep.run(setup, values, checkpoint=args.checkpoint, resume=args.resume,
-                               progress=not args.no_progress)
+    metrics, timing = _sweep.run(setup, values, checkpoint=args.checkpoint, resume=args.resume,
+                                 progress=not args.no_progress)
     summary = _sweep.summarise(varies, values, metrics)
     print(_table(summary))
+    run_s = max(timing["run_s"], 1e-9)
     print(f"  {summary['diverged']} diverged, {summary['unsettled']} not settled; "
-          f"{wall:.2f} s wall ({values.shape[0] * cfg['simulation']['t_final'] / wall:.0f} simulated s per s, "
-          f"incl. compilation of the first chunk)")
+          f"{timing['run_s']:.2f} s after {timing['compile_s']:.2f} s of compilation "
+          f"({values.shape[0] * cfg['simulation']['t_final'] / run_s:.0f} simulated s per wall s)")
     S = values.shape[0]
     npz = args.npz or (str(Path(args.json).with_suffix(".npz")) if args.json and S >= NPZ_FROM else None)
     if npz:
@@ -91,7 +92,8 @@ def sweep(args) -> int:
                "mode": "grid" if args.grid else "monte_carlo", "seed": args.seed,
                "params": (f"in {npz}" if big else {v.key: values[:, j] for j, v in enumerate(varies)}),
                "metrics": (f"in {npz}" if big else {k: a for k, a in metrics.items()}),
-               "summary": summary, "wall_s": wall, "devices": jax.device_count(),
+               "summary": summary, "wall_s": timing["wall_s"], "compile_s": timing["compile_s"],
+               "run_s": timing["run_s"], "devices": jax.device_count(),
                "t_final": cfg["simulation"]["t_final"], "config": cfg}
         write_json(args.json, out)
         print(f"  wrote {args.json}")

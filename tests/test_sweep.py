@@ -125,8 +125,20 @@ def test_cli_json_keys_and_grid(tmp_path, capsys):
     assert main(["sweep", "--set", "simulation.t_final=1.6", "--vary", VARY[0], "--grid", "3",
                  "--case", "one_mode", "--json", str(out), "--no-progress", "--chunk", "3"]) == 0
     res = json.loads(out.read_text())
-    for key in ("samples", "params", "metrics", "summary", "wall_s"):
+    for key in ("samples", "params", "metrics", "summary", "wall_s", "compile_s", "run_s"):
         assert key in res
+    assert 0 < res["run_s"] < res["wall_s"] and res["compile_s"] > 0
     assert res["samples"] == 3 and res["params"]["plant.joint_stiffness[0]"] == [4.0, 5.0, 6.0]
     assert set(res["metrics"]) >= {"x_max", "theta1_max_deg", "theta2_max_deg", "dx_max", "u_max", "t_s", "diverged"}
     assert res["summary"]["worst"]["u_max"]["params"]["plant.joint_stiffness[0]"] in (4.0, 5.0, 6.0)
+
+
+def test_host_devices_flags_respect_a_users_xla_flags(monkeypatch):
+    from jflex._devices import use_host_devices
+
+    monkeypatch.setenv("XLA_FLAGS", "--mine")
+    assert not use_host_devices() and os.environ["XLA_FLAGS"] == "--mine"
+    monkeypatch.delenv("XLA_FLAGS")
+    assert use_host_devices(3)
+    assert "--xla_force_host_platform_device_count=3" in os.environ["XLA_FLAGS"]
+    assert "--xla_cpu_multi_thread_eigen=false" in os.environ["XLA_FLAGS"]
