@@ -131,10 +131,11 @@ def _phi_blocks(Lcl, V, h):
     return X[:nz, :nz], X[:nz, nz:nz + m], X[:nz, nz + m:]
 
 
-def closed_loop_linear(plant: Plant, design: Design, observer: bool):
+def closed_loop_linear(plant: Plant, design: Design, observer: bool, model=None):
     """``(L, b, u_x, u_w)``: the linearised closed loop and the linear control law
-    ``u = u_x·x + u_w·w + u_ref`` (full-state feedback when ``observer`` is False)."""
-    model = linearize(plant)
+    ``u = u_x·x + u_w·w + u_ref`` (full-state feedback when ``observer`` is False);
+    ``model`` is ``linearize(plant)`` when the caller has it already."""
+    model = linearize(plant) if model is None else model
     A, B = model.A, model.B[:, 0]
     nx = A.shape[0]
     K, obs = design.K, design.observer
@@ -200,10 +201,10 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     n = plant.n_dof
     nx = 2 * n
     K, obs = design.K, design.observer
-    Lcl, b, u_x, u_w = closed_loop_linear(plant, design, observer)
+    lin = linearize(plant)
+    Lcl, b, u_x, u_w = closed_loop_linear(plant, design, observer, lin)
     nz = Lcl.shape[0]
     consts = dynamics_constants(plant)
-    lin = linearize(plant)
     A_acc, B_acc = lin.A[n:], lin.B[n:, 0]
     # the unrolled scalar form is fastest for short poles, but its program grows as N² (and
     # its gradient faster): beyond SCALAR_DYNAMICS_MAX_LINKS the matrix form keeps compiles short

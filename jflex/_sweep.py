@@ -283,7 +283,7 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
     n_chunks = -(-S // s.chunk)
     parts: list[dict] = []
     t0 = time.perf_counter()
-    compiled = None
+    compiled, compile_s = None, 0.0      # compiled at the first chunk that is not on disk
     bar = _progress(S, progress)
     for i in range(n_chunks):
         v = values[i * s.chunk:(i + 1) * s.chunk]
@@ -292,8 +292,9 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
         got = _load_chunk(checkpoint, i, full, s.fingerprint) if (checkpoint is not None and resume) else None
         if got is None:
             if compiled is None:
-                compiled, compile_s = s.compile(), time.perf_counter() - t0
-                t1 = time.perf_counter()
+                tc = time.perf_counter()
+                compiled = s.compile()
+                compile_s = time.perf_counter() - tc
             got = {k: np.asarray(a) for k, a in compiled(full).items()}
             if checkpoint is not None:
                 _save_chunk(checkpoint, i, full, got, s.fingerprint)
@@ -306,10 +307,8 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
         bar.close()
     names = metric_names(s.plant.n_links)
     metrics = {k: np.concatenate([p[k] for p in parts]) for k in names}
-    end = time.perf_counter()
-    if compiled is None:           # every chunk came from the checkpoint
-        compile_s, t1 = 0.0, t0
-    return metrics, {"wall_s": end - t0, "compile_s": compile_s, "run_s": end - t1}
+    wall = time.perf_counter() - t0
+    return metrics, {"wall_s": wall, "compile_s": compile_s, "run_s": wall - compile_s}
 
 
 def _progress(total: int, enabled: bool):
