@@ -31,9 +31,10 @@ def spd_solve(M, b):
         f = jnp.where(rows > k, A[:, k] / A[k, k], 0.0)
         A = A - f[:, None] * A[k][None, :]
         y = y - f[:, None] * y[k][None, :]
-    x = jnp.zeros_like(y)
+    x = [None] * n           # back substitution by rows (no scatters: one kernel each)
     for k in reversed(range(n)):
-        x = x.at[k].set((y[k] - A[k] @ x) / A[k, k])
+        x[k] = (y[k] - sum(A[k, j] * x[j] for j in range(k + 1, n))) / A[k, k]
+    x = jnp.stack(x)
     return x[:, 0] if vec else x
 
 

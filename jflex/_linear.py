@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._linalg import spd_solve
-from ._plant import Plant, inverse_dynamics
+from ._plant import Plant, _levers, _to_absolute, inverse_dynamics, mass_matrix, stiffness_matrix
 
 
 class LinearModel(NamedTuple):
@@ -36,19 +36,36 @@ def linearize(plant: Plant, q_n=None, dq_n=None, ddq_n=None) -> LinearModel:
     torque ``τ_n`` is ``inverse_dynamics(plant, q_n, dq_n, ddq_n)``.
     """
     n = plant.n_dof
-    zero = jnp.zeros(n)
-    q_n = zero if q_n is None else jnp.asarray(q_n, dtype=float)
-    dq_n = zero if dq_n is None else jnp.asarray(dq_n, dtype=float)
-    ddq_n = zero if ddq_n is None else jnp.asarray(ddq_n, dtype=float)
-    G_L, N_L, M_L = jax.jacfwd(lambda q, dq, ddq: inverse_dynamics(plant, q, dq, ddq),
-                               argnums=(0, 1, 2))(q_n, dq_n, ddq_n)
-    Minv_G = spd_solve(M_L, G_L)
-    Minv_N = spd_solve(M_L, N_L)
-    Minv_e1 = spd_solve(M_L, jnp.zeros(n).at[0].set(1.0))
+    if q_n is None and dq_n is None and ddq_n is None:
+        M_L, N_L, G_L = _rest_terms(plant)
+    else:
+        zero = jnp.zeros(n)
+        q_n = zero if q_n is None else jnp.asarray(q_n, dtype=float)
+        dq_n = zero if dq_n is None else jnp.asarray(dq_n, dtype=float)
+        ddq_n = zero if ddq_n is None else jnp.asarray(ddq_n, dtype=float)
+        G_L, N_L, M_L = jax.jacfwd(lambda q, dq, ddq: inverse_dynamics(plant, q, dq, ddq),
+                                   argnums=(0, 1, 2))(q_n, dq_n, ddq_n)
+    # one solve for all three right-hand sides
+    X = spd_solve(M_L, jnp.concatenate([G_L, N_L, jnp.eye(n)[:, :1]], axis=1))
+    Minv_G, Minv_N, Minv_e1 = X[:, :n], X[:, n:2 * n], X[:, 2 * n]
     A = jnp.block([[jnp.zeros((n, n)), jnp.eye(n)], [-Minv_G, -Minv_N]])
     B = jnp.concatenate([jnp.zeros(n), Minv_e1])[:, None]
     C = jnp.zeros((1, 2 * n)).at[0, 0].set(1.0)
     return LinearModel(M_L, N_L, G_L, A, B, C)
+
+
+def _rest_terms(plant: Plant):
+    """``(M_L, N_L, G_L)`` at upright rest in closed form, eqs. (11)–(13): ``M_L = M(0)``;
+    ``N_L = 0`` (the Coriolis forces are quadratic in q̇); ``G_L = K − g Tᵀ diag(c) T`` with
+    ``T`` the map to absolute angles (the gravity forces ``−g Tᵀ(c ∘ sin Tθ)`` linearised).
+    The same numbers as the Jacobians of the general case, without differentiating the
+    dynamics (a much smaller program inside a jitted rollout)."""
+    n = plant.n_dof
+    c, _ = _levers(plant)
+    T = _to_absolute(n - 1)
+    grav = -plant.gravity * (T.T * c[None, :]) @ T
+    G_L = stiffness_matrix(plant) + jnp.pad(grav, ((1, 0), (1, 0)))
+    return mass_matrix(plant, jnp.zeros(n)), jnp.zeros((n, n)), G_L
 
 
 def ctrb(A, B) -> jnp.ndarray:

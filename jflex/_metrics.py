@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
 
 
 class Metrics(NamedTuple):
@@ -47,15 +48,20 @@ class Metrics(NamedTuple):
 
 def _cubic_absmax(a, b, c, d, lo, hi):
     """Max of |a + b s + c s² + d s³| over s ∈ [lo, hi], in closed form."""
-    # p'(s) = b + 2c s + 3d s²: numerically stable roots of the quadratic
-    disc = 4 * c**2 - 12 * d * b
-    pos = disc > 0   # sqrt only where positive: its derivative at 0 would poison gradients
-    sq = jnp.where(pos, jnp.sqrt(jnp.where(pos, disc, 1.0)), 0.0)
-    qq = -0.5 * (2 * c + jnp.where(c >= 0, sq, -sq))
+    # p'(s) = b + 2c s + 3d s²: numerically stable roots of the quadratic. The roots carry no
+    # gradient: at an interior extremum p'(s*) = 0, so d max/dθ = ∂|p(s*)|/∂θ with s* held (the
+    # envelope theorem; at an end of [lo, hi] the end's own gradient flows through the clip),
+    # and reverse mode skips the root formula
+    bs, cs, ds = lax.stop_gradient(b), lax.stop_gradient(c), lax.stop_gradient(d)
+    disc = 4 * cs**2 - 12 * ds * bs
+    sq = jnp.sqrt(jnp.maximum(disc, 0.0))
+    qq = -0.5 * (2 * cs + jnp.where(cs >= 0, sq, -sq))
     safe_qq = jnp.where(qq == 0, 1.0, qq)
-    safe_d = jnp.where(d == 0, 1.0, d)
-    r1 = jnp.where(d == 0, jnp.where(c == 0, lo, -b / jnp.where(c == 0, 1.0, 2 * c)), qq / (3 * safe_d))
-    r2 = jnp.where(qq == 0, lo, b / safe_qq)
+    safe_d = jnp.where(ds == 0, 1.0, ds)
+    r1 = jnp.where(ds == 0, jnp.where(cs == 0, lo, -bs / jnp.where(cs == 0, 1.0, 2 * cs)), qq / (3 * safe_d))
+    r2 = jnp.where(qq == 0, lo, bs / safe_qq)
+    # complex roots (disc < 0): p is monotonic and the ends decide; r1, r2 are then harmless
+    # points inside or clipped to [lo, hi]
 
     def at(s):
         s = jnp.clip(s, lo, hi)

@@ -29,6 +29,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
 
 from ._design import Design
@@ -99,7 +100,7 @@ def _gamma_b(Lcl, b, taus):
     # b enters scaled by a power of two near 1/max|b| (the zero last row leaves its column
     # outside the balancing, and a large column would cost squarings)
     beta = jnp.exp2(jnp.round(jnp.log2(lax.stop_gradient(jnp.max(jnp.abs(b))) + 1e-300)))
-    aug = jnp.zeros((nz + 1, nz + 1)).at[:nz, :nz].set(Lcl).at[:nz, nz].set(b / beta)
+    aug = jnp.pad(jnp.concatenate([Lcl, (b / beta)[:, None]], axis=1), ((0, 1), (0, 0)))
     d = balance(aug)
     aug_b = aug * (1.0 / d)[:, None] * d[None, :]
     cols = jax.vmap(lambda tau: expm(aug_b * tau, max_squarings=ROLLOUT_SQUARINGS)[:nz, nz])(taus)
@@ -122,17 +123,27 @@ def _matvec_jvp(primals, tangents):
     return matvec(Mt, v), jnp.dot(dv, Mt) + jnp.dot(v, dMt)
 
 
+@jax.custom_jvp
 def dot(a, v):
-    """``a @ v`` for vectors, written out (see `matvec`)."""
+    """``a @ v`` for vectors, written out (see `matvec`); its derivative is a product and a sum
+    (the transpose of the written-out sum is one pad per term)."""
     return sum(a[j] * v[j] for j in range(a.shape[0]))
+
+
+@dot.defjvp
+def _dot_jvp(primals, tangents):
+    (a, v), (da, dv) = primals, tangents
+    return dot(a, v), jnp.sum(da * v) + jnp.sum(a * dv)
 
 
 def _phi_blocks(Lcl, V, h):
     """``(e^{Lh}, Φ₁V, Φ₂V)`` from one exponential, with ``Φ₁V = ∫₀^h e^{L(h−s)} V ds`` and
     ``Φ₂V = ∫₀^h e^{L(h−s)} V (s/h) ds`` (the responses to a constant and to a ramp)."""
     nz, m = Lcl.shape[0], V.shape[1]
-    aug = (jnp.zeros((nz + 2 * m, nz + 2 * m)).at[:nz, :nz].set(Lcl * h).at[:nz, nz:nz + m].set(V * h)
-           .at[nz:nz + m, nz + m:].set(jnp.eye(m)))
+    # built by concatenation: scatters into a zero matrix are separate kernels, each compiled
+    aug = jnp.block([[Lcl * h, V * h, jnp.zeros((nz, m))],
+                     [jnp.zeros((m, nz + m)), jnp.eye(m)],
+                     [jnp.zeros((m, nz + 2 * m))]])
     X = expm_balanced(aug, max_squarings=ROLLOUT_SQUARINGS)
     return X[:nz, :nz], X[:nz, nz:nz + m], X[:nz, nz + m:]
 
@@ -407,13 +418,24 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     x0 = jnp.zeros(nx).at[1:n].set(options.initial_angles)
     z0 = jnp.concatenate([x0, jnp.zeros(K.shape[0] - 1)])
     key = options.noise_key
-    nus = options.noise_std * jax.random.normal(key, (n_steps + 1,))
+    if isinstance(options.noise_std, jax.core.Tracer) or bool(np.any(np.asarray(options.noise_std) != 0)):
+        nus = options.noise_std * jax.random.normal(key, (n_steps + 1,))
+    else:   # no noise, known while tracing: no random numbers to draw (a smaller program)
+        nus = jnp.zeros(n_steps + 1)
     pairs = jnp.stack([nus[:-1], nus[1:]], axis=1).reshape(n_steps // block, block, 2)
-    ddq0, u0, rem0, fbr0 = evaluate(z0, 0, jnp.zeros(()), nus[0])
+    # A zero that depends on every input the loop mixes into its carry. Starting each carry
+    # entry from it makes the carry batched (under vmap) and differentiated (under jvp) from
+    # the first iteration, so the fixpoints of scan's and cond's vmap and jvp rules converge
+    # on the first pass instead of re-tracing the nested loops once per newly batched entry
+    # (halves the trace). The step counter stays unbatched: it keeps the impulse conds branches.
+    anchor = Lcl[0, 0] + dU[0] + sigma[0] + nus[0] + options.settle_x_tol + options.settle_theta_tol + rate + width
+    zero = 0.0 * jnp.where(jnp.isfinite(anchor), anchor, 0.0)
+    z0 = z0 + zero
+    ddq0, u0, rem0, fbr0 = evaluate(z0, 0, zero, nus[0])
     dddq0 = jerk(z0[:nx], ddq0, fbr0, rem0, rem0)
-    mets0 = (jnp.abs(z0[:n]), jnp.zeros(n), jnp.abs(u0), jnp.zeros(()), jnp.zeros(n - 1),
-             jnp.asarray(False), jnp.asarray(jnp.inf), jnp.zeros(()))
-    carry0 = (z0, ddq0, dddq0, u0, fbr0, jnp.zeros(()), rem0, rem0, jnp.exp(-rate * t_end), mets0, jnp.asarray(0))
+    mets0 = (jnp.abs(z0[:n]), jnp.zeros(n) + zero, jnp.abs(u0), zero, jnp.zeros(n - 1) + zero,
+             zero != 0, jnp.inf + zero, zero)
+    carry0 = (z0, ddq0, dddq0, u0, fbr0, zero, rem0, rem0, jnp.exp(-rate * t_end) + zero, mets0, jnp.asarray(0))
     carry, saved = lax.scan(block_fn, carry0, pairs)
     z_end = carry[0]
     q_max, dq_max, u_max, t_set, res, div, t_div, soft = carry[9]

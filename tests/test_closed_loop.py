@@ -65,6 +65,37 @@ def test_vmap_over_plants_equals_a_loop(paper):
             np.testing.assert_allclose(np.asarray(b)[i], np.asarray(a), rtol=1e-12, atol=1e-14)
 
 
+def test_gradient_of_peaks_equals_finite_differences(paper):
+    """The benchmark's loss (θ peaks and the force peak) differentiated through the whole rollout
+    with respect to plant and controller parameters, against central differences."""
+    cfg, plant, model, d = paper
+    ref, obs = case_inputs(model, d, cfg, "two_mode")
+    opts = default_options(2)
+
+    def loss(k, K):
+        m = rollout(plant._replace(joint_stiffness=k), d._replace(K=K), ref, opts, t_final=1.0, dt=2.5e-3,
+                    observer=obs)[0]
+        return jnp.sum(m.q_max[1:]) + 0.01 * m.u_max
+
+    f = jax.jit(loss)
+    gk, gK = jax.jit(jax.grad(loss, argnums=(0, 1)))(plant.joint_stiffness, d.K)
+    ad, fd = [], []
+    for arg, g in ((0, gk), (1, gK)):
+        x0 = (plant.joint_stiffness, d.K)[arg]
+        for i in range(x0.shape[0]):
+            e = 3e-4 * abs(float(x0[i]))     # measured: central-difference error ∝ e² down to here
+            xs = [x0.at[i].add(e), x0.at[i].add(-e)]
+            vals = [float(f(*((x, d.K) if arg == 0 else (plant.joint_stiffness, x)))) for x in xs]
+            ad.append(float(g[i]))
+            fd.append((vals[0] - vals[1]) / (2 * e))
+    ad, fd = np.asarray(ad), np.asarray(fd)
+    # each component to 1e-5 of itself (the large ones agree to 1e-7), or to 1e-6 of the largest:
+    # components 10⁴ times smaller than the rest (the stiff joint, the small gains) meet the
+    # rollout's rounding in the difference quotient
+    np.testing.assert_array_less(np.abs(ad - fd), 1e-5 * np.abs(fd) + 1e-6 * np.max(np.abs(fd)))
+    assert np.max(np.abs(fd)) > 1e-3                # the peaks do depend on the gains
+
+
 def test_jit_equals_no_jit(paper):
     cfg, plant, model, d = paper
     ref, _ = case_inputs(model, d, cfg, "one_mode")

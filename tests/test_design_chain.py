@@ -29,6 +29,16 @@ def test_linear_model_equals_eqs_11_to_13(paper):
     np.testing.assert_allclose(model.B[3:, 0], np.linalg.solve(M_L, [1, 0, 0]), rtol=1e-13)
 
 
+def test_rest_linearisation_in_closed_form_equals_the_jacobians():
+    """`linearize(plant)` takes the closed form at rest; the general path differentiates the
+    inverse dynamics. Both on a three-link pole of unequal links."""
+    plant = jflex.make_plant(1.3, [0.2, 0.3, 0.1], [0.5, 0.4, 0.3], [10.0, 20.0, 5.0])
+    zero = np.zeros(4)
+    rest, general = jflex.linearize(plant), jflex.linearize(plant, zero, zero, zero)
+    for a, b in zip(rest, general):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-14, atol=1e-14)
+
+
 def test_linearisation_about_a_moving_point_matches_finite_differences():
     plant = jflex.make_plant(1.0, [0.05, 0.05], [1, 1], [5, 500])
     qn, dqn, ddqn = np.array([0.2, 0.1, -0.05]), np.array([0.3, -0.2, 0.4]), np.array([1.0, 0.5, -2.0])
