@@ -136,6 +136,20 @@ def _dot_jvp(primals, tangents):
     return dot(a, v), jnp.sum(da * v) + jnp.sum(a * dv)
 
 
+@jax.custom_jvp
+def _per_member_tangent(x, one):
+    """``x`` itself (no work in the forward program); its tangent is multiplied by ``one``, a 1
+    for every member of a vmapped batch, so the tangent — and, in reverse mode, the cotangent
+    inside a loop — is per member even where ``x`` is shared by the batch."""
+    return x
+
+
+@_per_member_tangent.defjvp
+def _per_member_tangent_jvp(primals, tangents):
+    (x, one), (dx, _) = primals, tangents
+    return x, dx * one
+
+
 def _phi_blocks(Lcl, V, h):
     """``(e^{Lh}, Φ₁V, Φ₂V)`` from one exponential, with ``Φ₁V = ∫₀^h e^{L(h−s)} V ds`` and
     ``Φ₂V = ∫₀^h e^{L(h−s)} V (s/h) ds`` (the responses to a constant and to a ramp)."""
@@ -431,6 +445,21 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     anchor = Lcl[0, 0] + dU[0] + sigma[0] + nus[0] + options.settle_x_tol + options.settle_theta_tol + rate + width
     zero = 0.0 * jnp.where(jnp.isfinite(anchor), anchor, 0.0)
     z0 = z0 + zero
+    # The loop's constants from the design, the reference and the options are shared by every
+    # member of a vmapped batch, so in the reverse pass their cotangents would be summed over
+    # the batch at every step — a cross-device all-reduce a step when the batch is sharded.
+    # `_per_member_tangent` leaves the values as they are and makes their tangents per member:
+    # the loop then accumulates per member and the batch sum happens once, after it. The
+    # nested functions read these names when they are traced (below), so the rebound values
+    # are the ones they use.
+    one = 1.0 + zero
+    spread = lambda tree: jax.tree.map(
+        lambda a: _per_member_tangent(a, one) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)
+    K, obs, u_x, u_w, w_rate, dU, u_after, sigma = spread((K, obs, u_x, u_w, w_rate, dU, u_after, sigma))
+    options = options._replace(**spread({f: getattr(options, f) for f in ("saturation", "residual_start", "feedforward")}))
+    target, bound, settle_x_tol, settle_th_tol, rate, width, growth = spread(
+        (target, bound, settle_x_tol, settle_th_tol, rate, width, growth))
+    design = design._replace(plant=spread(design.plant))
     ddq0, u0, rem0, fbr0 = evaluate(z0, 0, zero, nus[0])
     dddq0 = jerk(z0[:nx], ddq0, fbr0, rem0, rem0)
     mets0 = (jnp.abs(z0[:n]), jnp.zeros(n) + zero, jnp.abs(u0), zero, jnp.zeros(n - 1) + zero,
