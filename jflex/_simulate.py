@@ -261,8 +261,9 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     sigma = t_i - k_i * h
     # step k integrates u_s(k) = Σ_{k_i < k} ΔU_i exactly and adds each impulse of the step
     # as ΔU_i ∫_{σ_i}^{h} e^{L(h−s)} b ds (σ = 0 gives g_full: on-grid impulses need no case).
-    # Only a handful of steps hold an impulse: their work sits in a lax.cond, which stays a
-    # branch under vmap when the batch shares its shaper (and its gradient stays cheap)
+    # Only a handful of steps hold an impulse: their kicks reach the steps as per-step inputs
+    # scattered once a block (`run_block`), and the kinked peak search sits in a lax.cond, which
+    # stays a branch under vmap when the batch shares its shaper
     c_imp = dU[:, None] * _gamma_b(Lcl, b, h - sigma)
     u_after = jnp.cumsum(dU)                              # u_s just after each impulse
 
@@ -336,14 +337,13 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         sth = smoothstep(jnp.abs(z[1]), settle_th_tol)
         return sx + sth - sx * sth
 
-    def step(carry, nus):
+    def step(carry, xs):
         z, ddq, dddq, u1, fbr, us, rem, rem_prev, weight, mets, k = carry
-        nu, nu_next = nus[0], nus[1]
+        (nu, nu_next), kick, dus = xs
         q_max, dq_max, u_max, t_set, res, div, t_div, soft = mets
         here = k_i == k
         impulse_step = jnp.any(here)
-        us_next, kick = lax.cond(impulse_step, lambda: (us + jnp.sum(dU * here), jnp.sum(c_imp * here[:, None], axis=0)),
-                                 lambda: (us, jnp.zeros(nz)))
+        us_next = us + dus
         # exponential Adams–Bashforth 2: the linear part and u_s exactly, the remainder linear in t
         z_new = (matvec(Et, z) + g_full * us + g_nu * nu + kick
                  + matvec(P12t, rem) - matvec(P2t, rem_prev))
@@ -418,10 +418,20 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
 
     @jax.checkpoint
     def run_block(carry, nus):
+        # The impulses' kicks and input jumps of this block's steps, scattered into per-step
+        # inputs of the inner loop: in reverse mode their cotangent is gathered once a block,
+        # where a loop constant read at every step would accumulate all the impulses'
+        # cotangents at every step. Scattered inside the checkpoint, so the backward pass
+        # recomputes them instead of keeping a kick per step of the whole rollout.
+        rel = k_i - carry[-1]
+        inside = (rel >= 0) & (rel < block)
+        at = jnp.clip(rel, 0, block - 1).astype(jnp.int32)
+        kicks = jnp.zeros((block, nz)).at[at].add(jnp.where(inside[:, None], c_imp, 0.0))
+        dus = jnp.zeros(block).at[at].add(jnp.where(inside, dU, 0.0))
         # each step checkpointed too: the backward pass of a block keeps only the carries and
         # recomputes a step's intermediates where it needs them (measured 15–25 % faster than
         # storing them, and less memory)
-        return lax.scan(jax.checkpoint(step), carry, nus)[0]
+        return lax.scan(jax.checkpoint(step), carry, (nus, kicks, dus))[0]
 
     def block_fn(carry, nus):
         carry = run_block(carry, nus)
@@ -441,7 +451,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     # entry from it makes the carry batched (under vmap) and differentiated (under jvp) from
     # the first iteration, so the fixpoints of scan's and cond's vmap and jvp rules converge
     # on the first pass instead of re-tracing the nested loops once per newly batched entry
-    # (halves the trace). The step counter stays unbatched: it keeps the impulse conds branches.
+    # (halves the trace). The step counter stays unbatched: it keeps the impulse cond a branch.
     anchor = Lcl[0, 0] + dU[0] + sigma[0] + nus[0] + options.settle_x_tol + options.settle_theta_tol + rate + width
     zero = 0.0 * jnp.where(jnp.isfinite(anchor), anchor, 0.0)
     z0 = z0 + zero

@@ -78,7 +78,8 @@ def test_gradient_of_peaks_equals_finite_differences(paper):
         return jnp.sum(m.q_max[1:]) + 0.01 * m.u_max
 
     f = jax.jit(loss)
-    gk, gK = jax.jit(jax.grad(loss, argnums=(0, 1)))(plant.joint_stiffness, d.K)
+    grad = jax.jit(jax.grad(loss, argnums=(0, 1)))
+    gk, gK = grad(plant.joint_stiffness, d.K)
     ad, fd = [], []
     for arg, g in ((0, gk), (1, gK)):
         x0 = (plant.joint_stiffness, d.K)[arg]
@@ -94,6 +95,14 @@ def test_gradient_of_peaks_equals_finite_differences(paper):
     # rollout's rounding in the difference quotient
     np.testing.assert_array_less(np.abs(ad - fd), 1e-5 * np.abs(fd) + 1e-6 * np.max(np.abs(fd)))
     assert np.max(np.abs(fd)) > 1e-3                # the peaks do depend on the gains
+    # a design shared by a vmapped batch: its gradient is the sum of the members' (the loop
+    # accumulates per member and sums once, `_per_member_tangent`)
+    ks = jnp.stack([plant.joint_stiffness, plant.joint_stiffness * jnp.asarray([0.9, 1.1])])
+    g_batch = jax.jit(jax.grad(lambda K: jnp.sum(jax.vmap(lambda k: loss(k, K))(ks))))(d.K)
+    g_each = sum(grad(k, d.K)[1] for k in ks)
+    # to rounding: the batch sums in another order (1e-13 absolute seen on a 1e-4 component)
+    np.testing.assert_allclose(np.asarray(g_batch), np.asarray(g_each), rtol=1e-10,
+                               atol=1e-10 * float(np.max(np.abs(np.asarray(g_each)))))
 
 
 def test_jit_equals_no_jit(paper):
