@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._linalg import spd_solve
-from ._plant import Plant, _levers, _to_absolute, inverse_dynamics, mass_matrix, stiffness_matrix
+from ._plant import Plant, gravity_jacobian_at_rest, inverse_dynamics, mass_matrix, stiffness_matrix
 
 
 class LinearModel(NamedTuple):
@@ -56,15 +56,12 @@ def linearize(plant: Plant, q_n=None, dq_n=None, ddq_n=None) -> LinearModel:
 
 def _rest_terms(plant: Plant):
     """``(M_L, N_L, G_L)`` at upright rest in closed form, eqs. (11)–(13): ``M_L = M(0)``;
-    ``N_L = 0`` (the Coriolis forces are quadratic in q̇); ``G_L = K − g Tᵀ diag(c) T`` with
-    ``T`` the map to absolute angles (the gravity forces ``−g Tᵀ(c ∘ sin Tθ)`` linearised).
+    ``N_L = 0`` (the Coriolis forces are quadratic in q̇); ``G_L = K + ∂g/∂q(0)``
+    (`jflex._plant.gravity_jacobian_at_rest`).
     The same numbers as the Jacobians of the general case, without differentiating the
     dynamics (a much smaller program inside a jitted rollout)."""
     n = plant.n_dof
-    c, _ = _levers(plant)
-    T = _to_absolute(n - 1)
-    grav = -plant.gravity * (T.T * c[None, :]) @ T
-    G_L = stiffness_matrix(plant) + jnp.pad(grav, ((1, 0), (1, 0)))
+    G_L = stiffness_matrix(plant) + gravity_jacobian_at_rest(plant)
     return mass_matrix(plant, jnp.zeros(n)), jnp.zeros((n, n)), G_L
 
 

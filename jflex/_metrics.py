@@ -13,8 +13,10 @@ a shaper impulse), `quintic_absmax` first evaluates the quintic Hermite at the m
 
 from __future__ import annotations
 
+from functools import partial
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
@@ -46,12 +48,10 @@ class Metrics(NamedTuple):
     t_settle_soft: jnp.ndarray
 
 
-def _cubic_absmax(a, b, c, d, lo, hi):
-    """Max of |a + b s + c s² + d s³| over s ∈ [lo, hi], in closed form."""
-    # p'(s) = b + 2c s + 3d s²: numerically stable roots of the quadratic. The roots carry no
-    # gradient: at an interior extremum p'(s*) = 0, so d max/dθ = ∂|p(s*)|/∂θ with s* held (the
-    # envelope theorem; at an end of [lo, hi] the end's own gradient flows through the clip),
-    # and reverse mode skips the root formula
+def _critical_points(b, c, d, lo):
+    """The roots of p'(s) = b + 2c s + 3d s² (numerically stable; ``lo`` where one is missing;
+    for complex roots harmless real points, the ends then decide). No gradient: at an interior
+    extremum p'(s*) = 0, so d max/dθ = ∂|p(s*)|/∂θ with s* held (the envelope theorem)."""
     bs, cs, ds = lax.stop_gradient(b), lax.stop_gradient(c), lax.stop_gradient(d)
     disc = 4 * cs**2 - 12 * ds * bs
     # sqrt only where positive (measured: the whole forward rollout 20 % faster than with
@@ -63,14 +63,33 @@ def _cubic_absmax(a, b, c, d, lo, hi):
     safe_d = jnp.where(ds == 0, 1.0, ds)
     r1 = jnp.where(ds == 0, jnp.where(cs == 0, lo, -bs / jnp.where(cs == 0, 1.0, 2 * cs)), qq / (3 * safe_d))
     r2 = jnp.where(qq == 0, lo, bs / safe_qq)
-    # complex roots (disc < 0): p is monotonic and the ends decide; r1, r2 are then harmless
-    # points inside or clipped to [lo, hi]
+    return r1, r2
+
+
+def _cubic_at(a, b, c, d, s):
+    return a + s * (b + s * (c + s * d))
+
+
+def _cubic_absmax(a, b, c, d, lo, hi):
+    """Max of |a + b s + c s² + d s³| over s ∈ [lo, hi], in closed form (at an end of [lo, hi]
+    the end's own gradient flows through the clip)."""
+    r1, r2 = _critical_points(b, c, d, lo)
 
     def at(s):
-        s = jnp.clip(s, lo, hi)
-        return jnp.abs(a + s * (b + s * (c + s * d)))
+        return jnp.abs(_cubic_at(a, b, c, d, jnp.clip(s, lo, hi)))
 
     return jnp.maximum(jnp.maximum(at(lo), at(hi)), jnp.maximum(at(r1), at(r2)))
+
+
+def _cubic_argabsmax(a, b, c, d):
+    """``(s*, p(s*))`` at the max of |p| over [0, 1]: the value `_cubic_absmax` takes."""
+    r1, r2 = _critical_points(b, c, d, 0.0)
+    best_s, best_p = jnp.zeros_like(a), a
+    for s in (1.0, jnp.clip(r1, 0.0, 1.0), jnp.clip(r2, 0.0, 1.0)):
+        p = _cubic_at(a, b, c, d, s)
+        better = jnp.abs(p) > jnp.abs(best_p)
+        best_s, best_p = jnp.where(better, s, best_s), jnp.where(better, p, best_p)
+    return best_s, best_p
 
 
 def _hermite_coeffs(y0, y1, m0, m1, h):
@@ -81,10 +100,22 @@ def _hermite_coeffs(y0, y1, m0, m1, h):
     return y0, b, c, d
 
 
+@partial(jax.custom_jvp, nondiff_argnums=(4,))
 def hermite_absmax(y0, y1, m0, m1, h):
-    """Exact max of |p| over one step for the cubic Hermite ``p`` with values y, slopes m."""
-    a, b, c, d = _hermite_coeffs(y0, y1, m0, m1, h)
-    return _cubic_absmax(a, b, c, d, 0.0, 1.0)
+    """Exact max of |p| over one step for the cubic Hermite ``p`` with values y, slopes m.
+
+    Its derivative is that of ``|p(s*)|`` with the peak's place ``s*`` held (the envelope
+    theorem, and at s* = 0 or 1 exactly the end's value): linear in the end data with fixed
+    weights, so reverse mode keeps two numbers per peak and does a few multiplications where
+    the derivative of the search itself (every candidate and every comparison) would be
+    several times the forward work."""
+    return _cubic_absmax(*_hermite_coeffs(y0, y1, m0, m1, h), 0.0, 1.0)
+
+
+@hermite_absmax.defjvp
+def _hermite_absmax_jvp(h, primals, tangents):
+    s, p = _cubic_argabsmax(*_hermite_coeffs(*primals, h))
+    return jnp.abs(p), jnp.sign(p) * _cubic_at(*_hermite_coeffs(*tangents, h), s)
 
 
 def kinked_hermite_absmax(y0, y1, m0, m1, h, jump, s_kink):
@@ -116,11 +147,25 @@ def quintic_midpoint(y0, y1, m0, m1, a0, a1, h):
     return ym, mm
 
 
+@partial(jax.custom_jvp, nondiff_argnums=(6,))
 def quintic_absmax(y0, y1, m0, m1, a0, a1, h):
     """Max of |p| over one step for the quintic Hermite ``p``, through `quintic_midpoint` and
-    the exact maximum of the cubic Hermite on each half."""
+    the exact maximum of the cubic Hermite on each half (derivative as `hermite_absmax`'s)."""
     ym, mm = quintic_midpoint(y0, y1, m0, m1, a0, a1, h)
     return jnp.maximum(hermite_absmax(y0, ym, m0, mm, h / 2), hermite_absmax(ym, y1, mm, m1, h / 2))
+
+
+@quintic_absmax.defjvp
+def _quintic_absmax_jvp(h, primals, tangents):
+    (y0, y1, m0, m1, a0, a1), (dy0, dy1, dm0, dm1, da0, da1) = primals, tangents
+    ym, mm = quintic_midpoint(y0, y1, m0, m1, a0, a1, h)
+    dym, dmm = quintic_midpoint(dy0, dy1, dm0, dm1, da0, da1, h)
+    s_l, p_l = _cubic_argabsmax(*_hermite_coeffs(y0, ym, m0, mm, h / 2))
+    s_r, p_r = _cubic_argabsmax(*_hermite_coeffs(ym, y1, mm, m1, h / 2))
+    right = jnp.abs(p_r) > jnp.abs(p_l)
+    d_l = jnp.sign(p_l) * _cubic_at(*_hermite_coeffs(dy0, dym, dm0, dmm, h / 2), s_l)
+    d_r = jnp.sign(p_r) * _cubic_at(*_hermite_coeffs(dym, dy1, dmm, dm1, h / 2), s_r)
+    return jnp.where(right, jnp.abs(p_r), jnp.abs(p_l)), jnp.where(right, d_r, d_l)
 
 
 def table4(m: Metrics) -> dict:

@@ -125,6 +125,14 @@ def gravity_forces(plant: Plant, q) -> jnp.ndarray:
     return jnp.concatenate([jnp.zeros(1), Lt.T @ g_phi])
 
 
+def gravity_jacobian_at_rest(plant: Plant) -> jnp.ndarray:
+    """``∂g/∂q`` at upright rest in closed form, ``−g Tᵀ diag(c) T`` on the angles (the
+    derivative of `gravity_forces` at q = 0; the gravity term of eq. (13))."""
+    c, _ = _levers(plant)
+    Lt = _to_absolute(c.shape[0])
+    return jnp.pad(-plant.gravity * (Lt.T * c[None, :]) @ Lt, ((1, 0), (1, 0)))
+
+
 def stiffness_matrix(plant: Plant) -> jnp.ndarray:
     """Joint stiffness matrix ``K`` (eq. (5)): zero for the cart, ``diag(k)`` for the joints."""
     return jnp.diag(jnp.concatenate([jnp.zeros(1), plant.joint_stiffness]))

@@ -140,7 +140,9 @@ def _dot_jvp(primals, tangents):
 def _per_member_tangent(x, one):
     """``x`` itself (no work in the forward program); its tangent is multiplied by ``one``, a 1
     for every member of a vmapped batch, so the tangent — and, in reverse mode, the cotangent
-    inside a loop — is per member even where ``x`` is shared by the batch."""
+    inside a loop — is per member even where ``x`` is shared by the batch. Under vmap of a jvp
+    the value comes out batched as well (a custom rule's primal and tangent share their
+    batching), so nothing that must stay shared — a branch's predicate — may be derived from it."""
     return x
 
 
@@ -231,6 +233,32 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     h = float(dt)
     n = plant.n_dof
     nx = 2 * n
+    if isinstance(options.noise_std, jax.core.Tracer) or bool(np.any(np.asarray(options.noise_std) != 0)):
+        nus = options.noise_std * jax.random.normal(options.noise_key, (n_steps + 1,))
+    else:   # no noise, known while tracing: no random numbers to draw (a smaller program)
+        nus = jnp.zeros(n_steps + 1)
+    # A zero that depends on every input. Starting each carry entry from it makes the carry
+    # batched (under vmap) and differentiated (under jvp) from the first iteration, so the
+    # fixpoints of scan's and cond's vmap and jvp rules converge on the first pass instead of
+    # re-tracing the nested loops once per newly batched entry (halves the trace). The step
+    # counter stays unbatched: it keeps the impulse cond a branch.
+    floats = [a for a in jax.tree.leaves((plant, design, reference, options))
+              if jnp.issubdtype(jnp.result_type(a), jnp.floating) and jnp.size(a)]
+    anchor = nus[0] + sum(jnp.ravel(a)[0] for a in floats)
+    zero = 0.0 * jnp.where(jnp.isfinite(anchor), anchor, 0.0)
+    # The design, the reference and the options are shared by every member of a vmapped batch,
+    # so in the reverse pass the cotangents of the loop's constants derived from them would be
+    # summed over the batch at every step — a cross-device all-reduce a step when the batch is
+    # sharded. `_per_member_tangent` leaves the values as they are (no work in the forward
+    # program) and makes their tangents per member: the loop then accumulates per member and
+    # the batch sum happens once, after it.
+    one = 1.0 + zero
+    # the impulses' steps from the times as given: under vmap of a jvp the spread values are
+    # batched too, and the impulse steps must stay shared by the batch (a branch, not a select)
+    grid_times = lax.stop_gradient(reference.shaper.times)
+    design, reference, options = jax.tree.map(
+        lambda a: _per_member_tangent(a, one) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a,
+        (design, reference, options))
     K, obs = design.K, design.observer
     lin = linearize(plant)
     Lcl, b, u_x, u_w = closed_loop_linear(plant, design, observer, lin)
@@ -253,11 +281,11 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
 
     # the shaped step through the gain: impulses i with jump ΔU_i at t_i = k_i h + σ_i, σ ∈ [0, h),
     # sorted by time (for the input just after each, a cumulative sum)
-    order = jnp.argsort(lax.stop_gradient(reference.shaper.times))
+    order = jnp.argsort(grid_times)
     A_i, t_i = reference.shaper.amplitudes[order], reference.shaper.times[order]
     is_step = reference.kind == STEP
     dU = K[0] * reference.move * A_i if is_step else jnp.zeros_like(A_i)
-    k_i = jnp.floor(lax.stop_gradient(t_i) / h + 1e-9)
+    k_i = jnp.floor(grid_times[order] / h + 1e-9)
     sigma = t_i - k_i * h
     # step k integrates u_s(k) = Σ_{k_i < k} ΔU_i exactly and adds each impulse of the step
     # as ΔU_i ∫_{σ_i}^{h} e^{L(h−s)} b ds (σ = 0 gives g_full: on-grid impulses need no case).
@@ -440,36 +468,8 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         return carry, (k * h, z, u, r)
 
     x0 = jnp.zeros(nx).at[1:n].set(options.initial_angles)
-    z0 = jnp.concatenate([x0, jnp.zeros(K.shape[0] - 1)])
-    key = options.noise_key
-    if isinstance(options.noise_std, jax.core.Tracer) or bool(np.any(np.asarray(options.noise_std) != 0)):
-        nus = options.noise_std * jax.random.normal(key, (n_steps + 1,))
-    else:   # no noise, known while tracing: no random numbers to draw (a smaller program)
-        nus = jnp.zeros(n_steps + 1)
+    z0 = jnp.concatenate([x0, jnp.zeros(K.shape[0] - 1)]) + zero
     pairs = jnp.stack([nus[:-1], nus[1:]], axis=1).reshape(n_steps // block, block, 2)
-    # A zero that depends on every input the loop mixes into its carry. Starting each carry
-    # entry from it makes the carry batched (under vmap) and differentiated (under jvp) from
-    # the first iteration, so the fixpoints of scan's and cond's vmap and jvp rules converge
-    # on the first pass instead of re-tracing the nested loops once per newly batched entry
-    # (halves the trace). The step counter stays unbatched: it keeps the impulse cond a branch.
-    anchor = Lcl[0, 0] + dU[0] + sigma[0] + nus[0] + options.settle_x_tol + options.settle_theta_tol + rate + width
-    zero = 0.0 * jnp.where(jnp.isfinite(anchor), anchor, 0.0)
-    z0 = z0 + zero
-    # The loop's constants from the design, the reference and the options are shared by every
-    # member of a vmapped batch, so in the reverse pass their cotangents would be summed over
-    # the batch at every step — a cross-device all-reduce a step when the batch is sharded.
-    # `_per_member_tangent` leaves the values as they are and makes their tangents per member:
-    # the loop then accumulates per member and the batch sum happens once, after it. The
-    # nested functions read these names when they are traced (below), so the rebound values
-    # are the ones they use.
-    one = 1.0 + zero
-    spread = lambda tree: jax.tree.map(
-        lambda a: _per_member_tangent(a, one) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)
-    K, obs, u_x, u_w, w_rate, dU, u_after, sigma = spread((K, obs, u_x, u_w, w_rate, dU, u_after, sigma))
-    options = options._replace(**spread({f: getattr(options, f) for f in ("saturation", "residual_start", "feedforward")}))
-    target, bound, settle_x_tol, settle_th_tol, rate, width, growth = spread(
-        (target, bound, settle_x_tol, settle_th_tol, rate, width, growth))
-    design = design._replace(plant=spread(design.plant))
     ddq0, u0, rem0, fbr0 = evaluate(z0, 0, zero, nus[0])
     dddq0 = jerk(z0[:nx], ddq0, fbr0, rem0, rem0)
     mets0 = (jnp.abs(z0[:n]), jnp.zeros(n) + zero, jnp.abs(u0), zero, jnp.zeros(n - 1) + zero,

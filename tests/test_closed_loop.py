@@ -99,10 +99,12 @@ def test_gradient_of_peaks_equals_finite_differences(paper):
     # accumulates per member and sums once, `_per_member_tangent`)
     ks = jnp.stack([plant.joint_stiffness, plant.joint_stiffness * jnp.asarray([0.9, 1.1])])
     g_batch = jax.jit(jax.grad(lambda K: jnp.sum(jax.vmap(lambda k: loss(k, K))(ks))))(d.K)
-    g_each = sum(grad(k, d.K)[1] for k in ks)
-    # to rounding: the batch sums in another order (1e-13 absolute seen on a 1e-4 component)
+    g_each = jnp.sum(jax.jit(jax.vmap(lambda k: grad(k, d.K)[1]))(ks), axis=0)
+    # to rounding, which programs of another structure (batched or not, grad of vmap or vmap
+    # of grad) were seen to move by up to 2.8e-12 on this 1.5e-2 gradient (2e-10 of it, in the
+    # smallest component); a sum gone wrong (a mean, a member lost) is off by its whole size
     np.testing.assert_allclose(np.asarray(g_batch), np.asarray(g_each), rtol=1e-10,
-                               atol=1e-10 * float(np.max(np.abs(np.asarray(g_each)))))
+                               atol=1e-9 * float(np.max(np.abs(np.asarray(g_each)))))
 
 
 def test_jit_equals_no_jit(paper):

@@ -57,6 +57,18 @@ def test_closed_form_equals_autodiff_lagrangian(N):
         np.testing.assert_allclose(jflex.bias_forces(plant, q, dq), rest_ref(q, dq), rtol=1e-10, atol=1e-10)
 
 
+@pytest.mark.parametrize("N", [1, 3])
+def test_gravity_jacobian_at_rest_equals_autodiff_lagrangian(N):
+    from jflex._plant import gravity_jacobian_at_rest
+
+    plant = random_plant(np.random.default_rng(10 + N), N)
+    _, rest_ref = lagrangian_reference(plant)
+    zero = jnp.zeros(N + 1)
+    # the rest forces' Jacobian less the springs' is gravity's
+    J = jax.jacfwd(lambda q: rest_ref(q, zero))(zero) - jnp.diag(jnp.concatenate([jnp.zeros(1), plant.joint_stiffness]))
+    np.testing.assert_allclose(gravity_jacobian_at_rest(plant), J, rtol=1e-12, atol=1e-12)
+
+
 def test_mass_matrix_equals_eq2():
     plant = jflex.make_plant(1.3, [0.07, 0.11], [0.9, 1.2], [5, 500])
     M, m1, m2 = 1.3, 0.07, 0.11
