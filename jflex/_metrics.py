@@ -160,12 +160,10 @@ def _quintic_absmax_jvp(h, primals, tangents):
     (y0, y1, m0, m1, a0, a1), (dy0, dy1, dm0, dm1, da0, da1) = primals, tangents
     ym, mm = quintic_midpoint(y0, y1, m0, m1, a0, a1, h)
     dym, dmm = quintic_midpoint(dy0, dy1, dm0, dm1, da0, da1, h)
-    s_l, p_l = _cubic_argabsmax(*_hermite_coeffs(y0, ym, m0, mm, h / 2))
-    s_r, p_r = _cubic_argabsmax(*_hermite_coeffs(ym, y1, mm, m1, h / 2))
-    right = jnp.abs(p_r) > jnp.abs(p_l)
-    d_l = jnp.sign(p_l) * _cubic_at(*_hermite_coeffs(dy0, dym, dm0, dmm, h / 2), s_l)
-    d_r = jnp.sign(p_r) * _cubic_at(*_hermite_coeffs(dym, dy1, dmm, dm1, h / 2), s_r)
-    return jnp.where(right, jnp.abs(p_r), jnp.abs(p_l)), jnp.where(right, d_r, d_l)
+    v_l, d_l = _hermite_absmax_jvp(h / 2, (y0, ym, m0, mm), (dy0, dym, dm0, dmm))
+    v_r, d_r = _hermite_absmax_jvp(h / 2, (ym, y1, mm, m1), (dym, dy1, dmm, dm1))
+    right = v_r > v_l
+    return jnp.where(right, v_r, v_l), jnp.where(right, d_r, d_l)
 
 
 def table4(m: Metrics) -> dict:

@@ -242,8 +242,8 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     # fixpoints of scan's and cond's vmap and jvp rules converge on the first pass instead of
     # re-tracing the nested loops once per newly batched entry (halves the trace). The step
     # counter stays unbatched: it keeps the impulse cond a branch.
-    floats = [a for a in jax.tree.leaves((plant, design, reference, options))
-              if jnp.issubdtype(jnp.result_type(a), jnp.floating) and jnp.size(a)]
+    is_float = lambda a: jnp.issubdtype(jnp.result_type(a), jnp.floating)
+    floats = [a for a in jax.tree.leaves((plant, design, reference, options)) if is_float(a) and jnp.size(a)]
     anchor = nus[0] + sum(jnp.ravel(a)[0] for a in floats)
     zero = 0.0 * jnp.where(jnp.isfinite(anchor), anchor, 0.0)
     # The design, the reference and the options are shared by every member of a vmapped batch,
@@ -257,7 +257,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     # batched too, and the impulse steps must stay shared by the batch (a branch, not a select)
     grid_times = lax.stop_gradient(reference.shaper.times)
     design, reference, options = jax.tree.map(
-        lambda a: _per_member_tangent(a, one) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a,
+        lambda a: _per_member_tangent(a, one) if is_float(a) else a,
         (design, reference, options))
     K, obs = design.K, design.observer
     lin = linearize(plant)
