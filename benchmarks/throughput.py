@@ -4,7 +4,8 @@ Runs, in one process: jflex's vmapped rollout of the paper's two-mode closed loo
 of plants (joint stiffnesses drawn ±10 %), a tight SciPy reference (DOP853, rtol 1e-10) for the
 accuracy of every Table IV cell, SciPy ``solve_ivp`` RK45 and python-control
 ``input_output_response`` on the same closed loop, and the reverse-mode gradient of a scalar
-loss of the batch with respect to plant and controller parameters.
+loss of the batch with respect to plant and controller parameters (``grad_over_forward``: the
+median over three gradient and forward runs timed alternately).
 
     python benchmarks/throughput.py --json FILE [--quick] [--batch B] [--t-final T] [--dt H] [--one-device]
 
@@ -156,7 +157,14 @@ def main():
 
     grad = jax.jit(jax.grad(loss, argnums=(0, 1)))
     jax.block_until_ready(grad(plants, d))
-    grad_s = timed(grad, plants, d, repeat=2)
+    # gradient and forward timed alternately, so that the ratio compares like minutes of this
+    # drifting machine (a gradient timed after the forward runs has been seen in slower minutes)
+    grad_runs, pair_fwd = [], []
+    for _ in range(3):
+        grad_s = timed(grad, plants, d, repeat=1, runs=grad_runs)
+        timed(fwd, plants, d, repeat=1, runs=pair_fwd)
+    grad_s = statistics.median(grad_runs)
+    ratios = [g / f for g, f in zip(grad_runs, pair_fwd)]
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
     out = {
@@ -165,7 +173,8 @@ def main():
         "scipy_sim_s_per_s": t_final / scipy_s, "scipy_method": "RK45 rtol 1e-6", "scipy_max_rel_error": rk_err,
         "python_control_sim_s_per_s": t_final / pc_s, "python_control_method": "input_output_response rtol 1e-6",
         "max_rel_error": float(max(errs)), "compile_s": compile_s, "first_call_s": first_call_s, "recompiled_on_new_values": retraced,
-        "grad_s": grad_s, "grad_over_forward": grad_s / fwd_s, "grad_peak_rss_mb": rss_mb,
+        "grad_s": grad_s, "grad_runs_s": grad_runs, "grad_over_forward": statistics.median(ratios),
+        "grad_over_forward_runs": ratios, "grad_peak_rss_mb": rss_mb,
     }
     out["ratio_vs_scipy"] = out["jflex_sim_s_per_s"] / out["scipy_sim_s_per_s"]
     out["ratio_vs_python_control"] = out["jflex_sim_s_per_s"] / out["python_control_sim_s_per_s"]
