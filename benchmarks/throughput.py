@@ -161,7 +161,7 @@ def main():
     # drifting machine (a gradient timed after the forward runs has been seen in slower minutes)
     grad_runs, pair_fwd = [], []
     for _ in range(3):
-        grad_s = timed(grad, plants, d, repeat=1, runs=grad_runs)
+        timed(grad, plants, d, repeat=1, runs=grad_runs)
         timed(fwd, plants, d, repeat=1, runs=pair_fwd)
     grad_s = statistics.median(grad_runs)
     ratios = [g / f for g, f in zip(grad_runs, pair_fwd)]
