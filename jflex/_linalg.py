@@ -85,12 +85,43 @@ def _expm_fwd(A, max_squarings):
     return _expm_raw(A, max_squarings), A
 
 
+def _frechet_raw(A, G, max_squarings):
+    """The Fréchet derivative ``L(A, G)``: the upper right block of ``exp([[A, G], [0, A]])``, by
+    `_expm_raw`'s scheme applied to the block matrix with its structure kept — a product of two
+    such matrices is three products of n × n blocks, not one of 2n × 2n (8 n³), and the scaling
+    is that of A alone (L is linear in G: its size does not call for squarings)."""
+    norm = lambda M: jnp.max(jnp.sum(jnp.abs(M), axis=0))
+    mul = lambda X, Y: (X[0] @ Y[0], X[0] @ Y[1] + X[1] @ Y[0])
+    eye = jnp.eye(A.shape[-1], dtype=A.dtype)
+    P = [(eye, jnp.zeros_like(A)), (A, G)]
+    P.append(mul(P[1], P[1]))
+    P.append(mul(P[2], P[1]))
+    A4 = mul(P[2], P[2])
+    alpha = jnp.maximum(norm(A4[0]) ** 0.25, norm(A4[0] @ A) ** 0.2)
+    needed = jnp.ceil(jnp.log2(jnp.maximum(alpha, 1e-300)))
+    s = jnp.clip(needed, 0, max_squarings)
+    scale = jnp.exp2(-s)
+    P = [(P[i][0] * scale**i, P[i][1] * scale**i) for i in range(4)]
+    X4 = (A4[0] * scale**4, A4[1] * scale**4)
+    c = _INV_FACT
+
+    def block(j):
+        return tuple(sum(c[4 * j + i] * P[i][part] for i in range(4) if 4 * j + i <= 18) for part in (0, 1))
+
+    E = block(4)
+    for j in (3, 2, 1, 0):
+        E = tuple(a + b for a, b in zip(block(j), mul(X4, E)))
+    E = lax.while_loop(lambda c: c[0] < s, lambda c: (c[0] + 1, mul(c[1], c[1])), (jnp.zeros_like(s), E))[1]
+    return jnp.where(needed > max_squarings, jnp.nan, E[1])
+
+
 def _expm_bwd(max_squarings, A, G):
-    """``Ā = ∫₀¹ e^{sAᵀ} Ḡ e^{(1−s)Aᵀ} ds``: the upper right block of ``exp([[Aᵀ, Ḡ], [0, Aᵀ]])``
-    (the Fréchet derivative at Aᵀ applied to the cotangent)."""
-    n = A.shape[-1]
-    M = jnp.zeros((2 * n, 2 * n), dtype=A.dtype).at[:n, :n].set(A.T).at[n:, n:].set(A.T).at[:n, n:].set(G)
-    return (expm_balanced(M, max_squarings=max_squarings)[:n, n:],)
+    """``Ā = ∫₀¹ e^{sAᵀ} Ḡ e^{(1−s)Aᵀ} ds``: the Fréchet derivative at Aᵀ applied to the
+    cotangent (`_frechet_raw`), after balancing Aᵀ (the same similarity on both blocks)."""
+    d = balance(A.T)
+    D = lambda M: M * (1.0 / d)[:, None] * d[None, :]
+    L = _frechet_raw(D(A.T), D(G), max_squarings)
+    return (L * d[:, None] * (1.0 / d)[None, :],)
 
 
 _expm.defvjp(_expm_fwd, _expm_bwd)

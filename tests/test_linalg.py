@@ -36,7 +36,7 @@ def test_expm_equals_scipy_on_the_stiff_closed_loop(paper):
 
 
 def test_expm_and_its_vjp_equal_scipy_on_non_normal_matrices():
-    """The custom VJP (block-triangular Fréchet formula) against SciPy, on matrices whose norm
+    """The custom VJP (block-triangular Fréchet formula, structure kept) against SciPy, on matrices whose norm
     is far above their powers' (the case the ‖A⁴‖^{1/4} scaling is for). The reference is
     SciPy's Padé `expm` of the block matrix: its `expm_frechet` is 3e-6 off on the first
     matrix, where the eigen-decomposition formula (Daleckii–Krein) agrees with both."""
@@ -50,6 +50,10 @@ def test_expm_and_its_vjp_equal_scipy_on_non_normal_matrices():
         n = A.shape[0]
         vref = sl.expm(np.block([[A.T, G], [np.zeros_like(A), A.T]]))[:n, n:]
         np.testing.assert_allclose(vjp, vref, rtol=0, atol=1e-12 * np.abs(vref).max())
+        # the VJP scales by A alone (it is linear in the cotangent): a cotangent far larger
+        # than A must not cost accuracy
+        big = jax.grad(lambda a: jnp.sum(expm(a) * G * 1e9))(jnp.asarray(A))
+        np.testing.assert_allclose(big, vref * 1e9, rtol=0, atol=1e-12 * 1e9 * np.abs(vref).max())
     assert np.all(np.isnan(np.asarray(expm(jnp.eye(3) * 1e30))))   # beyond max_squarings: NaN
 
 
