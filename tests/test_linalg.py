@@ -36,10 +36,10 @@ def test_expm_equals_scipy_on_the_stiff_closed_loop(paper):
 
 
 def test_expm_and_its_vjp_equal_scipy_on_non_normal_matrices():
-    """The custom VJP (block-triangular Fréchet formula, structure kept) against SciPy, on matrices whose norm
-    is far above their powers' (the case the ‖A⁴‖^{1/4} scaling is for). The reference is
-    SciPy's Padé `expm` of the block matrix: its `expm_frechet` is 3e-6 off on the first
-    matrix, where the eigen-decomposition formula (Daleckii–Krein) agrees with both."""
+    """The custom VJP (block-triangular Fréchet formula, structure kept) against SciPy, on
+    matrices whose norm is far above their powers' (the case the ‖A⁴‖^{1/4} scaling is for).
+    The reference is SciPy's Padé `expm` of the block matrix: its `expm_frechet` is 3e-6 off on
+    the first matrix, where the eigen-decomposition formula (Daleckii–Krein) agrees with both."""
     rng = np.random.default_rng(3)
     for A in (np.array([[-1.0, 1e6], [0.0, -2.0]]), np.triu(rng.normal(size=(8, 8))) * 5,
               rng.normal(size=(12, 12)) * 3):
