@@ -44,36 +44,45 @@ for _k in range(1, 19):
     _INV_FACT.append(_INV_FACT[-1] / _k)
 
 
-def _expm_raw(A, max_squarings):
+def _scaled_taylor(X, mul, max_squarings):
     """Scaling and squaring of the degree-18 Taylor polynomial, evaluated by Paterson–Stockmeyer
-    (A², A³, A⁴ and a Horner scheme in A⁴: seven products, a plain Horner scheme needs
-    seventeen). The scaling uses ``α = max(‖A⁴‖^{1/4}, ‖A⁵‖^{1/5})`` (1-norms), not ‖A‖: for
-    ``α/2^s ≤ 1`` the remainder is below ``Σ_{k>18} 1/k! ≤ 9·10⁻¹⁸`` (Al-Mohy & Higham 2009,
-    Thm. 4.2), and a non-normal matrix (an observer's gains) needs far fewer squarings than its
-    norm says. The powers of A/2^s are those of A scaled by exact powers of two. The s squarings
-    run in a ``while_loop``: a matrix pays only the squarings it needs (a batch under ``vmap``:
-    its largest). A matrix that needs more than ``max_squarings`` gives NaN (never a silently
-    wrong exponential)."""
+    (X², X³, X⁴ and a Horner scheme in X⁴: seven products, a plain Horner scheme needs
+    seventeen), for an element ``X`` of a matrix algebra given as a tuple of blocks whose first
+    block ``A`` sets the scaling, with its product ``mul``. The scaling uses
+    ``α = max(‖A⁴‖^{1/4}, ‖A⁵‖^{1/5})`` (1-norms), not ‖A‖: for ``α/2^s ≤ 1`` the remainder is
+    below ``Σ_{k>18} 1/k! ≤ 9·10⁻¹⁸`` (Al-Mohy & Higham 2009, Thm. 4.2), and a non-normal matrix
+    (an observer's gains) needs far fewer squarings than its norm says. The powers of X/2^s are
+    those of X scaled by exact powers of two. The s squarings run in a ``while_loop``: a matrix
+    pays only the squarings it needs (a batch under ``vmap``: its largest). A matrix that needs
+    more than ``max_squarings`` gives NaN (never a silently wrong exponential)."""
     norm = lambda M: jnp.max(jnp.sum(jnp.abs(M), axis=0))
-    P = [jnp.eye(A.shape[-1], dtype=A.dtype), A, A @ A]
-    P.append(P[2] @ A)
-    A4 = P[2] @ P[2]
-    alpha = jnp.maximum(norm(A4) ** 0.25, norm(A4 @ A) ** 0.2)
+    A = X[0]
+    eye = (jnp.eye(A.shape[-1], dtype=A.dtype),) + tuple(jnp.zeros_like(B) for B in X[1:])
+    P = [eye, X, mul(X, X)]
+    P.append(mul(P[2], X))
+    X4 = mul(P[2], P[2])
+    alpha = jnp.maximum(norm(X4[0]) ** 0.25, norm(X4[0] @ A) ** 0.2)
     needed = jnp.ceil(jnp.log2(jnp.maximum(alpha, 1e-300)))
     s = jnp.clip(needed, 0, max_squarings)
     scale = jnp.exp2(-s)
-    P = [P[i] * scale**i for i in range(4)]
-    X4 = A4 * scale**4
+    P = [tuple(B * scale**i for B in P[i]) for i in range(4)]
+    X4 = tuple(B * scale**4 for B in X4)
     c = _INV_FACT
 
     def block(j):
-        return sum(c[4 * j + i] * P[i] for i in range(4) if 4 * j + i <= 18)
+        return tuple(sum(c[4 * j + i] * P[i][part] for i in range(4) if 4 * j + i <= 18)
+                     for part in range(len(X)))
 
     E = block(4)
     for j in (3, 2, 1, 0):
-        E = block(j) + X4 @ E
-    E = lax.while_loop(lambda c: c[0] < s, lambda c: (c[0] + 1, c[1] @ c[1]), (jnp.zeros_like(s), E))[1]
-    return jnp.where(needed > max_squarings, jnp.nan, E)
+        E = tuple(a + b for a, b in zip(block(j), mul(X4, E)))
+    E = lax.while_loop(lambda c: c[0] < s, lambda c: (c[0] + 1, mul(c[1], c[1])), (jnp.zeros_like(s), E))[1]
+    return tuple(jnp.where(needed > max_squarings, jnp.nan, B) for B in E)
+
+
+def _expm_raw(A, max_squarings):
+    """``e^A`` by `_scaled_taylor` on the matrix itself."""
+    return _scaled_taylor((A,), lambda X, Y: (X[0] @ Y[0],), max_squarings)[0]
 
 
 @partial(jax.custom_vjp, nondiff_argnums=(1,))
@@ -87,41 +96,19 @@ def _expm_fwd(A, max_squarings):
 
 def _frechet_raw(A, G, max_squarings):
     """The Fréchet derivative ``L(A, G)``: the upper right block of ``exp([[A, G], [0, A]])``, by
-    `_expm_raw`'s scheme applied to the block matrix with its structure kept — a product of two
-    such matrices is three products of n × n blocks, not one of 2n × 2n (8 n³), and the scaling
-    is that of A alone (L is linear in G: its size does not call for squarings)."""
-    norm = lambda M: jnp.max(jnp.sum(jnp.abs(M), axis=0))
+    `_scaled_taylor` on the pair (A, G) with the block matrix's structure kept — a product of
+    two such matrices is three products of n × n blocks, not one of 2n × 2n (8 n³), and the
+    scaling is that of A alone (L is linear in G: its size does not call for squarings)."""
     mul = lambda X, Y: (X[0] @ Y[0], X[0] @ Y[1] + X[1] @ Y[0])
-    eye = jnp.eye(A.shape[-1], dtype=A.dtype)
-    P = [(eye, jnp.zeros_like(A)), (A, G)]
-    P.append(mul(P[1], P[1]))
-    P.append(mul(P[2], P[1]))
-    A4 = mul(P[2], P[2])
-    alpha = jnp.maximum(norm(A4[0]) ** 0.25, norm(A4[0] @ A) ** 0.2)
-    needed = jnp.ceil(jnp.log2(jnp.maximum(alpha, 1e-300)))
-    s = jnp.clip(needed, 0, max_squarings)
-    scale = jnp.exp2(-s)
-    P = [(P[i][0] * scale**i, P[i][1] * scale**i) for i in range(4)]
-    X4 = (A4[0] * scale**4, A4[1] * scale**4)
-    c = _INV_FACT
-
-    def block(j):
-        return tuple(sum(c[4 * j + i] * P[i][part] for i in range(4) if 4 * j + i <= 18) for part in (0, 1))
-
-    E = block(4)
-    for j in (3, 2, 1, 0):
-        E = tuple(a + b for a, b in zip(block(j), mul(X4, E)))
-    E = lax.while_loop(lambda c: c[0] < s, lambda c: (c[0] + 1, mul(c[1], c[1])), (jnp.zeros_like(s), E))[1]
-    return jnp.where(needed > max_squarings, jnp.nan, E[1])
+    return _scaled_taylor((A, G), mul, max_squarings)[1]
 
 
 def _expm_bwd(max_squarings, A, G):
     """``Ā = ∫₀¹ e^{sAᵀ} Ḡ e^{(1−s)Aᵀ} ds``: the Fréchet derivative at Aᵀ applied to the
     cotangent (`_frechet_raw`), after balancing Aᵀ (the same similarity on both blocks)."""
     d = balance(A.T)
-    D = lambda M: M * (1.0 / d)[:, None] * d[None, :]
-    L = _frechet_raw(D(A.T), D(G), max_squarings)
-    return (L * d[:, None] * (1.0 / d)[None, :],)
+    L = _frechet_raw(_similar(A.T, d), _similar(G, d), max_squarings)
+    return (_similar_back(L, d),)
 
 
 _expm.defvjp(_expm_fwd, _expm_bwd)
@@ -144,7 +131,7 @@ def balance(A, sweeps: int = 12):
     off = 1.0 - jnp.eye(n)
 
     def sweep(_, d):
-        B = A * (1.0 / d)[:, None] * d[None, :]
+        B = _similar(A, d)
         c = jnp.sum(jnp.abs(B) * off, axis=0)
         r = jnp.sum(jnp.abs(B) * off, axis=1)
         ok = (c > 0) & (r > 0)
@@ -154,9 +141,19 @@ def balance(A, sweeps: int = 12):
     return lax.fori_loop(0, sweeps, sweep, jnp.ones(n, dtype=A.dtype))
 
 
+def _similar(M, d):
+    """``diag(d)⁻¹ M diag(d)``."""
+    return M * (1.0 / d)[:, None] * d[None, :]
+
+
+def _similar_back(M, d):
+    """``diag(d) M diag(d)⁻¹``, the inverse of `_similar`."""
+    return M * d[:, None] * (1.0 / d)[None, :]
+
+
 def expm_balanced(A, **kw):
     """`expm` after `balance`: accurate for badly scaled matrices (an observer's gains next to
     the plant's states make ‖A‖ large and the squarings amplify rounding)."""
     d = balance(A)
-    return expm(A * (1.0 / d)[:, None] * d[None, :], **kw) * d[:, None] * (1.0 / d)[None, :]
+    return _similar_back(expm(_similar(A, d), **kw), d)
 
