@@ -17,9 +17,8 @@ import jax
 import numpy as np
 
 import jflex
-from jflex._closed_loop import case_inputs
 from jflex._scipy_reference import reference_rollout
-from jflex._simulate import default_options, rollout_jit
+from jflex import default_options, rollout_jit
 
 jax.config.update("jax_enable_x64", True)
 CELLS = ["x", "theta1", "theta2", "dx", "dtheta1", "dtheta2", "u"]
@@ -32,11 +31,12 @@ def main():
     ap.add_argument("--t-final", type=float, default=10.0)
     args = ap.parse_args()
     cfg = jflex.resolve_config()
-    plant, model, d = jflex.design_from_config(cfg)
+    d = jflex.design_from_config(cfg)
+    plant, model = d.plant, jflex.linearize_jit(d.plant)
     out = {"machine": platform.processor() or platform.machine(), "t_final": args.t_final,
            "reference": "DOP853 rtol 1e-10", "cells": CELLS, "worst": {}}
     for case in ("unshaped", "one_mode", "two_mode", "three_mode"):
-        ref, obs = case_inputs(model, d, cfg, case)
+        ref, obs = jflex.case_inputs(d, case, cfg["simulation"]["move"], model)
         r = reference_rollout(plant, d, ref, t_final=args.t_final, observer=obs)
         rc = np.concatenate([r["q_max"], r["dq_max"], [r["u_max"]]])
         for dt in (float(v) for v in args.dt.split(",")):

@@ -22,7 +22,6 @@ import numpy as np
 
 import jflex
 from jflex._beam import beam_plant
-from jflex._closed_loop import case_inputs, options_from_config, padded
 from jflex._linear import oscillatory_modes
 
 EI, RHO_A, LENGTH, K_BASE = 500.0, 0.05, 2.0, 5.0
@@ -38,8 +37,9 @@ def main():
     ap.add_argument("--links", type=int, nargs="+", default=[2, 3, 4, 6, 8, 12, 16, 20])
     args = ap.parse_args()
     cfg = jflex.resolve_config()
-    _, model, d = jflex.design_from_config(cfg)
-    opts0 = options_from_config(cfg, 2)
+    d = jflex.design_from_config(cfg)
+    _, model = d.plant, jflex.linearize_jit(d.plant)
+    opts0 = jflex.options_from_config(cfg["simulation"], 2)
     rows = []
     for n in args.links:
         p = pole(n)
@@ -47,8 +47,8 @@ def main():
         lin = jflex.linearize(p)
         row = {"n_links": n, "open_loop_omega_n": [float(w) for w in oscillatory_modes(np.asarray(lin.A))[0][:3]]}
         for case in ("two_mode", "one_mode"):
-            ref, _ = case_inputs(model, d, cfg, case)
-            m, _ = jflex.rollout_jit(p, d, padded(ref, 27), opts, t_final=10.0, dt=1e-3,
+            ref, _ = jflex.case_inputs(d, case, cfg["simulation"]["move"], model)
+            m, _ = jflex.rollout_jit(p, d, jflex.padded(ref), opts, t_final=10.0, dt=1e-3,
                                      observer=jnp.asarray(True))
             s = jflex.summary(m)
             row[case] = {"x_max": s["x_max"], "theta1_max_deg": s["theta1_max_deg"],

@@ -42,8 +42,9 @@ def timed(f, *a):
 def one(n_links: int, batch: int, t_final: float) -> dict:
     cfg = beam_cfg(n_links, t_final)
     t = time.perf_counter()
-    plant, model, d = jflex.design_from_config(cfg)
-    wn, zeta = jflex.closed_loop_modes(model, d)
+    d = jflex.design_from_config(cfg)
+    plant, model = d.plant, jflex.linearize_jit(d.plant)
+    wn, zeta = jflex.closed_loop_modes(d, None, model)
     design_s = time.perf_counter() - t
     row = {"n_links": n_links, "design_s": design_s,
            "closed_loop_omega_n": [float(w) for w in wn[:3]], "closed_loop_zeta": [float(z) for z in zeta[:3]]}

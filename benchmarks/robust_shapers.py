@@ -18,9 +18,7 @@ import numpy as np
 
 import jflex
 from jflex import _sweep
-from jflex._closed_loop import options_from_config, padded
-from jflex._reference import step_reference
-from tuning._shaper_design import shortest_shaper, widest_band
+from jflex.shaping import shortest_shaper, widest_band
 
 TARGETS = {0.2: 0.888, 0.4: 1.002, 0.6: 1.367, 0.8: 1.701, 1.0: 2.124}
 EI_WIDTHS = {0.3995: 1.0, 0.7245: 1.5, 0.964: 2.0}
@@ -50,13 +48,14 @@ def single_mode(out):
 
 def two_mode(out):
     cfg = jflex.resolve_config()
-    plant, model, d = jflex.design_from_config(cfg)
-    wn, zeta = jflex.closed_loop_modes(model, d)
+    d = jflex.design_from_config(cfg)
+    plant, model = d.plant, jflex.linearize_jit(d.plant)
+    wn, zeta = jflex.closed_loop_modes(d, None, model)
     modes = [(float(wn[i]), float(zeta[i])) for i in range(2)]
     direct = shortest_shaper(modes, BANDS, VTOL_2)
     singles = [shortest_shaper([m], [b], VTOL_2) for m, b in zip(modes, BANDS)]
     conv_single = jflex.convolve(*[s.shaper for s in singles])
-    zvd_conv = jflex.multi_mode_shaper(jflex.mode_shapers(model, d), 2)
+    zvd_conv = jflex.mode_shaper(d, 2, model)
     with open("docs/shapers/two_mode_direct.json", "w") as fh:
         json.dump({"name": "robust", "modes": modes, "bands": BANDS, "vtol": VTOL_2,
                    "amplitudes": np.asarray(direct.shaper.amplitudes).tolist(),
@@ -64,12 +63,12 @@ def two_mode(out):
                    "max_vibration_in_band": direct.max_vibration_in_band}, fh, indent=2)
     varies = _sweep.parse_varies(["plant.joint_stiffness[0]=-20%:+20%", "plant.joint_stiffness[1]=-20%:+20%"], plant)
     vals = _sweep.draw(varies, grid=9)
-    opts = options_from_config(cfg, 2)
+    opts = jflex.options_from_config(cfg["simulation"], 2)
     plants = _sweep.plants_of(plant, varies, vals)
 
     @jax.jit
     def sweep(s):
-        ref = padded(step_reference(s, 1.0), 27)
+        ref = jflex.padded(jflex.step_reference(s, 1.0))
         m = jax.vmap(lambda p: jflex.rollout(p, d, ref, opts, t_final=10.0, dt=0.001, observer=True)[0])(plants)
         return {"theta1_max_deg": jnp.degrees(m.q_max[:, 1]).max(), "theta2_max_deg": jnp.degrees(m.q_max[:, 2]).max(),
                 "t_s_worst": m.t_settle.max(), "t_s_nominal": m.t_settle[vals.shape[0] // 2],

@@ -28,14 +28,14 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
 
 import jflex  # noqa: E402
 from jflex._beam import beam_plant  # noqa: E402
-from jflex._design import mode_shapers, multi_mode_shaper  # noqa: E402
-from jflex._simulate import default_options, rollout  # noqa: E402
+from jflex import default_options, rollout  # noqa: E402
 
 
 def design_for(n_links):
     if n_links == 2:
         cfg = jflex.resolve_config()
-        plant, model, d = jflex.design_from_config(cfg)
+        d = jflex.design_from_config(cfg)
+        plant, model = d.plant, jflex.linearize_jit(d.plant)
     else:
         plant = beam_plant(2.0, 10.0, 0.05, n_links)
         n = 2 * (n_links + 1)
@@ -45,8 +45,9 @@ def design_for(n_links):
                                for k in range(n_links)), [])
         cfg = jflex.resolve_config(sets=[f"plant.beam={{length = 2.0, EI = 10.0, rho_A = 0.05, n_links = {n_links}}}",
                                          f"lqr.Q={Q.tolist()}", f"observer.poles={[str(p) for p in poles]}"])
-        plant, model, d = jflex.design_from_config(cfg)
-    ref = jflex.step_reference(multi_mode_shaper(mode_shapers(model, d), 2))
+        d = jflex.design_from_config(cfg)
+        plant, model = d.plant, jflex.linearize_jit(d.plant)
+    ref = jflex.step_reference(jflex.mode_shaper(d, 2, model))
     return plant, d, ref
 
 

@@ -22,7 +22,7 @@ import jax
 import numpy as np
 from scipy.optimize import linprog
 
-from tuning._shaper_design import shortest_shaper
+from jflex.shaping import shortest_shaper
 
 jax.config.update("jax_enable_x64", True)
 

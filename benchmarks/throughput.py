@@ -37,9 +37,8 @@ import numpy as np  # noqa: E402
 from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
 
 import jflex  # noqa: E402
-from jflex._closed_loop import case_inputs  # noqa: E402
 from jflex._scipy_reference import reference_rollout  # noqa: E402
-from jflex._simulate import default_options, rollout  # noqa: E402
+from jflex import default_options, rollout  # noqa: E402
 
 
 def machine() -> str:
@@ -104,8 +103,9 @@ def main():
     t_final = args.t_final or (2.0 if args.quick else 10.0)
 
     cfg = jflex.resolve_config()
-    plant, model, d = jflex.design_from_config(cfg)
-    ref, obs = case_inputs(model, d, cfg, "two_mode")
+    d = jflex.design_from_config(cfg)
+    plant, model = d.plant, jflex.linearize_jit(d.plant)
+    ref, obs = jflex.case_inputs(d, "two_mode", cfg["simulation"]["move"], model)
     scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, plant.n_links)))
     scale = scale.at[0].set(1.0)                                   # sample 0 is the nominal plant
     plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(scale)

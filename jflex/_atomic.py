@@ -4,8 +4,11 @@ so a reader (or a resumed run) never sees a half-written file."""
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 from pathlib import Path
+
+import numpy as np
 
 
 @contextlib.contextmanager
@@ -25,3 +28,16 @@ def atomic_file(path):
 def write_text_atomic(path, text: str) -> None:
     with atomic_file(path) as fh:
         fh.write(text.encode())
+
+
+def write_json(path, obj) -> None:
+    """Write ``obj`` as JSON atomically (NumPy arrays and scalars as lists and numbers)."""
+    write_text_atomic(path, json.dumps(obj, indent=2, default=_plain))
+
+
+def _plain(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o)}")

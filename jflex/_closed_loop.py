@@ -1,52 +1,100 @@
-"""The paper's four closed-loop cases (Table IV) from a resolved config."""
+"""The closed loop as the integrator's term: ``ż = L z + b u_s(t) + b_ν ν + N(z, t)``.
+
+``L`` is the closed loop linearised at the upright rest point (plant, feedback and observer),
+``u_s`` the piecewise-constant part of the reference input (the shaped step through the gain),
+``ν`` the measurement noise, and ``N`` the rest — the plant's nonlinearity, saturation and any
+smooth reference. ``N`` is nonzero only in the accelerations and, through ``δu = u − u_lin``,
+along the observer's input vector, so it is carried as the ``n + 1`` numbers of the *remainder*
+(`ClosedLoop.evaluate`), and the integrator treats it as the only non-linear part.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from ._design import mode_shapers, multi_mode_shaper
-from ._reference import step_reference
-from ._reference import Reference
-from ._simulate import SimOptions, default_options, pad_shaper, rollout_jit
+from ._controller import Controller, closed_loop_linear, controller
+from ._linalg import matvec
+from ._linear import linearize
+from ._plant import Plant, dynamics_constants, forward_dynamics, forward_dynamics_scalar
 
-CASES = {"unshaped": 0, "one_mode": 1, "two_mode": 2, "three_mode": 3}
-
-
-def options_from_config(cfg: dict, n_links: int) -> SimOptions:
-    sim = cfg["simulation"]
-    ang = sim["initial_angles"] or [0.0] * n_links
-    return default_options(
-        n_links, saturation=sim["saturation"], noise_std=sim["noise_std"],
-        noise_key=jax.random.PRNGKey(int(sim["noise_seed"])), initial_angles=jnp.asarray(ang, dtype=float),
-        bound=sim["bound"], settle_x_tol=sim["settle_x_tol"],
-        settle_theta_tol=np.deg2rad(sim["settle_theta_tol_deg"]),
-        residual_start=min(5.0, 0.5 * sim["t_final"]))
+# the unrolled scalar form of the dynamics is fastest for short poles, but its program grows as
+# N² (and its gradient faster): beyond this many links the matrix form keeps compiles short
+SCALAR_DYNAMICS_MAX_LINKS = 5
 
 
-def case_inputs(model, design, cfg: dict, case: str):
-    """``(reference, observer)`` of a Table IV case: unshaped = full-state feedback to the
-    unit step; k-mode = the observer with the step convolved with ZVD shapers on the k lowest
-    closed-loop modes (NOTES.md)."""
-    if case not in CASES:
-        raise ValueError(f"case '{case}' is unknown: one of {', '.join(CASES)} is accepted")
-    k = CASES[case]
-    shaper = multi_mode_shaper(mode_shapers(model, design), k) if k else None
-    return step_reference(shaper, cfg["simulation"]["move"]), k > 0
+class Evaluation(NamedTuple):
+    """The closed loop at one instant: accelerations ``ddq`` (n,), input ``u`` (N), the
+    remainder ``rem`` (n + 1,) ``= (q̈ − A x − B u_lin, δu)`` of the loop over its linear part,
+    and ``fb_rate`` the rate of the feedback (N/s)."""
+
+    ddq: jnp.ndarray
+    u: jnp.ndarray
+    rem: jnp.ndarray
+    fb_rate: jnp.ndarray
 
 
-def padded(ref: Reference, size: int) -> Reference:
-    """The reference with its shaper padded to ``size`` impulses (one compilation for all cases)."""
-    return dataclasses.replace(ref, shaper=pad_shaper(ref.shaper, size))
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ClosedLoop:
+    """The plant under the hybrid controller, split into its linear part and the remainder.
+
+    ``L`` (nz, nz), ``b`` the input vector of ``u_s``, ``b_nu`` the noise's, ``h_ext`` the
+    observer's input vector (where ``δu`` enters); ``A_acc_t``, ``B_acc`` the acceleration rows
+    of the linear plant (``A_acc`` transposed for `matvec`); ``dynamics`` the plant's constants
+    (`dynamics_constants`) or the plant itself beyond `SCALAR_DYNAMICS_MAX_LINKS`.
+    """
+
+    L: jnp.ndarray
+    b: jnp.ndarray
+    b_nu: jnp.ndarray
+    h_ext: jnp.ndarray
+    A_acc_t: jnp.ndarray
+    B_acc: jnp.ndarray
+    controller: Controller
+    dynamics: object
+    n: int = dataclasses.field(metadata=dict(static=True))
+    scalar_dynamics: bool = dataclasses.field(metadata=dict(static=True))
+
+    def accelerations(self, x, u):
+        n = self.n
+        if self.scalar_dynamics:
+            return forward_dynamics_scalar(self.dynamics, x[:n], x[n:], u)
+        return forward_dynamics(self.dynamics, x[:n], x[n:], u)
+
+    def evaluate(self, z, t, us, nu) -> Evaluation:
+        """At time ``t``, with ``us`` the piecewise-constant input then and ``nu`` the noise."""
+        ctrl = self.controller
+        x = z[:2 * self.n]
+        y, x_hat = ctrl.estimate(z, nu)
+        fb = ctrl.feedback(x_hat)
+        u_lin = us + fb
+        u = ctrl.saturate(ctrl.reference_input(t, us) + fb)
+        ddq = self.accelerations(x, u)
+        rem = jnp.concatenate([ddq - matvec(self.A_acc_t, x) - self.B_acc * u_lin, (u - u_lin)[None]])
+        return Evaluation(ddq, u, rem, ctrl.feedback_rate(z, ddq, y, u))
+
+    def jerk(self, x, ev: Evaluation, rem_before, h: float):
+        """d³q/dt³ from the linear part and the remainder's backward difference over ``h``."""
+        n = self.n
+        return (matvec(self.A_acc_t, jnp.concatenate([x[n:], ev.ddq])) + self.B_acc * ev.fb_rate
+                + (ev.rem[:n] - rem_before[:n]) / h)
 
 
-def run_case(plant, model, design, cfg: dict, case: str, save_every: int = 0, pad_to: int = 27):
-    ref, obs = case_inputs(model, design, cfg, case)
-    ref = padded(ref, max(pad_to, ref.shaper.amplitudes.shape[0]))
-    sim = cfg["simulation"]
-    opts = options_from_config(cfg, plant.n_links)
-    return rollout_jit(plant, design, ref, opts, t_final=float(sim["t_final"]), dt=float(sim["dt"]),
-                       observer=jnp.asarray(obs), save_every=save_every)
+def closed_loop(plant: Plant, design, reference, options, observer) -> ClosedLoop:
+    """The `ClosedLoop` of ``design`` on the true ``plant`` with ``reference`` and ``options``."""
+    n = plant.n_dof
+    nx = 2 * n
+    lin = linearize(plant)
+    Lcl, b, u_x, u_w = closed_loop_linear(plant, design, observer, lin)
+    obs = design.observer
+    # the measurement noise ν enters linearly: y = x₀ + ν, so u moves by u_x[0]·ν
+    b_nu = b * u_x[0] + jnp.concatenate([jnp.zeros(nx), obs.G])
+    h_ext = jnp.concatenate([jnp.zeros(nx), obs.H])
+    scalar = plant.n_links <= SCALAR_DYNAMICS_MAX_LINKS
+    return ClosedLoop(Lcl, b, b_nu, h_ext, lin.A[n:].T, lin.B[n:, 0],
+                      controller(plant, design, reference, options, observer, u_x, u_w),
+                      dynamics_constants(plant) if scalar else plant, n, scalar)

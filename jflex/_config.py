@@ -1,19 +1,23 @@
 """Configuration: the paper's defaults, TOML files, ``--set KEY=VALUE`` overrides, validation.
 
-A config is a plain nested dict of TOML values. `resolve_config` merges overrides onto the
-defaults and refuses unknown keys and ill-typed values with one-line ``ValueError`` messages;
-`plant_from_config` and friends turn sections into pytrees.
+A config is a plain nested dict of TOML values. `DEFAULTS` holds jflex's own sections; a package
+on top plugs in a section of its own (a `jflex.schema.Section` under the entry-point group
+``jflex.config``), so `config_defaults` is the one schema of every installed section.
+`resolve_config` merges overrides onto it and refuses unknown keys and ill-typed values with
+one-line ``ValueError`` messages; `plant_from_config` and friends turn sections into pytrees.
 """
 
 from __future__ import annotations
 
 import copy
 import tomllib
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import numpy as np
 
 from ._plant import Plant, make_plant
+from .schema import Section, number, number_list
 
 PAPER_OBSERVER_POLES = ["-20", "-22+60j", "-22-60j", "-60+69j", "-60-69j"]
 
@@ -39,32 +43,20 @@ DEFAULTS: dict = {
         "settle_theta_tol_deg": 0.25,
         "bound": 1e3,          # a state beyond this (m, rad, m/s, rad/s) counts as diverged
     },
-    # gradient tuning of the LQR weights (`jflex tune`, the `tuning` package; validated there)
-    "tuning": {
-        "steps": 150,            # optimiser steps (--steps overrides)
-        "optimizer": "adam",     # adam | sgd
-        "learning_rate": 0.05,   # in the log of the weights
-        "schedule": "cosine",    # cosine (decay to 10% over the steps) | constant
-        "seed": 0,               # robust-batch draw (--seed overrides)
-        "case": "two_mode",      # shaping of the tuned loop: unshaped, one_mode, two_mode, three_mode
-        "tune": ["Q", "R"],      # parameters: Q (its diagonal), R, observer (one log-scale of the poles)
-        "t_final": 5.0,          # s, horizon of the tuning rollouts (before/after use simulation.t_final)
-        "u_max": 10.0,           # N, bound on the peak |u|
-        "theta_max_deg": 10.0,   # bound on every peak |θ_i|
-        "weight_u": 100.0,       # penalty weights on the relative excess over the bounds, squared
-        "weight_theta": 100.0,
-        "soft_rate": 10.0,       # 1/s, β of the smooth settling time
-        "soft_width": 0.1,       # relative width of the smooth settling band edges
-        "zero_floor": 1e-9,      # a zero weight starts at this fraction of the largest one
-        "robust": {
-            "mode": "none",          # none | mean | worst: objective over perturbed plants
-            "samples": 16,
-            "stiffness_error": 0.2,  # ± fraction, every joint stiffness drawn independently
-            "mass_error": 0.2,       # ± fraction, every link mass
-            "worst_temperature": 0.05,  # s, soft maximum of the batch (0 = hard max)
-        },
-    },
 }
+
+
+def plugin_sections() -> list[Section]:
+    """The config sections that installed packages plug in (entry-point group ``jflex.config``)."""
+    return [ep.load() for ep in sorted(entry_points(group="jflex.config"), key=lambda e: e.name)]
+
+
+def config_defaults() -> dict:
+    """Every section's defaults: jflex's `DEFAULTS` and each plugged-in section's."""
+    out = copy.deepcopy(DEFAULTS)
+    out.update({s.name: copy.deepcopy(s.defaults) for s in plugin_sections()})
+    return out
+
 
 def _merge(base: dict, new: dict, path: str = "") -> dict:
     out = copy.deepcopy(base)
@@ -138,7 +130,7 @@ def resolve_config(path=None, sets=(), base: dict | None = None, validate: str =
 
     ``validate="plant"`` checks only the plant (for commands that design nothing).
     """
-    cfg = copy.deepcopy(DEFAULTS if base is None else base)
+    cfg = config_defaults() if base is None else copy.deepcopy(base)
     if path is not None:
         cfg = _merge(cfg, load_toml(path))
     for item in sets:
@@ -151,35 +143,20 @@ def resolve_config(path=None, sets=(), base: dict | None = None, validate: str =
     return cfg
 
 
-def _number(cfg_value, where: str, what: str = "a number") -> float:
-    if isinstance(cfg_value, bool) or not isinstance(cfg_value, (int, float)):
-        raise ValueError(f"{where} = {cfg_value!r} is invalid: expected {what}")
-    return float(cfg_value)
-
-
-def _number_list(value, where: str) -> list[float]:
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        value = [value]
-    if not isinstance(value, list) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-        raise ValueError(f"{where} = {value!r} is invalid: expected a list of numbers")
-    return [float(v) for v in value]
-
-
 def plant_from_config(cfg: dict) -> Plant:
     """The `Plant` of a resolved config's ``[plant]`` section."""
     p = cfg["plant"]
     if "beam" in p:
         from ._beam import beam_plant
 
-        return beam_plant(**p["beam"], cart_mass=_number(p["cart_mass"], "plant.cart_mass"),
-                          gravity=_number(p["gravity"], "plant.gravity"))
+        return beam_plant(**p["beam"], cart_mass=number(p["cart_mass"], "plant.cart_mass"),
+                          gravity=number(p["gravity"], "plant.gravity"))
     return make_plant(
-        _number(p["cart_mass"], "plant.cart_mass"),
-        _number_list(p["link_masses"], "plant.link_masses"),
-        _number_list(p["link_lengths"], "plant.link_lengths"),
-        _number_list(p["joint_stiffness"], "plant.joint_stiffness"),
-        _number(p["gravity"], "plant.gravity"),
+        number(p["cart_mass"], "plant.cart_mass"),
+        number_list(p["link_masses"], "plant.link_masses"),
+        number_list(p["link_lengths"], "plant.link_lengths"),
+        number_list(p["joint_stiffness"], "plant.joint_stiffness"),
+        number(p["gravity"], "plant.gravity"),
     )
 
 
@@ -265,7 +242,7 @@ def validate_config(cfg: dict) -> None:
     observer_poles(cfg, n - 1)
     sim = cfg["simulation"]
     for key in ("t_final", "dt", "bound"):
-        if _number(sim[key], f"simulation.{key}", "a positive number") <= 0:
+        if number(sim[key], f"simulation.{key}", "a positive number") <= 0:
             raise ValueError(f"simulation.{key} = {sim[key]!r} is invalid: it must be positive")
     if sim["dt"] > sim["t_final"]:
         raise ValueError(f"simulation.dt = {sim['dt']} is larger than simulation.t_final = {sim['t_final']}")
@@ -274,17 +251,16 @@ def validate_config(cfg: dict) -> None:
         raise ValueError(f"simulation.t_final = {sim['t_final']} is not a whole number of steps "
                          f"dt = {sim['dt']}; choose t_final as a multiple of dt")
     for key in ("saturation", "noise_std", "settle_x_tol", "settle_theta_tol_deg"):
-        if _number(sim[key], f"simulation.{key}", "a non-negative number") < 0:
+        if number(sim[key], f"simulation.{key}", "a non-negative number") < 0:
             raise ValueError(f"simulation.{key} = {sim[key]!r} is invalid: it must be ≥ 0")
-    _number(sim["move"], "simulation.move")
+    number(sim["move"], "simulation.move")
     if isinstance(sim["noise_seed"], bool) or not isinstance(sim["noise_seed"], int):
         raise ValueError(f"simulation.noise_seed = {sim['noise_seed']!r} is invalid: expected an integer")
-    ang = _number_list(sim["initial_angles"], "simulation.initial_angles")
+    ang = number_list(sim["initial_angles"], "simulation.initial_angles")
     if ang and len(ang) != plant.n_links:
         raise ValueError(f"simulation.initial_angles has {len(ang)} values, expected {plant.n_links} (one per link) or []")
-    from tuning._spec import tuning_spec
-
-    tuning_spec(cfg)
+    for section in plugin_sections():
+        section.validate(cfg)
 
 
 def to_toml(cfg: dict) -> str:

@@ -157,3 +157,32 @@ def expm_balanced(A, **kw):
     d = balance(A)
     return _similar_back(expm(_similar(A, d), **kw), d)
 
+
+
+@jax.custom_jvp
+def matvec(Mt, v):
+    """``M @ v`` from ``Mt = Mᵀ``, as a sum of the columns of M (the rows of Mt, contiguous):
+    elementwise under ``vmap``, so XLA fuses it with the arithmetic around it (a batched
+    ``dot`` of tiny matrices is a separate, slower kernel). Its derivative is written with
+    ``dot``, whose transpose is a ``dot`` again: the transpose of the column sums would be a
+    chain of pads (measured several times slower in the backward pass)."""
+    return sum(Mt[j] * v[j] for j in range(Mt.shape[0]))
+
+
+@matvec.defjvp
+def _matvec_jvp(primals, tangents):
+    (Mt, v), (dMt, dv) = primals, tangents
+    return matvec(Mt, v), jnp.dot(dv, Mt) + jnp.dot(v, dMt)
+
+
+@jax.custom_jvp
+def dot(a, v):
+    """``a @ v`` for vectors, written out (see `matvec`); its derivative is a product and a sum
+    (the transpose of the written-out sum is one pad per term)."""
+    return sum(a[j] * v[j] for j in range(a.shape[0]))
+
+
+@dot.defjvp
+def _dot_jvp(primals, tangents):
+    (a, v), (da, dv) = primals, tangents
+    return dot(a, v), jnp.sum(da * v) + jnp.sum(a * dv)

@@ -120,3 +120,9 @@ def to_statespace(model: LinearModel):
 
     A = np.asarray(model.A)
     return control.ss(A, np.asarray(model.B), np.asarray(model.C), np.zeros((1, 1)))
+
+
+linearize_jit = jax.jit(linearize)
+"""`linearize` under ``jit``: the one compiled form that every eager caller uses, so that a design,
+its modes and its report see the same bits (the compiled and op-by-op forms differ in the last
+digit)."""

@@ -49,7 +49,3 @@ def estimate(obs: Observer, y, w):
     """Full state estimate ``x̂ = (y, L y + w)``."""
     return jnp.concatenate([jnp.atleast_1d(y), obs.L * y + w])
 
-
-def observer_rate(obs: Observer, y, w, u):
-    """``ẇ = F w + G y + H u``."""
-    return obs.F @ w + obs.G * y + obs.H * u

@@ -12,7 +12,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from ._shaping import Shaper
+from .shaping import Shaper
 
 STEP, MIN_JERK = "step", "min_jerk"
 

@@ -1,10 +1,12 @@
-"""Terminal tables: the computed values beside the paper's."""
+"""Reports of a design: terminal tables beside the paper's values, and the design's facts as JSON."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from . import _paper
+from ._design import Design, closed_loop_matrix, closed_loop_modes, mode_shapers
+from ._linear import ctrb, linearize_jit, matrix_rank, obsv
 
 
 def _fmt_c(z: complex, digits: int = 3) -> str:
@@ -85,3 +87,31 @@ def table4(rows: dict, names: list[str]) -> str:
             cells.append(f"{v:>10.4f} {paper:>9}{red:>6}" if red else f"{v:>10.4f} {paper:>9}      ")
         out.append(f"  {key:<17}" + "".join(f"{c:>26}" for c in cells))
     return "\n".join(out)
+
+
+def _eigs(A):
+    e = np.linalg.eigvals(np.asarray(A))
+    return e[np.lexsort((e.imag, np.abs(e)))]
+
+
+def _pairs(eigs) -> list[list[float]]:
+    return [[float(z.real), float(z.imag)] for z in eigs]
+
+
+def design_report(cfg: dict, d: Design) -> dict:
+    """The design chain's facts as JSON: eigenvalues, ranks, gains and the ZVD shaper of every
+    closed-loop mode (Tables II–III)."""
+    model = linearize_jit(d.plant)
+    wn, zeta = closed_loop_modes(d, None, model)
+    shapers = [{"omega_n": float(w), "zeta": float(z), "amplitudes": np.asarray(s.amplitudes).tolist(),
+                "times": np.asarray(s.times).tolist()}
+               for w, z, s in zip(np.asarray(wn), np.asarray(zeta), mode_shapers(d, None, model))]
+    return {"config": cfg,
+            "open_loop_eigs": _pairs(_eigs(model.A)),
+            "closed_loop_eigs": _pairs(_eigs(closed_loop_matrix(d, model))),
+            "ctrb_rank": matrix_rank(ctrb(model.A, model.B)),
+            "obsv_rank": matrix_rank(obsv(model.A, model.C)),
+            "lqr_gain": np.asarray(d.K).tolist(),
+            "observer_gain": np.asarray(d.observer.L).tolist(),
+            "observer_error_eigs": _pairs(_eigs(d.observer.F)),
+            "shapers": shapers, "n_states": int(model.A.shape[0])}

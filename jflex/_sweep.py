@@ -10,8 +10,6 @@ completed chunks without losing or repeating a sample.
 from __future__ import annotations
 
 import functools
-import hashlib
-import json
 import re
 import time
 from pathlib import Path
@@ -23,13 +21,15 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._atomic import atomic_file
-from ._closed_loop import CASES, case_inputs, options_from_config, padded
+from ._cases import Case, padded, parse_case
 from ._config import observer_poles
-from ._design import design, design_from_config, traced_mode_shaper
+from ._design import design, mode_shaper
+from ._experiment import Experiment, experiment, simulate, simulate_jit
+from ._metrics import metric_arrays, metric_names
 from ._plant import Plant
+from ._progress import fingerprint
+from ._progress import progress as progress_bar
 from ._reference import step_reference
-from ._shaping import Shaper
-from ._simulate import rollout
 
 ARRAY_KEYS = ("link_masses", "link_lengths", "joint_stiffness")
 SCALAR_KEYS = ("cart_mass", "gravity")
@@ -55,52 +55,52 @@ def _bound(text: str, nominal: float, item: str) -> float:
             return nominal * (1.0 + float(text[:-1]) / 100.0)
         return float(text)
     except ValueError:
-        raise ValueError(f"--vary '{item}': '{text}' is not a number (or a percentage like -20%)") from None
+        raise ValueError(f"vary '{item}': '{text}' is not a number (or a percentage like -20%)") from None
 
 
 def parse_vary(item: str, plant: Plant) -> Vary:
     """Parse ``plant.KEY[i]=LOW:HIGH`` (absolute values, or ``-20%:+20%`` of the nominal value)."""
     m = _VARY.match(item.replace(" ", ""))
     if not m:
-        raise ValueError(f"--vary '{item}' is malformed: expected plant.KEY=LOW:HIGH or "
+        raise ValueError(f"vary '{item}' is malformed: expected plant.KEY=LOW:HIGH or "
                          f"plant.KEY[i]=LOW:HIGH, e.g. plant.joint_stiffness[1]=400:600")
     field, idx, lo, hi = m.group(1), m.group(2), m.group(3), m.group(4)
     known = SCALAR_KEYS + ARRAY_KEYS
     if field not in known:
-        raise ValueError(f"--vary '{item}': unknown plant key '{field}' (one of {', '.join(known)})")
+        raise ValueError(f"vary '{item}': unknown plant key '{field}' (one of {', '.join(known)})")
     n = plant.n_links
     if field in ARRAY_KEYS:
         if idx is None:
-            raise ValueError(f"--vary '{item}': plant.{field} has {n} elements; address one as plant.{field}[0]")
+            raise ValueError(f"vary '{item}': plant.{field} has {n} elements; address one as plant.{field}[0]")
         index = int(idx)
         if not 0 <= index < n:
-            raise ValueError(f"--vary '{item}': index {index} is out of range for plant.{field} "
+            raise ValueError(f"vary '{item}': index {index} is out of range for plant.{field} "
                              f"(0 … {n - 1} for {n} links)")
         nominal = float(np.asarray(getattr(plant, field))[index])
     else:
         if idx is not None:
-            raise ValueError(f"--vary '{item}': plant.{field} is a scalar and takes no index")
+            raise ValueError(f"vary '{item}': plant.{field} is a scalar and takes no index")
         index, nominal = None, float(np.asarray(getattr(plant, field)))
     low, high = _bound(lo, nominal, item), _bound(hi, nominal, item)
     if not (np.isfinite(low) and np.isfinite(high)):
-        raise ValueError(f"--vary '{item}': the range must be finite")
+        raise ValueError(f"vary '{item}': the range must be finite")
     if low > high:
-        raise ValueError(f"--vary '{item}': LOW = {low:g} is above HIGH = {high:g}")
+        raise ValueError(f"vary '{item}': LOW = {low:g} is above HIGH = {high:g}")
     if field in _POSITIVE and low <= 0:
-        raise ValueError(f"--vary '{item}': the range reaches {low:g}, but plant.{field} must stay positive")
+        raise ValueError(f"vary '{item}': the range reaches {low:g}, but plant.{field} must stay positive")
     if field == "joint_stiffness" and low < 0:
-        raise ValueError(f"--vary '{item}': the range reaches {low:g}, but a joint stiffness must be ≥ 0")
+        raise ValueError(f"vary '{item}': the range reaches {low:g}, but a joint stiffness must be ≥ 0")
     return Vary(item.split("=", 1)[0].strip(), field, index, low, high)
 
 
 def parse_varies(items, plant: Plant) -> list[Vary]:
     if not items:
-        raise ValueError("a sweep needs at least one --vary plant.KEY=LOW:HIGH")
+        raise ValueError("a sweep needs at least one varied plant value, plant.KEY=LOW:HIGH")
     varies = [parse_vary(it, plant) for it in items]
     seen = [v.key for v in varies]
     dup = next((k for k in seen if seen.count(k) > 1), None)
     if dup:
-        raise ValueError(f"--vary {dup} is given twice")
+        raise ValueError(f"vary {dup} is given twice")
     return varies
 
 
@@ -110,13 +110,13 @@ def draw(varies: list[Vary], samples: int | None = None, grid: int | None = None
     lo = np.array([v.low for v in varies])
     hi = np.array([v.high for v in varies])
     if (samples is None) == (grid is None):
-        raise ValueError("give exactly one of --samples N or --grid N")
+        raise ValueError("give exactly one of samples or grid")
     if samples is not None:
         if samples < 1:
-            raise ValueError(f"--samples {samples} is invalid: expected a positive integer")
+            raise ValueError(f"samples = {samples} is invalid: expected a positive integer")
         return lo + np.random.default_rng(seed).random((samples, len(varies))) * (hi - lo)
     if grid < 1:
-        raise ValueError(f"--grid {grid} is invalid: expected a positive integer")
+        raise ValueError(f"grid = {grid} is invalid: expected a positive integer")
     axes = [np.linspace(a, b, grid) if grid > 1 else np.array([0.5 * (a + b)]) for a, b in zip(lo, hi)]
     return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
 
@@ -133,100 +133,56 @@ def plants_of(plant: Plant, varies: list[Vary], values) -> Plant:
     return plant._replace(**leaves)
 
 
-def shaper_from_file(path) -> Shaper:
-    """A shaper from a ``jflex shaper`` JSON file (``amplitudes``, ``times``)."""
-    try:
-        data = json.loads(Path(path).read_text())
-        A, t = np.asarray(data["amplitudes"], dtype=float), np.asarray(data["times"], dtype=float)
-    except FileNotFoundError:
-        raise ValueError(f"--case '{path}': no such shaper file (or one of unshaped, one_mode, two_mode, three_mode)") from None
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError):
-        raise ValueError(f"--case '{path}' is not a shaper file: JSON with 'amplitudes' and 'times' is expected") from None
-    if A.ndim != 1 or A.shape != t.shape or A.size == 0 or not np.all(np.isfinite(A)) or np.any(t < 0):
-        raise ValueError(f"--case '{path}': amplitudes and times must be equal-length lists, times ≥ 0")
-    if abs(A.sum() - 1.0) > 1e-6:
-        raise ValueError(f"--case '{path}': the amplitudes sum to {A.sum():.6g}, a shaper's sum to 1")
-    return Shaper(jnp.asarray(A), jnp.asarray(t))
-
-
-def metric_names(n_links: int) -> list[str]:
-    """The per-sample metric names of a sweep, in `jflex.table4` order."""
-    r = range(1, n_links + 1)
-    return (["x_max", *[f"theta{i}_max_deg" for i in r], "dx_max", *[f"dtheta{i}_max" for i in r],
-             "u_max", "t_s", *[f"residual{i}_deg" for i in r], "settled", "diverged"])
-
-
-def metric_arrays(m, n_links: int) -> dict:
-    """Per-sample metrics under the names of ``jflex reproduce``'s ``table4`` (plus ``t_s``,
-    ``residual{i}_deg``, ``settled``, ``diverged``), as jnp arrays of shape (B,)."""
-    out = {"x_max": m.q_max[:, 0]}
-    out.update({f"theta{i}_max_deg": jnp.degrees(m.q_max[:, i]) for i in range(1, n_links + 1)})
-    out["dx_max"] = m.dq_max[:, 0]
-    out.update({f"dtheta{i}_max": m.dq_max[:, i] for i in range(1, n_links + 1)})
-    out["u_max"] = m.u_max
-    out["t_s"] = m.t_settle
-    out.update({f"residual{i}_deg": jnp.degrees(m.residual[:, i - 1]) for i in range(1, n_links + 1)})
-    out["settled"] = m.settled
-    out["diverged"] = m.diverged
-    return out
-
-
 class SweepSetup(NamedTuple):
-    plant: Plant
+    """A sweep ready to run: the nominal ``experiment``, the ``varies``, the ``case``,
+    ``run_chunk`` (values (chunk, d) → dict of (chunk,) arrays), the ``chunk`` size, the
+    ``fingerprint`` of everything that determines the result, and ``compile`` (→ ``run_chunk``
+    bound to the ahead-of-time compiled executable)."""
+
+    experiment: Experiment
     varies: list
-    case: str
-    run_chunk: Callable        # values (chunk, d) → dict of (chunk,) arrays
+    case: Case
+    run_chunk: Callable
     chunk: int
     fingerprint: str
-    compile: Callable          # () → run_chunk bound to the ahead-of-time compiled executable
+    compile: Callable
 
 
-def _case_reference(cfg: dict, model, d, case: str):
-    """``(reference padded to ≥ 27 impulses, observer, n_modes)`` of a named case or a shaper
-    file (``n_modes`` None: the shaper does not follow the design)."""
-    if case.endswith(".json"):
-        ref, observer, n_modes = step_reference(shaper_from_file(case), cfg["simulation"]["move"]), True, None
-    else:
-        (ref, observer), n_modes = case_inputs(model, d, cfg, case), CASES[case]
-    return padded(ref, max(27, ref.shaper.amplitudes.shape[0])), observer, n_modes
-
-
-def _redesigned(p: Plant, nominal, poles, ref, n_modes: int, move: float):
-    """``(design, reference)`` for plant ``p``: the nominal Q, R and observer poles, and the
-    ZVD shapers on ``p``'s own closed-loop modes (traceable: vmapped over a chunk)."""
-    dp = design(p, nominal.Q, nominal.R, poles)
+def _redesigned(exp: Experiment, p: Plant, poles, n_modes: int) -> Experiment:
+    """The experiment on plant ``p`` with the nominal Q, R and observer poles redesigned on it,
+    and ZVD shapers on ``p``'s own closed-loop modes (traceable: vmapped over a chunk)."""
+    dp = design(p, exp.design.Q, exp.design.R, poles)
     if n_modes == 0:
-        return dp, ref
-    return dp, padded(step_reference(traced_mode_shaper(dp, n_modes), move), ref.shaper.amplitudes.shape[0])
+        return exp.replace(plant=p, design=dp)
+    ref = padded(step_reference(mode_shaper(dp, n_modes), exp.reference.move), exp.reference.shaper.amplitudes.shape[0])
+    return exp.replace(plant=p, design=dp, reference=ref)
 
 
-def setup(cfg: dict, varies: list[Vary], case: str, *, redesign: bool = False, chunk: int = 1024) -> SweepSetup:
-    """Design on the nominal config and compile-ready chunk function (sharded over devices)."""
-    plant, model, d = design_from_config(cfg)
-    sim = cfg["simulation"]
-    ref, observer, n_modes = _case_reference(cfg, model, d, case)
-    opts = options_from_config(cfg, plant.n_links)
-    t_final, dt = float(sim["t_final"]), float(sim["dt"])
-    poles = jnp.asarray(observer_poles(cfg, 2 * plant.n_dof - 1))
-    if redesign and n_modes is None:
-        raise ValueError("--redesign needs a named case (the shaper follows each plant's modes), not a shaper file")
+def setup(cfg: dict, varies: list[Vary], case: str | Case, *, redesign: bool = False, chunk: int = 1024) -> SweepSetup:
+    """Design on the nominal config and a compile-ready chunk function (sharded over devices)."""
+    case = parse_case(case)
+    if redesign and case.n_modes is None:
+        raise ValueError("redesign needs a named case (the shaper follows each plant's modes), not a shaper file")
+    if chunk < 1:
+        raise ValueError(f"chunk = {chunk} is invalid: expected a positive integer")
+    exp = experiment(cfg, case)
+    # a python bool: the sweep's program holds one kind of feedback
+    exp = exp.replace(observer=bool(exp.observer))
+    poles = jnp.asarray(observer_poles(cfg, 2 * exp.plant.n_dof - 1))
     n_dev = jax.device_count()
-    chunk = int(-(-max(1, chunk) // n_dev) * n_dev)
-    mesh = Mesh(np.array(jax.devices()), ("batch",))
-    batch = NamedSharding(mesh, PartitionSpec("batch"))
+    chunk = int(-(-chunk // n_dev) * n_dev)
+    batch = NamedSharding(Mesh(np.array(jax.devices()), ("batch",)), PartitionSpec("batch"))
 
     def one(p):
-        dp, rp = _redesigned(p, d, poles, ref, n_modes, sim["move"]) if redesign else (d, ref)
-        return rollout(p, dp, rp, opts, t_final=t_final, dt=dt, observer=observer)[0]
+        return simulate(_redesigned(exp, p, poles, case.n_modes) if redesign else exp.replace(plant=p))[0]
 
     @jax.jit
     def run_values(values):
-        return metric_arrays(jax.vmap(one)(plants_of(plant, varies, values)), plant.n_links)
+        return metric_arrays(jax.vmap(one)(plants_of(exp.plant, varies, values)))
 
     def run_chunk(values, fn=run_values):
         values = np.asarray(values, dtype=float)
-        arr = jax.make_array_from_callback(values.shape, batch, lambda idx: values[idx])
-        out = fn(arr)
+        out = fn(jax.make_array_from_callback(values.shape, batch, lambda idx: values[idx]))
         if jax.process_count() > 1:  # pragma: no cover - multi-host
             from jax.experimental import multihost_utils
 
@@ -237,9 +193,8 @@ def setup(cfg: dict, varies: list[Vary], case: str, *, redesign: bool = False, c
         spec = jax.ShapeDtypeStruct((chunk, len(varies)), jnp.float64, sharding=batch)
         return functools.partial(run_chunk, fn=run_values.lower(spec).compile())
 
-    key = json.dumps([cfg, [tuple(v) for v in varies], case, redesign, chunk], sort_keys=True, default=str)
-    return SweepSetup(plant, varies, case, run_chunk, chunk, hashlib.sha256(key.encode()).hexdigest()[:16],
-                      compile_chunk)
+    key = fingerprint(cfg, [tuple(v) for v in varies], case.name, redesign, chunk)
+    return SweepSetup(exp, varies, case, run_chunk, chunk, key, compile_chunk)
 
 
 def _chunk_path(directory, i: int) -> Path:
@@ -258,7 +213,7 @@ def _load_chunk(directory, i: int, values: np.ndarray, fingerprint: str) -> dict
     with np.load(path) as z:
         if str(z["fingerprint"]) != fingerprint or not np.array_equal(z["values"], values):
             raise ValueError(f"the chunks in '{directory}' belong to a different sweep "
-                             f"(other config, ranges, seed or chunk size); use another --checkpoint folder")
+                             f"(other config, ranges, seed or chunk size); use another checkpoint folder")
         return {k: z[k] for k in z.files if k not in ("fingerprint", "values")}
 
 
@@ -273,18 +228,17 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
     instead of computed. ``on_chunk(i)`` is called after chunk ``i`` is computed (not loaded).
     """
     if resume and checkpoint is None:
-        raise ValueError("--resume needs --checkpoint DIR (the folder of the interrupted sweep)")
+        raise ValueError("resume needs a checkpoint folder (the folder of the interrupted sweep)")
     if checkpoint is not None:
         Path(checkpoint).mkdir(parents=True, exist_ok=True)
         if not resume and any(Path(checkpoint).glob("chunk_*.npz")):
-            raise ValueError(f"'{checkpoint}' already holds chunks of a sweep: add --resume to continue "
-                             f"it, or choose an empty folder")
+            raise ValueError(f"'{checkpoint}' already holds chunks of a sweep: resume it, or choose an empty folder")
     S = values.shape[0]
     n_chunks = -(-S // s.chunk)
     parts: list[dict] = []
     t0 = time.perf_counter()
     compiled, compile_s = None, 0.0      # compiled at the first chunk that is not on disk
-    bar = _progress(S, progress)
+    bar = progress_bar(S, "sweep", "sample", progress)
     for i in range(n_chunks):
         v = values[i * s.chunk:(i + 1) * s.chunk]
         size = v.shape[0]
@@ -305,18 +259,10 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
             bar.update(size)
     if bar is not None:
         bar.close()
-    names = metric_names(s.plant.n_links)
+    names = metric_names(s.experiment.plant.n_links)
     metrics = {k: np.concatenate([p[k] for p in parts]) for k in names}
     wall = time.perf_counter() - t0
     return metrics, {"wall_s": wall, "compile_s": compile_s, "run_s": wall - compile_s}
-
-
-def _progress(total: int, enabled: bool):
-    if not enabled:
-        return None
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc="sweep", unit="sample", unit_scale=True, dynamic_ncols=True)
 
 
 def summarise(varies: list[Vary], values: np.ndarray, metrics: dict) -> dict:
@@ -338,18 +284,12 @@ def summarise(varies: list[Vary], values: np.ndarray, metrics: dict) -> dict:
     return out
 
 
-def trajectory(cfg: dict, varies: list[Vary], row, case: str, redesign: bool = False, save_every: int = 10):
-    """The saved `Trajectory` of one sample (for the worst-case plot)."""
-    from ._simulate import rollout_jit
-
-    plant, model, d = design_from_config(cfg)
-    p = jax.tree_util.tree_map(lambda a: a[0], plants_of(plant, varies, np.asarray(row)[None, :]))
-    sim = cfg["simulation"]
-    ref, observer, n_modes = _case_reference(cfg, model, d, case)
+def trajectory(s: SweepSetup, row, redesign: bool = False, cfg: dict | None = None, save_every: int = 10):
+    """The saved `Trajectory` of one sample ``row`` of the sweep ``s`` (for the worst-case plot);
+    ``cfg`` gives the observer poles when ``redesign``."""
+    p = jax.tree_util.tree_map(lambda a: a[0], plants_of(s.experiment.plant, s.varies, np.asarray(row)[None, :]))
+    exp = s.experiment.replace(plant=p, observer=jnp.asarray(s.experiment.observer))
     if redesign:
-        d, ref = _redesigned(p, d, observer_poles(cfg, 2 * plant.n_dof - 1), ref, n_modes, sim["move"])
-    steps = int(round(sim["t_final"] / sim["dt"]))
-    every = max(k for k in range(1, save_every + 1) if steps % k == 0)
-    _, tr = rollout_jit(p, d, ref, options_from_config(cfg, plant.n_links), t_final=float(sim["t_final"]),
-                        dt=float(sim["dt"]), observer=jnp.asarray(observer), save_every=every)
-    return tr
+        poles = jnp.asarray(observer_poles(cfg, 2 * p.n_dof - 1))
+        exp = _redesigned(exp, p, poles, s.case.n_modes)
+    return simulate_jit(exp, save_every=save_every)[1]

@@ -101,7 +101,7 @@ def mode_shapes_figure(plant, shapes, omega, fixed_base: bool, path, count: int 
 
 def sensitivity_figure(shapers: dict, omega_n, zeta, vtol, path, r_max: float = 2.5) -> None:
     """Residual vibration V(ω/ω_n) of several shapers, with the vibration limit."""
-    from ._shaping import residual_vibration
+    from .shaping import residual_vibration
 
     plt = _plt()
     r = np.linspace(0.01, r_max, 2000)
@@ -118,47 +118,50 @@ def sensitivity_figure(shapers: dict, omega_n, zeta, vtol, path, r_max: float = 
     plt.close(fig)
 
 
-def sweep_figure(cfg, setup, varies, values, metrics, summary, args, path) -> None:
-    """A heatmap of ``args.metric`` for a 2-D grid; otherwise histograms of the main metrics
-    and the trajectory of the worst sample of ``args.metric``."""
-    from ._sweep import trajectory
-
+def sweep_figure(varies, values, metrics, summary, metric: str, title: str, path, *, grid: int | None = None,
+                 worst=None) -> None:
+    """A heatmap of ``metric`` over a 2-D ``grid`` (points per axis); otherwise histograms of the
+    main metrics and ``worst``, the `Trajectory` of the worst sample of ``metric``."""
     plt = _plt()
-    metric = args.metric
-    if args.grid and len(varies) == 2:
-        n = args.grid
+    if grid and len(varies) == 2:
         fig, ax = plt.subplots(figsize=(6, 4.8))
-        z = np.asarray(metrics[metric], dtype=float).reshape(n, n)
-        x = values[:, 1].reshape(n, n)[0]
-        y = values[:, 0].reshape(n, n)[:, 0]
-        im = ax.pcolormesh(x, y, z, shading="nearest", cmap="viridis")
+        z = np.asarray(metrics[metric], dtype=float).reshape(grid, grid)
+        im = ax.pcolormesh(values[:, 1].reshape(grid, grid)[0], values[:, 0].reshape(grid, grid)[:, 0], z,
+                           shading="nearest", cmap="viridis")
         fig.colorbar(im, ax=ax, label=metric)
-        ax.set(xlabel=varies[1].key, ylabel=varies[0].key, title=f"{args.case}: {metric} over the grid")
+        ax.set(xlabel=varies[1].key, ylabel=varies[0].key, title=f"{title}: {metric} over the grid")
     else:
-        names = [k for k in dict.fromkeys([metric, "theta1_max_deg", "t_s", "u_max"]) if k in metrics]
         fig, axes = plt.subplots(2, 3, figsize=(13, 7))
-        ok = ~np.asarray(metrics["diverged"], dtype=bool)
-        for ax, k in zip(axes.ravel()[:4], names):
-            ax.hist(np.asarray(metrics[k])[ok], bins=50, color="C0", alpha=0.8)
-            ax.axvline(summary["metrics"][k]["p95"], color="k", ls=":", label="95th percentile")
-            ax.set(xlabel=k, ylabel="samples")
-            ax.legend(fontsize=8)
-        worst = summary["worst"][metric]
-        tr = trajectory(cfg, varies, values[worst["sample"]], args.case, args.redesign)
-        t = np.asarray(tr.t)
-        ax = axes.ravel()[4]
-        ax.plot(t, np.degrees(np.asarray(tr.q)[:, 1:]))
-        ax.set(xlabel="t (s)", ylabel="θ_i (deg)", title=f"worst {metric}: sample {worst['sample']}")
-        ax = axes.ravel()[5]
-        ax.plot(t, np.asarray(tr.q)[:, 0], label="x")
-        ax.plot(t, np.asarray(tr.u) / 10.0, label="u / 10 N")
-        ax.set_xlabel("t (s)")
-        ax.set_title("\n".join(f"{k} = {v:.4g}" for k, v in worst["params"].items()), fontsize=7)
-        ax.legend(fontsize=8)
-        for a in axes.ravel()[len(names):4]:
-            a.axis("off")
-        fig.suptitle(f"jflex sweep: {values.shape[0]} samples, {args.case}")
+        _histograms(axes.ravel()[:4], metrics, summary, metric)
+        if worst is not None:
+            _worst_trajectory(axes.ravel()[4:], worst, summary["worst"][metric], metric)
+        fig.suptitle(f"jflex sweep: {values.shape[0]} samples, {title}")
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _histograms(axes, metrics, summary, metric) -> None:
+    names = [k for k in dict.fromkeys([metric, "theta1_max_deg", "t_s", "u_max"]) if k in metrics]
+    ok = ~np.asarray(metrics["diverged"], dtype=bool)
+    for ax, k in zip(axes, names):
+        ax.hist(np.asarray(metrics[k])[ok], bins=50, color="C0", alpha=0.8)
+        ax.axvline(summary["metrics"][k]["p95"], color="k", ls=":", label="95th percentile")
+        ax.set(xlabel=k, ylabel="samples")
+        ax.legend(fontsize=8)
+    for a in axes[len(names):]:
+        a.axis("off")
+
+
+def _worst_trajectory(axes, tr, worst: dict, metric: str) -> None:
+    t = np.asarray(tr.t)
+    ax = axes[0]
+    ax.plot(t, np.degrees(np.asarray(tr.q)[:, 1:]))
+    ax.set(xlabel="t (s)", ylabel="θ_i (deg)", title=f"worst {metric}: sample {worst['sample']}")
+    ax = axes[1]
+    ax.plot(t, np.asarray(tr.q)[:, 0], label="x")
+    ax.plot(t, np.asarray(tr.u) / 10.0, label="u / 10 N")
+    ax.set_xlabel("t (s)")
+    ax.set_title("\n".join(f"{k} = {v:.4g}" for k, v in worst["params"].items()), fontsize=7)
+    ax.legend(fontsize=8)

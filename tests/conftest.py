@@ -25,5 +25,6 @@ def cli_error(capsys):
 def paper():
     """(cfg, plant, model, design) of the paper's defaults."""
     cfg = jflex.resolve_config()
-    plant, model, d = jflex.design_from_config(cfg)
+    d = jflex.design_from_config(cfg)
+    plant, model = d.plant, jflex.linearize_jit(d.plant)
     return cfg, plant, model, d

@@ -6,10 +6,9 @@ import numpy as np
 import pytest
 
 import jflex
-from jflex._closed_loop import case_inputs, options_from_config
 from jflex._reference import min_jerk_reference
 from jflex._scipy_reference import reference_rollout
-from jflex._simulate import default_options, rollout, rollout_jit
+from jflex import default_options, rollout, rollout_jit
 
 T_SHORT = 1.6   # s: past every impulse of the two-mode shaper's first half and the unshaped peaks
 
@@ -25,7 +24,7 @@ def _ref_cells(r):
 @pytest.mark.parametrize("case", ["unshaped", "one_mode", "two_mode", "three_mode"])
 def test_table_IV_cells_equal_a_converged_reference(paper, case):
     cfg, plant, model, d = paper
-    ref, obs = case_inputs(model, d, cfg, case)
+    ref, obs = jflex.case_inputs(d, case, cfg["simulation"]["move"], model)
     m, _ = rollout_jit(plant, d, ref, default_options(2), t_final=T_SHORT, dt=1e-3, observer=obs)
     r = reference_rollout(plant, d, ref, t_final=T_SHORT, observer=obs)
     # issue 4 asks for 0.1 %: the exponential AB2 predictor + trapezoidal corrector at 1 ms is
@@ -37,23 +36,24 @@ def test_table_IV_cells_equal_a_converged_reference(paper, case):
 def test_other_configuration_equals_reference():
     cfg = jflex.resolve_config(sets=["plant.joint_stiffness=[8.0, 300.0]", "plant.link_masses=[0.08, 0.04]",
                                      "plant.cart_mass=1.5", "lqr.R=20", "simulation.move=0.5"])
-    plant, model, d = jflex.design_from_config(cfg)
-    ref, obs = case_inputs(model, d, cfg, "two_mode")
-    m, _ = rollout_jit(plant, d, ref, options_from_config(cfg, 2), t_final=T_SHORT, dt=1e-3, observer=obs)
+    d = jflex.design_from_config(cfg)
+    plant, model = d.plant, jflex.linearize_jit(d.plant)
+    ref, obs = jflex.case_inputs(d, "two_mode", cfg["simulation"]["move"], model)
+    m, _ = rollout_jit(plant, d, ref, jflex.options_from_config(cfg["simulation"], 2), t_final=T_SHORT, dt=1e-3, observer=obs)
     r = reference_rollout(plant, d, ref, t_final=T_SHORT, observer=obs)
     np.testing.assert_allclose(_jflex_cells(m), _ref_cells(r), rtol=2e-3)
 
 
 def test_results_do_not_depend_on_the_grid(paper):
     cfg, plant, model, d = paper
-    ref, _ = case_inputs(model, d, cfg, "three_mode")
+    ref, _ = jflex.case_inputs(d, "three_mode", cfg["simulation"]["move"], model)
     cells = [_jflex_cells(rollout_jit(plant, d, ref, default_options(2), t_final=0.8, dt=dt)[0]) for dt in (1e-3, 8e-4)]
     np.testing.assert_allclose(cells[0], cells[1], rtol=2e-3)
 
 
 def test_vmap_over_plants_equals_a_loop(paper):
     cfg, plant, model, d = paper
-    ref, _ = case_inputs(model, d, cfg, "two_mode")
+    ref, _ = jflex.case_inputs(d, "two_mode", cfg["simulation"]["move"], model)
     ks = [4.0, 5.0, 6.5]
     plants = [plant._replace(joint_stiffness=jnp.asarray([k, 500.0])) for k in ks]
     stacked = jax.tree.map(lambda *x: jnp.stack(x), *plants)
@@ -69,7 +69,7 @@ def test_gradient_of_peaks_equals_finite_differences(paper):
     """The benchmark's loss (θ peaks and the force peak) differentiated through the whole rollout
     with respect to plant and controller parameters, against central differences."""
     cfg, plant, model, d = paper
-    ref, obs = case_inputs(model, d, cfg, "two_mode")
+    ref, obs = jflex.case_inputs(d, "two_mode", cfg["simulation"]["move"], model)
     opts = default_options(2)
 
     def loss(k, K):
@@ -109,7 +109,7 @@ def test_gradient_of_peaks_equals_finite_differences(paper):
 
 def test_jit_equals_no_jit(paper):
     cfg, plant, model, d = paper
-    ref, _ = case_inputs(model, d, cfg, "one_mode")
+    ref, _ = jflex.case_inputs(d, "one_mode", cfg["simulation"]["move"], model)
     f = lambda p: rollout(p, d, ref, default_options(2), t_final=0.05, dt=1e-3)[0]
     plain = f(plant)                 # no outer jit: eager set-up, lax.scan as called
     jitted = jax.jit(f)(plant)
@@ -134,7 +134,7 @@ def test_feedforward_reduces_tracking_error_of_a_smooth_reference(paper):
 
 def test_saturation_limits_the_force(paper):
     cfg, plant, model, d = paper
-    ref, obs = case_inputs(model, d, cfg, "unshaped")
+    ref, obs = jflex.case_inputs(d, "unshaped", cfg["simulation"]["move"], model)
     free, _ = rollout_jit(plant, d, ref, default_options(2), t_final=T_SHORT, dt=1e-3, observer=obs)
     sat, _ = rollout_jit(plant, d, ref, default_options(2, saturation=4.0), t_final=T_SHORT, dt=1e-3, observer=obs)
     assert float(free.u_max) > 9.9
@@ -144,7 +144,7 @@ def test_saturation_limits_the_force(paper):
 
 def test_sensor_noise_is_seeded_and_reproducible(paper):
     cfg, plant, model, d = paper
-    ref, _ = case_inputs(model, d, cfg, "two_mode")
+    ref, _ = jflex.case_inputs(d, "two_mode", cfg["simulation"]["move"], model)
     run = lambda seed, std: rollout_jit(plant, d, ref, default_options(2, noise_std=std, noise_key=jax.random.PRNGKey(seed)),
                                         t_final=T_SHORT, dt=1e-3)[0]
     a, b, c, clean = run(1, 1e-3), run(1, 1e-3), run(2, 1e-3), run(1, 0.0)
@@ -156,7 +156,7 @@ def test_sensor_noise_is_seeded_and_reproducible(paper):
 
 def test_initial_disturbance_of_the_pole_equals_reference(paper):
     cfg, plant, model, d = paper
-    ref, _ = case_inputs(model, d, cfg, "unshaped")
+    ref, _ = jflex.case_inputs(d, "unshaped", cfg["simulation"]["move"], model)
     opts = default_options(2, initial_angles=jnp.asarray([0.05, -0.001]))
     m, _ = rollout_jit(plant, d, ref, opts, t_final=T_SHORT, dt=1e-3, observer=False)
     r = reference_rollout(plant, d, ref, t_final=T_SHORT, observer=False, initial_angles=[0.05, -0.001])
@@ -165,7 +165,7 @@ def test_initial_disturbance_of_the_pole_equals_reference(paper):
 
 def test_divergence_is_reported_as_a_value(paper):
     cfg, plant, model, d = paper
-    ref, _ = case_inputs(model, d, cfg, "unshaped")
+    ref, _ = jflex.case_inputs(d, "unshaped", cfg["simulation"]["move"], model)
     bad = d._replace(K=-d.K)                      # positive feedback: the loop is unstable
     m, _ = rollout_jit(plant, bad, ref, default_options(2, bound=50.0), t_final=T_SHORT, dt=1e-3, observer=False)
     assert bool(m.diverged)

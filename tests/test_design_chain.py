@@ -161,7 +161,8 @@ def test_observer_gain_equals_paper_and_control_place(paper):
     x, u = rng.normal(size=6), 0.7
     w = x[1:] - np.asarray(d.observer.L) * x[0]              # estimate equal to the state
     xdot = A @ x + B * u
-    wdot = np.asarray(jflex._observer.observer_rate(d.observer, x[0], w, u))
+    obs = jax.tree.map(np.asarray, d.observer)
+    wdot = obs.F @ w + obs.G * x[0] + obs.H * u                 # the observer's ẇ
     np.testing.assert_allclose(wdot, xdot[1:] - np.asarray(d.observer.L) * xdot[0], rtol=1e-9, atol=1e-6)
 
 
@@ -175,7 +176,7 @@ def test_place_equals_control_place_on_random_systems():
 
 def test_table_III_shapers(paper):
     _, _, model, d = paper
-    for s, (amps, times) in zip(jflex.mode_shapers(model, d), _paper.TABLE3):
+    for s, (amps, times) in zip(jflex.mode_shapers(d, None, model), _paper.TABLE3):
         np.testing.assert_allclose(np.round(np.asarray(s.amplitudes), len(str(amps[0]).split(".")[1])), amps, atol=1e-12)
         np.testing.assert_allclose(np.round(np.asarray(s.times), 4), times, atol=1e-12)
 

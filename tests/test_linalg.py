@@ -22,7 +22,7 @@ def test_spd_solve_equals_numpy():
 
 def test_expm_equals_scipy_on_the_stiff_closed_loop(paper):
     _, plant, _, d = paper
-    from jflex._simulate import closed_loop_linear
+    from jflex import closed_loop_linear
 
     L = np.asarray(closed_loop_linear(plant, d, True)[0])
     for h in (0.0, 1e-4, 1e-3, 1e-2):
@@ -71,10 +71,9 @@ def test_scalar_forward_dynamics_equals_matrix_form(N):
 def test_a_batch_of_64_rollouts_runs(paper):
     """Regression: batched LAPACK kernels inside the scan deadlocked XLA-CPU at batch ≥ 16."""
     cfg, plant, model, d = paper
-    from jflex._closed_loop import case_inputs
-    from jflex._simulate import default_options, rollout
+    from jflex import default_options, rollout
 
-    ref, _ = case_inputs(model, d, cfg, "two_mode")
+    ref, _ = jflex.case_inputs(d, "two_mode", cfg["simulation"]["move"], model)
     plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(jnp.linspace(0.8, 1.2, 64))
     m = jax.jit(jax.vmap(lambda p: rollout(p, d, ref, default_options(2), t_final=0.05, dt=1e-3)[0]))(plants)
     assert m.q_max.shape == (64, 3) and bool(jnp.all(jnp.isfinite(m.q_max)))

@@ -5,8 +5,12 @@ import pytest
 
 import jflex
 from jflex import _sweep
-from jflex._closed_loop import run_case
 from jflex._config import auto_poles, auto_Q
+
+
+def run_case(plant, d, cfg, case):
+    """One case of ``cfg`` under the design ``d``, rolled out on ``plant``."""
+    return jflex.simulate_jit(jflex.experiment(cfg, case, d).replace(plant=plant))
 
 
 def beam(n, t_final=1.6):
@@ -23,11 +27,12 @@ def test_auto_weights_for_two_links_are_the_papers_Q():
 
 def test_five_link_beam_pipeline_runs_with_metrics_for_every_link():
     cfg = beam(5)
-    plant, model, d = jflex.design_from_config(cfg)
+    d = jflex.design_from_config(cfg)
+    plant, model = d.plant, jflex.linearize_jit(d.plant)
     assert plant.n_links == 5 and d.K.shape == (12,)
-    wn, zeta = jflex.closed_loop_modes(model, d)
+    wn, zeta = jflex.closed_loop_modes(d, None, model)
     assert np.all(np.linalg.eigvals(np.asarray(model.A - model.B @ d.K[None, :])).real < 0)
-    m, _ = run_case(plant, model, d, cfg, "two_mode")
+    m, _ = run_case(plant, d, cfg, "two_mode")
     cells = jflex.table4(m)
     assert [k for k in cells if k.startswith("theta")] == [f"theta{i}_max_deg" for i in range(1, 6)]
     assert [k for k in cells if k.startswith("dtheta")] == [f"dtheta{i}_max" for i in range(1, 6)]
@@ -37,13 +42,14 @@ def test_five_link_beam_pipeline_runs_with_metrics_for_every_link():
 
 def test_three_link_sweep_equals_individual_rollouts():
     cfg = beam(3)
-    plant, model, d = jflex.design_from_config(cfg)
+    d = jflex.design_from_config(cfg)
+    plant, model = d.plant, jflex.linearize_jit(d.plant)
     varies = _sweep.parse_varies(["plant.joint_stiffness[2]=-20%:+20%"], plant)
     vals = np.array([[float(plant.joint_stiffness[2]) * 0.8], [float(plant.joint_stiffness[2]) * 1.2]])
     metrics, _ = _sweep.run(_sweep.setup(cfg, varies, "two_mode", chunk=2), vals, progress=False)
     for i, k in enumerate(vals[:, 0]):
         p = plant._replace(joint_stiffness=plant.joint_stiffness.at[2].set(k))
-        ref = jflex.table4(run_case(p, model, d, cfg, "two_mode")[0])
+        ref = jflex.table4(run_case(p, d, cfg, "two_mode")[0])
         for key, v in ref.items():
             assert metrics[key][i] == pytest.approx(v, rel=1e-10, abs=1e-13)
 
@@ -54,14 +60,15 @@ PAPER_POLE = "plant.beam={length = 2.0, EI = 500.0, rho_A = 0.05, n_links = %d, 
 def test_paper_pole_as_a_two_link_beam_is_the_papers_model(paper):
     cfg0, plant0, model0, d0 = paper
     cfg = jflex.resolve_config(sets=[PAPER_POLE % 2])
-    plant, model, d = jflex.design_from_config(cfg)
+    d = jflex.design_from_config(cfg)
+    plant, model = d.plant, jflex.linearize_jit(d.plant)
     for a, b in zip(plant, plant0):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-15)
     np.testing.assert_allclose(d.K, d0.K, rtol=1e-12)
     np.testing.assert_allclose(d.observer.L, d0.observer.L, rtol=1e-12)
     short = [PAPER_POLE % 2, "simulation.t_final=1.6"]
-    m = jflex.table4(run_case(plant, model, d, jflex.resolve_config(sets=short), "two_mode")[0])
-    m0 = jflex.table4(run_case(plant0, model0, d0, jflex.resolve_config(sets=["simulation.t_final=1.6"]), "two_mode")[0])
+    m = jflex.table4(run_case(plant, d, jflex.resolve_config(sets=short), "two_mode")[0])
+    m0 = jflex.table4(run_case(plant0, d0, jflex.resolve_config(sets=["simulation.t_final=1.6"]), "two_mode")[0])
     assert m == pytest.approx(m0, rel=1e-12)
 
 
@@ -69,16 +76,15 @@ def test_paper_controller_runs_on_a_four_link_pole(paper):
     cfg0, _, model0, d0 = paper
     cfg = jflex.resolve_config(sets=[PAPER_POLE % 4, "simulation.t_final=1.6"], validate="plant")
     plant4 = jflex.plant_from_config(cfg)
-    from jflex._closed_loop import case_inputs, options_from_config, padded
     import jax.numpy as jnp
 
-    ref, _ = case_inputs(model0, d0, cfg0, "two_mode")
-    m, _ = jflex.rollout_jit(plant4, d0, padded(ref, 27), options_from_config(cfg, 4), t_final=1.6, dt=1e-3,
+    ref, _ = jflex.case_inputs(d0, "two_mode", cfg0["simulation"]["move"], model0)
+    m, _ = jflex.rollout_jit(plant4, d0, jflex.padded(ref), jflex.options_from_config(cfg["simulation"], 4), t_final=1.6, dt=1e-3,
                              observer=jnp.asarray(True))
     cells = jflex.table4(m)
     assert not bool(m.diverged) and "theta4_max_deg" in cells
     # the two-link model is a good model of this pole at the move's time scale (README study)
-    m2 = jflex.table4(run_case(*paper[1:], jflex.resolve_config(sets=["simulation.t_final=1.6"]), "two_mode")[0])
+    m2 = jflex.table4(run_case(paper[1], paper[3], jflex.resolve_config(sets=["simulation.t_final=1.6"]), "two_mode")[0])
     assert cells["theta1_max_deg"] == pytest.approx(m2["theta1_max_deg"], rel=0.05)
     with pytest.raises(ValueError, match="full-state feedback"):
-        jflex.rollout(plant4, d0, padded(ref, 27), options_from_config(cfg, 4), t_final=1.6, dt=1e-3, observer=False)
+        jflex.rollout(plant4, d0, jflex.padded(ref), jflex.options_from_config(cfg["simulation"], 4), t_final=1.6, dt=1e-3, observer=False)

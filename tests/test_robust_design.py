@@ -1,12 +1,12 @@
-"""Gradient design of robust shapers (issue 5, `tuning._shaper_design`): the constraint holds on
+"""Gradient design of robust shapers (issue 5, `jflex.shaping`): the constraint holds on
 an independent dense grid, the duration beats the best known value, and bad input is refused."""
 
 import numpy as np
 import pytest
 
 import jflex
-from jflex._robust_shapers import insensitivity_band, two_hump_ei
-from tuning._shaper_design import shortest_shaper, widest_band
+from jflex.shaping import insensitivity_band, two_hump_ei
+from jflex.shaping import shortest_shaper, widest_band
 
 
 def test_shortest_shaper_meets_its_band_and_the_best_known_duration():

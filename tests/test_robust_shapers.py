@@ -6,8 +6,8 @@ import jax
 import numpy as np
 import pytest
 
-from jflex._robust_shapers import ei_family, insensitivity_band, mzv
-from jflex._shaping import residual_vibration, zvdd
+from jflex.shaping import ei_family, insensitivity_band, mzv
+from jflex.shaping import residual_vibration, zvdd
 from jflex.cli import main
 
 W = 3.0

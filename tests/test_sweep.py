@@ -11,11 +11,15 @@ import pytest
 
 import jflex
 from jflex import _sweep
-from jflex._closed_loop import run_case
 from jflex.cli import main
 
 T = ["simulation.t_final=1.6"]
 VARY = ["plant.joint_stiffness[0]=4:6", "plant.link_masses[1]=-20%:+20%"]
+
+
+def run_case(plant, d, cfg, case):
+    """One case of ``cfg`` under the design ``d``, rolled out on ``plant``."""
+    return jflex.simulate_jit(jflex.experiment(cfg, case, d).replace(plant=plant))
 
 
 @pytest.fixture(scope="module")
@@ -30,11 +34,12 @@ def small():
 def test_sweep_metrics_equal_individual_rollouts(small):
     cfg, varies, values, s = small
     metrics, _ = _sweep.run(s, values, progress=False)
-    plant, model, d = jflex.design_from_config(cfg)
+    d = jflex.design_from_config(cfg)
+    plant, model = d.plant, jflex.linearize_jit(d.plant)
     for i, row in enumerate(values):
         p = plant._replace(joint_stiffness=plant.joint_stiffness.at[0].set(row[0]),
                            link_masses=plant.link_masses.at[1].set(row[1]))
-        m, _ = run_case(p, model, d, cfg, "two_mode")
+        m, _ = run_case(p, d, cfg, "two_mode")
         ref = jflex.summary(m)
         for k, v in jflex.table4(m).items():
             assert metrics[k][i] == pytest.approx(v, rel=1e-10, abs=1e-13), (i, k)
@@ -75,8 +80,9 @@ def test_redesign_equals_a_design_on_each_plant():
     metrics, _ = _sweep.run(s, values, progress=False)
     for i, k2 in enumerate(values[:, 0]):
         c = jflex.resolve_config(sets=T + [f"plant.joint_stiffness=[5.0, {k2}]"])
-        p, model, d = jflex.design_from_config(c)
-        m, _ = run_case(p, model, d, c, "two_mode")
+        d = jflex.design_from_config(c)
+        p, model = d.plant, jflex.linearize_jit(d.plant)
+        m, _ = run_case(p, d, c, "two_mode")
         for k, v in jflex.table4(m).items():
             assert metrics[k][i] == pytest.approx(v, rel=1e-8, abs=1e-12), (i, k)
 

@@ -17,8 +17,6 @@ import jax.numpy as jnp
 import numpy as np
 
 import jflex
-from jflex._design import traced_mode_shaper
-from jflex._reference import step_reference
 
 
 def initial_params(q_diag, r, tune, zero_floor: float) -> dict:
@@ -50,4 +48,4 @@ def design_chain(params: dict, plant, model, q_diag, r, poles, n_modes: int, mov
     """``(design, reference)`` of ``params`` — the whole chain, traceable and differentiable."""
     q, rr, p = weights(params, q_diag, r, poles)
     d = jflex.design(plant, jnp.diag(q), rr, p, model)
-    return d, step_reference(traced_mode_shaper(d, n_modes, model), move)
+    return d, jflex.step_reference(jflex.mode_shaper(d, n_modes, model), move)

@@ -9,7 +9,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from jflex._atomic import atomic_file
+from jflex import atomic_file
 
 FILE = "state.npz"
 

@@ -10,9 +10,6 @@ import jax.numpy as jnp
 import numpy as np
 
 import jflex
-from jflex._closed_loop import CASES, options_from_config
-from jflex._config import observer_poles
-from jflex._simulate import rollout
 
 from ._chain import design_chain, initial_params
 from ._objective import aggregate, settle_objective
@@ -20,16 +17,24 @@ from ._spec import TuningSpec, tuning_spec
 
 
 class Problem(NamedTuple):
+    """``experiment`` the nominal closed loop of the tuned case over the tuning horizon (its
+    design is replaced by each iterate's), ``model`` its plant's linear model, ``q_diag``, ``r``
+    and ``poles`` the config's weights and observer poles, ``plants`` the perturbed batch
+    (robust tuning) or None, ``n_modes`` the shaped modes."""
+
     cfg: dict
     spec: TuningSpec
-    plant: jflex.Plant          # nominal: the controller is designed on it
+    experiment: jflex.Experiment
     model: jflex.LinearModel
     q_diag: np.ndarray
     r: float
     poles: np.ndarray
-    plants: jflex.Plant | None  # the perturbed batch (robust tuning), else None
-    options: jflex.SimOptions
+    plants: jflex.Plant | None
     n_modes: int
+
+    @property
+    def plant(self) -> jflex.Plant:
+        return self.experiment.plant
 
 
 def diagonal_weights(d: jflex.Design) -> tuple[np.ndarray, float]:
@@ -57,19 +62,17 @@ def make_problem(cfg: dict, seed: int | None = None) -> Problem:
     spec = tuning_spec(cfg)
     if seed is not None:
         spec = spec._replace(seed=int(seed))
-    plant, model, d = jflex.design_from_config(cfg)
+    exp = jflex.experiment(cfg, spec.case, t_final=spec.t_final)
+    d = exp.design
     q, r = diagonal_weights(d)
-    poles = observer_poles(cfg, 2 * plant.n_dof - 1)
-    n_modes = CASES[spec.case]
-    n_osc = len(jflex.closed_loop_modes(model, d)[0])
-    if n_modes > n_osc:
-        raise ValueError(f"tuning.case = {spec.case!r} shapes {n_modes} modes, but the closed loop has {n_osc}")
+    poles = jflex.observer_poles(cfg, 2 * d.plant.n_dof - 1)
     rb = spec.robust
-    plants = (perturbed_plants(plant, rb.samples, rb.stiffness_error, rb.mass_error, spec.seed)
+    plants = (perturbed_plants(exp.plant, rb.samples, rb.stiffness_error, rb.mass_error, spec.seed)
               if rb.mode != "none" else None)
-    opts = options_from_config(cfg, plant.n_links)._replace(
-        soft_rate=jnp.asarray(spec.soft_rate), soft_width=jnp.asarray(spec.soft_width))
-    return Problem(cfg, spec, plant, model, q, r, poles, plants, opts, n_modes)
+    opts = exp.options._replace(soft_rate=jnp.asarray(spec.soft_rate), soft_width=jnp.asarray(spec.soft_width))
+    # the observer as a python bool: the tuning program holds one kind of feedback
+    exp = exp.replace(options=opts, observer=bool(exp.observer))
+    return Problem(cfg, spec, exp, jflex.linearize_jit(d.plant), q, r, poles, plants, jflex.CASES[spec.case])
 
 
 def start_params(problem: Problem) -> dict:
@@ -89,22 +92,17 @@ def make_loss(problem: Problem, objective: Objective | None = None, t_final: flo
     """
     spec = problem.spec
     obj = objective or (lambda m: settle_objective(m, spec))
-    t_final = float(spec.t_final if t_final is None else t_final)
-    dt = float(problem.cfg["simulation"]["dt"])
+    exp = problem.experiment if t_final is None else problem.experiment.replace(t_final=float(t_final))
     move = float(problem.cfg["simulation"]["move"])
-    observer = problem.n_modes > 0
 
     def loss(params):
-        d, ref = design_chain(params, problem.plant, problem.model, problem.q_diag, problem.r,
+        d, ref = design_chain(params, exp.design.plant, problem.model, problem.q_diag, problem.r,
                               problem.poles, problem.n_modes, move)
-
-        def run(p):
-            return rollout(p, d, ref, problem.options, t_final=t_final, dt=dt, observer=observer)[0]
-
+        tuned = exp.replace(design=d, reference=ref)
         if problem.plants is None:
-            m = run(problem.plant)
+            m = jflex.simulate(tuned)[0]
             return obj(m), m
-        m = jax.vmap(run)(problem.plants)
+        m = jax.vmap(lambda p: jflex.simulate(tuned.replace(plant=p))[0])(problem.plants)
         rb = spec.robust
         return aggregate(jax.vmap(obj)(m), rb.mode, rb.worst_temperature), m
 

@@ -1,10 +1,37 @@
-"""The ``[tuning]`` config section, validated into a `TuningSpec` (plain Python values)."""
+"""The ``[tuning]`` config section: its defaults, plugged into jflex's config schema as `SECTION`
+(entry-point group ``jflex.config``), and its validation into a `TuningSpec` (plain values)."""
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
-CASES = ("unshaped", "one_mode", "two_mode", "three_mode")
+import jflex
+from jflex.schema import Section, choice, integer, number
+
+DEFAULTS = {
+    "steps": 150,            # optimiser steps (--steps overrides)
+    "optimizer": "adam",     # adam | sgd
+    "learning_rate": 0.05,   # in the log of the weights
+    "schedule": "cosine",    # cosine (decay to 10% over the steps) | constant
+    "seed": 0,               # robust-batch draw (--seed overrides)
+    "case": "two_mode",      # shaping of the tuned loop: unshaped, one_mode, two_mode, three_mode
+    "tune": ["Q", "R"],      # parameters: Q (its diagonal), R, observer (one log-scale of the poles)
+    "t_final": 5.0,          # s, horizon of the tuning rollouts (before/after use simulation.t_final)
+    "u_max": 10.0,           # N, bound on the peak |u|
+    "theta_max_deg": 10.0,   # bound on every peak |θ_i|
+    "weight_u": 100.0,       # penalty weights on the relative excess over the bounds, squared
+    "weight_theta": 100.0,
+    "soft_rate": 10.0,       # 1/s, β of the smooth settling time
+    "soft_width": 0.1,       # relative width of the smooth settling band edges
+    "zero_floor": 1e-9,      # a zero weight starts at this fraction of the largest one
+    "robust": {
+        "mode": "none",          # none | mean | worst: objective over perturbed plants
+        "samples": 16,
+        "stiffness_error": 0.2,  # ± fraction, every joint stiffness drawn independently
+        "mass_error": 0.2,       # ± fraction, every link mass
+        "worst_temperature": 0.05,  # s, soft maximum of the batch (0 = hard max)
+    },
+}
 OPTIMIZERS = ("adam", "sgd")
 SCHEDULES = ("cosine", "constant")
 PARAMETERS = ("Q", "R", "observer")
@@ -20,7 +47,7 @@ class RobustSpec(NamedTuple):
 
 
 class TuningSpec(NamedTuple):
-    """Everything `tuning.tune_lqr` needs from ``[tuning]`` (see `jflex.DEFAULTS` for meanings)."""
+    """Everything `tuning.tune_lqr` needs from ``[tuning]`` (see `DEFAULTS` for meanings)."""
 
     steps: int
     optimizer: str
@@ -40,70 +67,50 @@ class TuningSpec(NamedTuple):
     robust: RobustSpec
 
 
-def _num(sec: dict, key: str, where: str, lo=None, hi=None, lo_open=False, what="") -> float:
-    v = sec[key]
-    name = f"{where}.{key}"
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ValueError(f"{name} = {v!r} is invalid: expected a number{what}")
-    v = float(v)
-    if v != v or (lo is not None and (v < lo or (lo_open and v == lo))) or (hi is not None and v > hi):
-        raise ValueError(f"{name} = {v!r} is invalid: expected a number{what}")
-    return v
-
-
-def _int(sec: dict, key: str, where: str, lo: int) -> int:
-    v = sec[key]
-    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise ValueError(f"{where}.{key} = {v!r} is invalid: expected an integer ≥ {lo}")
-    return v
-
-
-def _choice(sec: dict, key: str, where: str, options) -> str:
-    v = sec[key]
-    if v not in options:
-        raise ValueError(f"{where}.{key} = {v!r} is invalid: one of {', '.join(options)} is accepted")
-    return v
-
-
 def tuning_spec(cfg: dict) -> TuningSpec:
     """Validate ``cfg["tuning"]``; one-line ``ValueError`` naming the bad key and what is accepted."""
-    t = cfg["tuning"]
-    w = "tuning"
+    t, r = cfg["tuning"], cfg["tuning"]["robust"]
+
+    def num(sec, key, what, where="tuning", **bounds):
+        return number(sec[key], f"{where}.{key}", "a number" + what, **bounds)
+
     tune = t["tune"]
     if not isinstance(tune, list) or not tune or any(p not in PARAMETERS for p in tune) or len(set(tune)) != len(tune):
         raise ValueError(f"tuning.tune = {tune!r} is invalid: a non-empty list of distinct names from "
                          f"{', '.join(PARAMETERS)} is accepted")
-    t_final = _num(t, "t_final", w, 0.0, lo_open=True, what=" > 0 (s)")
+    t_final = num(t, "t_final", " > 0 (s)", lo=0.0, lo_open=True)
     dt = cfg["simulation"]["dt"]
     steps = t_final / dt
     if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
         raise ValueError(f"tuning.t_final = {t_final} is not a whole number of steps dt = {dt}")
-    r = t["robust"]
     wr = "tuning.robust"
-    robust = RobustSpec(
-        mode=_choice(r, "mode", wr, ROBUST_MODES),
-        samples=_int(r, "samples", wr, 1),
-        stiffness_error=_num(r, "stiffness_error", wr, 0.0, 1.0, what=" in [0, 1) (a fraction)"),
-        mass_error=_num(r, "mass_error", wr, 0.0, 1.0, what=" in [0, 1) (a fraction)"),
-        worst_temperature=_num(r, "worst_temperature", wr, 0.0, what=" ≥ 0 (s)"))
     for key in ("stiffness_error", "mass_error"):
-        if getattr(robust, key) >= 1.0:
+        if num(r, key, " in [0, 1) (a fraction)", wr, lo=0.0, hi=1.0) >= 1.0:
             raise ValueError(f"tuning.robust.{key} = {r[key]!r} is invalid: expected a number in [0, 1) "
                              f"(an error of 100% makes a stiffness or mass zero)")
+    robust = RobustSpec(
+        mode=choice(r["mode"], f"{wr}.mode", ROBUST_MODES),
+        samples=integer(r["samples"], f"{wr}.samples", 1),
+        stiffness_error=float(r["stiffness_error"]), mass_error=float(r["mass_error"]),
+        worst_temperature=num(r, "worst_temperature", " ≥ 0 (s)", wr, lo=0.0))
     return TuningSpec(
-        steps=_int(t, "steps", w, 0),
-        optimizer=_choice(t, "optimizer", w, OPTIMIZERS),
-        learning_rate=_num(t, "learning_rate", w, 0.0, lo_open=True, what=" > 0"),
-        schedule=_choice(t, "schedule", w, SCHEDULES),
-        seed=_int(t, "seed", w, 0),
-        case=_choice(t, "case", w, CASES),
+        steps=integer(t["steps"], "tuning.steps", 0),
+        optimizer=choice(t["optimizer"], "tuning.optimizer", OPTIMIZERS),
+        learning_rate=num(t, "learning_rate", " > 0", lo=0.0, lo_open=True),
+        schedule=choice(t["schedule"], "tuning.schedule", SCHEDULES),
+        seed=integer(t["seed"], "tuning.seed", 0),
+        case=choice(t["case"], "tuning.case", tuple(jflex.CASES)),
         tune=tuple(tune),
         t_final=t_final,
-        u_max=_num(t, "u_max", w, 0.0, lo_open=True, what=" > 0 (N)"),
-        theta_max_deg=_num(t, "theta_max_deg", w, 0.0, lo_open=True, what=" > 0 (degrees)"),
-        weight_u=_num(t, "weight_u", w, 0.0, what=" ≥ 0"),
-        weight_theta=_num(t, "weight_theta", w, 0.0, what=" ≥ 0"),
-        soft_rate=_num(t, "soft_rate", w, 0.0, lo_open=True, what=" > 0 (1/s)"),
-        soft_width=_num(t, "soft_width", w, 0.0, 0.5, lo_open=True, what=" in (0, 0.5]"),
-        zero_floor=_num(t, "zero_floor", w, 0.0, 1.0, lo_open=True, what=" in (0, 1]"),
+        u_max=num(t, "u_max", " > 0 (N)", lo=0.0, lo_open=True),
+        theta_max_deg=num(t, "theta_max_deg", " > 0 (degrees)", lo=0.0, lo_open=True),
+        weight_u=num(t, "weight_u", " ≥ 0", lo=0.0),
+        weight_theta=num(t, "weight_theta", " ≥ 0", lo=0.0),
+        soft_rate=num(t, "soft_rate", " > 0 (1/s)", lo=0.0, lo_open=True),
+        soft_width=num(t, "soft_width", " in (0, 0.5]", lo=0.0, hi=0.5, lo_open=True),
+        zero_floor=num(t, "zero_floor", " in (0, 1]", lo=0.0, hi=1.0, lo_open=True),
         robust=robust)
+
+
+SECTION = Section("tuning", DEFAULTS, tuning_spec)
+"""``[tuning]`` in jflex's config schema (registered under the entry-point group ``jflex.config``)."""

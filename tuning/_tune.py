@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import copy
-import hashlib
-import json
 import time
 from typing import Callable, NamedTuple
 
@@ -14,9 +12,6 @@ import numpy as np
 import optax
 
 import jflex
-from jflex._closed_loop import case_inputs, options_from_config, padded, run_case
-from jflex._config import resolve_config
-from jflex._simulate import rollout_jit
 
 from . import _checkpoint
 from ._chain import weights
@@ -24,6 +19,18 @@ from ._problem import Objective, Problem, make_loss, make_problem, start_params
 from ._spec import TuningSpec
 
 HISTORY = ("objective", "t_s", "t_s_soft", "u_max")
+
+
+class TuneState(NamedTuple):
+    """The optimiser's carry: the ``params`` and ``opt_state``, the ``best`` feasible params so
+    far with their objective ``best_value`` and ``best_step`` (−1: none yet), the ``step``."""
+
+    params: dict
+    opt_state: object
+    best: dict
+    best_value: jnp.ndarray
+    best_step: jnp.ndarray
+    step: jnp.ndarray
 
 
 class TuneResult(NamedTuple):
@@ -78,25 +85,14 @@ def _pole_text(p: complex) -> str:
     return f"{p.real!r}{'+' if p.imag >= 0 else '-'}{abs(p.imag)!r}j"
 
 
-def _fingerprint(problem: Problem, optimizer_name: str, steps: int) -> str:
-    key = json.dumps([problem.cfg, problem.spec.seed, optimizer_name, steps], sort_keys=True, default=str)
-    return hashlib.sha256(key.encode()).hexdigest()[:16]
-
-
 def evaluate(cfg: dict, case: str, plants=None) -> tuple[dict, dict | None]:
     """Ordinary rollouts of a config's design: ``(summary, robust)``; ``robust`` holds the worst
     case and mean of the batch ``plants`` (the nominal design on each) when given."""
-    plant, model, d = jflex.design_from_config(cfg)
-    m, _ = run_case(plant, model, d, cfg, case)
-    nominal = jflex.summary(m)
+    exp = jflex.experiment(cfg, case)
+    nominal = jflex.summary(jflex.simulate_jit(exp)[0])
     if plants is None:
         return nominal, None
-    ref, obs = case_inputs(model, d, cfg, case)
-    ref = padded(ref, max(27, ref.shaper.amplitudes.shape[0]))
-    sim = cfg["simulation"]
-    opts = options_from_config(cfg, plant.n_links)
-    mb, _ = jax.vmap(lambda p: rollout_jit(p, d, ref, opts, t_final=float(sim["t_final"]),
-                                           dt=float(sim["dt"]), observer=jnp.asarray(obs)))(plants)
+    mb, _ = jax.vmap(lambda p: jflex.simulate_jit(exp.replace(plant=p)))(plants)
     rows = [jflex.summary(jax.tree_util.tree_map(lambda v, i=i: v[i], mb)) for i in range(int(mb.u_max.shape[0]))]
     keys = [k for k, v in rows[0].items() if isinstance(v, float)]
     robust = {"samples": len(rows), "diverged": sum(r["diverged"] for r in rows),
@@ -118,28 +114,28 @@ class Tuner:
 
     def __init__(self, cfg: dict | None = None, *, steps: int | None = None, seed: int | None = None,
                  objective: Objective | None = None, optimizer: optax.GradientTransformation | None = None):
-        self.cfg = resolve_config() if cfg is None else cfg
+        self.cfg = jflex.resolve_config() if cfg is None else cfg
         self.problem = make_problem(self.cfg, seed)
         spec = self.problem.spec
         self.steps = spec.steps if steps is None else int(steps)
         if self.steps < 0:
             raise ValueError(f"steps = {self.steps} is invalid: expected a non-negative integer")
         self.optimizer = optimizer or make_optimizer(spec, self.steps)
-        self.fingerprint = _fingerprint(self.problem, spec.optimizer if optimizer is None else "custom", self.steps)
+        self.fingerprint = jflex.fingerprint(self.problem.cfg, spec.seed, spec.optimizer if optimizer is None
+                                             else "custom", self.steps)
         self.traces = 0
         loss = make_loss(self.problem, objective)
         opt = self.optimizer
 
-        def update(state):
+        def update(state: TuneState):
             self.traces += 1  # runs only while tracing: counts compilations
-            params, opt_state, best, best_value, best_step, k = state
-            (value, m), grad = jax.value_and_grad(loss, has_aux=True)(params)
-            upd, opt_state = opt.update(grad, opt_state, params)
-            better = feasible(m, spec) & (value < best_value)
-            best = jax.tree_util.tree_map(lambda a, b: jnp.where(better, a, b), params, best)
-            best_value = jnp.where(better, value, best_value)
-            best_step = jnp.where(better, k, best_step)
-            state = (optax.apply_updates(params, upd), opt_state, best, best_value, best_step, k + 1)
+            (value, m), grad = jax.value_and_grad(loss, has_aux=True)(state.params)
+            upd, opt_state = opt.update(grad, state.opt_state, state.params)
+            better = feasible(m, spec) & (value < state.best_value)
+            best = jax.tree_util.tree_map(lambda a, b: jnp.where(better, a, b), state.params, state.best)
+            state = TuneState(optax.apply_updates(state.params, upd), opt_state, best,
+                              jnp.where(better, value, state.best_value), jnp.where(better, state.step, state.best_step),
+                              state.step + 1)
             return state, value, m
 
         self._update = jax.jit(update)
@@ -147,8 +143,8 @@ class Tuner:
     def initial_state(self):
         params = start_params(self.problem)
         # explicit dtypes (no weak types), so the state after a step has the same types: one trace
-        return (params, self.optimizer.init(params), params, jnp.full((), jnp.inf, jnp.float64),
-                jnp.full((), -1, jnp.int32), jnp.zeros((), jnp.int32))
+        return TuneState(params, self.optimizer.init(params), params, jnp.full((), jnp.inf, jnp.float64),
+                         jnp.full((), -1, jnp.int32), jnp.zeros((), jnp.int32))
 
     def run(self, checkpoint=None, resume: bool = False, progress: bool = True,
             callback: Callable[[int, dict], None] | None = None, evaluate_result: bool = True) -> TuneResult:
@@ -172,8 +168,8 @@ class Tuner:
             loaded = _checkpoint.load(checkpoint, state, self.fingerprint)
             if loaded is not None:
                 start, state, history = loaded
-        bar = _progress(range(start, self.steps), self.steps, start, progress)
-        for k in bar:
+        bar = jflex.progress(self.steps, "tune", "step", progress, initial=start)
+        for k in range(start, self.steps):
             state, value, m = self._update(state)
             rec = {"objective": float(value), "t_s": float(jnp.max(m.t_settle)),
                    "t_s_soft": float(jnp.max(m.t_settle_soft)), "u_max": float(jnp.max(m.u_max))}
@@ -181,12 +177,15 @@ class Tuner:
                 history[key].append(rec[key])
             if checkpoint is not None:
                 _checkpoint.save(checkpoint, k + 1, state, history, self.fingerprint)
-            if hasattr(bar, "set_postfix"):
+            if bar is not None:
+                bar.update(1)
                 bar.set_postfix(objective=f"{rec['objective']:.4f}", t_s=f"{rec['t_s']:.3f}", u=f"{rec['u_max']:.2f}")
             if callback is not None:
                 callback(k, rec)
-        found = int(state[4]) >= 0
-        params, best_step = (state[2], int(state[4])) if found else (start_params(problem), -1)
+        if bar is not None:
+            bar.close()
+        found = int(state.best_step) >= 0
+        params, best_step = (state.best, int(state.best_step)) if found else (start_params(problem), -1)
         tuned = tuned_config(problem, params)
         before = after = rb = ra = None
         if evaluate_result:
@@ -205,11 +204,3 @@ def tune_lqr(cfg: dict | None = None, *, steps: int | None = None, seed: int | N
     callback)`` (see `Tuner`)."""
     return Tuner(cfg, steps=steps, seed=seed, objective=objective, optimizer=optimizer).run(
         checkpoint, resume, progress, callback)
-
-
-def _progress(it, total, start, enabled):
-    if not enabled:
-        return it
-    from tqdm.auto import tqdm
-
-    return tqdm(it, total=total, initial=start, desc="tune", unit="step", dynamic_ncols=True)

@@ -2,23 +2,18 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 
-from jflex._atomic import write_text_atomic
-from jflex._config import resolve_config, to_toml
-from jflex.reproduce import design_report
+import jflex
+from jflex.cli import Command, add_common_arguments, save_json
 
 from ._tune import tune_lqr
 
-ROWS = ("t_s", "u_max", "x_max", "theta1_max_deg", "theta2_max_deg", "dx_max", "dtheta1_max", "dtheta2_max")
 
-
-def add_parser(sub, common) -> None:
-    p = sub.add_parser("tune", help="tune the LQR weights by gradient through design and rollout (optax)")
-    common(p)
+def add_arguments(p) -> None:
+    add_common_arguments(p)
     p.add_argument("--steps", type=int, metavar="N", help="optimiser steps (default tuning.steps)")
     p.add_argument("--seed", type=int, metavar="S", help="seed of the robust batch (default tuning.seed)")
     p.add_argument("--checkpoint", metavar="DIR", help="save the state after every step (atomically)")
@@ -29,16 +24,21 @@ def add_parser(sub, common) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _table(before: dict, after: dict) -> str:
+def _rows(n_links: int) -> list[str]:
+    """The table's rows: settling and the input first, then the other Table IV cells."""
+    return ["t_s", "u_max", *[k for k in jflex.table4_names(n_links) if k != "u_max"]]
+
+
+def _table(before: dict, after: dict, n_links: int) -> str:
     lines = [f"  {'':18s}{'paper gains':>14s}{'tuned':>14s}"]
-    for k in ROWS:
+    for k in _rows(n_links):
         if k in before and k in after:
             lines.append(f"  {k:18s}{before[k]:14.4f}{after[k]:14.4f}")
     return "\n".join(lines)
 
 
-def tune(args) -> int:
-    cfg = resolve_config(args.config, args.set)
+def run(args) -> int:
+    cfg = jflex.resolve_config(args.config, args.set)
     if args.steps is not None and args.steps < 0:
         raise ValueError(f"--steps {args.steps} is invalid: expected a non-negative integer")
     res = tune_lqr(cfg, steps=args.steps, seed=args.seed, checkpoint=args.checkpoint,
@@ -47,11 +47,12 @@ def tune(args) -> int:
     print(f"tuned {res.steps} steps ({res.wall_s:.1f} s); kept step {res.best_step} "
           f"(best feasible: |u| ≤ {cfg['tuning']['u_max']} N, |θ| ≤ {cfg['tuning']['theta_max_deg']}°)")
     print(f"{case}, ordinary rollouts of {cfg['simulation']['t_final']} s:")
-    print(_table(res.before, res.after))
+    n_links = jflex.plant_from_config(cfg).n_links
+    print(_table(res.before, res.after, n_links))
     if res.robust_after is not None:
         print(f"robust batch ({res.robust_after['samples']} plants), worst case:")
-        print(_table(res.robust_before["worst"], res.robust_after["worst"]))
-    report, (plant, model, d) = design_report(res.config)
+        print(_table(res.robust_before["worst"], res.robust_after["worst"], n_links))
+    report = jflex.design_report(res.config, jflex.design_from_config(res.config))
     out = {
         "Q": res.config["lqr"]["Q"], "R": res.config["lqr"]["R"], "K": report["lqr_gain"],
         "observer_poles": res.config["observer"]["poles"], "shapers": report["shapers"],
@@ -63,13 +64,10 @@ def tune(args) -> int:
     }
     if args.write_config:
         path = Path(args.write_config)
-        write_text_atomic(path, to_toml(res.config))
+        jflex.write_text_atomic(path, jflex.to_toml(res.config))
         print(f"wrote {path} (replay: jflex reproduce --config {path})")
     if args.json:
-        from jflex.cli import write_json
-
-        write_json(args.json, out)
-        print(f"wrote {args.json}")
+        save_json(args.json, out, indent="")
     plot = args.plot or (str(Path(args.json).with_suffix(".png")) if args.json else None)
     if plot:
         convergence_plot(res.history, cfg["tuning"]["u_max"], plot)
@@ -102,7 +100,5 @@ def convergence_plot(history: dict, u_bound: float, path) -> None:
     plt.close(fig)
 
 
-if __name__ == "__main__":  # pragma: no cover
-    from jflex.cli import main
-
-    sys.exit(main(["tune", *sys.argv[1:]]))
+COMMAND = Command("tune", "tune the LQR weights by gradient through design and rollout (optax)", add_arguments, run,
+                  order=4)

@@ -1,4 +1,4 @@
-"""Input shapers: the `Shaper` pytree, ZV / ZVD family, convolution and residual vibration.
+"""Input shapers: the `Shaper` pytree, padding, convolution and residual vibration (eq. (31)).
 
 A shaper is a train of impulses ``Σ A_i δ(t − t_i)`` with ``Σ A_i = 1`` (the shaped command
 reaches the same set point) and ``t_1 = 0``. Convolving a command with it delays the parts of
@@ -7,7 +7,6 @@ the command so that the vibration each excites cancels at the design mode.
 
 from __future__ import annotations
 
-from math import comb
 from typing import NamedTuple
 
 import jax.numpy as jnp
@@ -34,42 +33,14 @@ def validate_mode(omega_n, zeta) -> None:
         raise ValueError(f"zeta = {z.tolist()} is invalid: a damping ratio in [0, 1) is accepted")
 
 
-def _zv_parts(omega_n, zeta):
-    omega_n = jnp.asarray(omega_n, dtype=float)
-    zeta = jnp.asarray(zeta, dtype=float)
-    M = jnp.exp(-zeta * jnp.pi / jnp.sqrt(1.0 - zeta**2))      # eq. (40)
-    half_period = jnp.pi / (omega_n * jnp.sqrt(1.0 - zeta**2))  # π / ω_d
-    return M, half_period
-
-
-def zvd_family(omega_n, zeta, order: int) -> Shaper:
-    """ZV convolved with itself ``order`` times: order 1 = ZV, 2 = ZVD, 3 = ZVDD, ...
-
-    Amplitudes are the binomial weights ``C(order, i) Mⁱ / (1 + M)^order`` at ``t_i = i π/ω_d``
-    (eqs. (39)–(41)); each extra derivative of V set to zero widens the insensitivity band.
-    """
-    if order < 1:
-        raise ValueError(f"order = {order} is invalid: the ZV family starts at order 1 (ZV)")
-    M, half = _zv_parts(omega_n, zeta)
-    i = jnp.arange(order + 1, dtype=float)
-    binom = jnp.asarray([float(comb(order, k)) for k in range(order + 1)])
-    amps = binom * M**i / (1.0 + M) ** order
-    return Shaper(amps, i * half)
-
-
-def zv(omega_n, zeta) -> Shaper:
-    """Zero-vibration shaper (eq. (39)): two impulses half a damped period apart."""
-    return zvd_family(omega_n, zeta, 1)
-
-
-def zvd(omega_n, zeta) -> Shaper:
-    """Zero-vibration-and-derivative shaper (eq. (41)): three impulses over one damped period."""
-    return zvd_family(omega_n, zeta, 2)
-
-
-def zvdd(omega_n, zeta) -> Shaper:
-    """ZVDD: four impulses over 1.5 damped periods."""
-    return zvd_family(omega_n, zeta, 3)
+def pad_shaper(shaper: Shaper, size: int) -> Shaper:
+    """The same shaper with zero-amplitude impulses at t = 0 appended up to ``size`` impulses
+    (so that shapers of different lengths share one compilation)."""
+    extra = size - shaper.amplitudes.shape[0]
+    if extra < 0:
+        raise ValueError(f"a shaper of {shaper.amplitudes.shape[0]} impulses cannot be padded to {size}")
+    return Shaper(jnp.concatenate([shaper.amplitudes, jnp.zeros(extra)]),
+                  jnp.concatenate([shaper.times, jnp.zeros(extra)]))
 
 
 def convolve(*shapers: Shaper) -> Shaper:
@@ -96,7 +67,7 @@ def vibration_components(shaper: Shaper, omega, zeta):
     A = shaper.amplitudes.reshape(lead + (-1,))
     t = shaper.times.reshape(lead + (-1,))
     omega, zeta = omega[..., None], zeta[..., None]
-    t_N = jnp.max(shaper.times)
+    t_N = shaper.duration
     wd = omega * jnp.sqrt(1.0 - zeta**2)
     decay = jnp.exp(-zeta * omega * (t_N - t))
     vc = jnp.sum(A * decay * jnp.cos(wd * t), axis=-1)

@@ -1,4 +1,4 @@
-"""Robust shapers: MZV in closed form, and the EI family solved from its defining conditions.
+"""The EI family of robust shapers, solved from its defining conditions, and insensitivity bands.
 
 Frequencies are ratios ``r = ω/ω_n`` of the design frequency; the vibration of a mode ``rω_n``
 with the design damping ζ is eq. (31). An EI-family shaper is defined by where its vibration
@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._shaping import Shaper, validate_mode, vibration_components
+from ._shaper import Shaper, residual_vibration, validate_mode, vibration_components
 
 
 def validate_vtol(vtol) -> float:
@@ -30,16 +30,6 @@ def validate_vtol(vtol) -> float:
     if not (0 < v < 1):
         raise ValueError(f"vtol = {vtol} is invalid: a vibration limit in (0, 1) is accepted (0.05 = 5 %)")
     return v
-
-
-def mzv(omega_n, zeta) -> Shaper:
-    """Modified ZV: three impulses 3/8 of a damped period apart (zero vibration at the mode)."""
-    validate_mode(omega_n, zeta)
-    df = np.sqrt(1 - zeta**2)
-    K = np.exp(-0.75 * zeta * np.pi / df)
-    a = np.array([1 - 1 / np.sqrt(2), (np.sqrt(2) - 1) * K, (1 - 1 / np.sqrt(2)) * K**2])
-    Td = 2 * np.pi / (omega_n * df)
-    return Shaper(jnp.asarray(a / a.sum()), jnp.asarray([0.0, 0.375 * Td, 0.75 * Td]))
 
 
 def _undamped(kind: str, V: float):
@@ -195,8 +185,6 @@ BAND_SEARCH_MAX = 3.0   # ω/ω_n: `insensitivity_band` searches up to here by d
 
 def insensitivity_band(shaper: Shaper, omega_n, zeta, vtol=0.05, r_max: float = BAND_SEARCH_MAX):
     """Lowest and highest ω/ω_n around the design point where V ≤ vtol (damping ζ)."""
-    from ._shaping import residual_vibration
-
     vtol = validate_vtol(vtol)
     r = np.linspace(1e-3, r_max, 30001)
     V = np.asarray(residual_vibration(shaper, r * omega_n, zeta))

@@ -2,23 +2,23 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 
-from . import _sweep
-from ._closed_loop import CASES
-from ._config import plant_from_config, resolve_config
+from .. import _sweep
+from .._cases import CASES
+from .._config import plant_from_config, resolve_config
+from .._metrics import FLAGS, metric_names
+from ._io import Command, add_common_arguments, save_json
 
 # JSON lists of per-sample values up to this many samples; above, they live in the .npz only
 JSON_SAMPLE_LIMIT = 100_000
 NPZ_FROM = 10_000
 
 
-def add_parser(sub, common) -> None:
-    p = sub.add_parser("sweep", help="robustness sweep: the design over ranges of plant parameters")
-    common(p)
+def add_arguments(p) -> None:
+    add_common_arguments(p)
     p.add_argument("--vary", action="append", default=[], metavar="KEY=LOW:HIGH",
                    help="a plant value and its range, e.g. plant.joint_stiffness[1]=400:600 or "
                         "plant.cart_mass=-20%%:+20%% (repeatable)")
@@ -40,15 +40,6 @@ def add_parser(sub, common) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _validate(args, cfg):
-    if args.case not in CASES and not args.case.endswith(".json"):
-        raise ValueError(f"--case '{args.case}' is unknown: one of {', '.join(CASES)} or a shaper .json file")
-    if args.chunk < 1:
-        raise ValueError(f"--chunk {args.chunk} is invalid: expected a positive integer")
-    plant = plant_from_config(cfg)
-    return _sweep.parse_varies(args.vary, plant)
-
-
 def _table(summary: dict) -> str:
     rows = [f"  {'metric':18s}{'p5':>11s}{'p50':>11s}{'p95':>11s}{'worst':>11s}   worst at"]
     for k, s in summary["metrics"].items():
@@ -57,12 +48,28 @@ def _table(summary: dict) -> str:
     return "\n".join(rows)
 
 
-def sweep(args) -> int:
+def _json(args, cfg, varies, values, metrics, summary, timing, npz) -> dict:
+    import jax
+
+    S = values.shape[0]
+    big = S > JSON_SAMPLE_LIMIT
+    return {"samples": S, "case": args.case, "redesign": args.redesign,
+            "vary": {v.key: [v.low, v.high] for v in varies},
+            "mode": "grid" if args.grid else "monte_carlo", "seed": args.seed,
+            "params": (f"in {npz}" if big else {v.key: values[:, j] for j, v in enumerate(varies)}),
+            "metrics": (f"in {npz}" if big else dict(metrics)),
+            "summary": summary, "wall_s": timing["wall_s"], "compile_s": timing["compile_s"],
+            "run_s": timing["run_s"], "devices": jax.device_count(),
+            "t_final": cfg["simulation"]["t_final"], "config": cfg}
+
+
+def run(args) -> int:
     cfg = resolve_config(args.config, args.set)
-    varies = _validate(args, cfg)
+    varies = _sweep.parse_varies(args.vary, plant_from_config(cfg))
     values = _sweep.draw(varies, args.samples, args.grid, args.seed)
-    if args.metric not in _metric_names(cfg):
-        raise ValueError(f"--metric '{args.metric}' is unknown: one of {', '.join(_metric_names(cfg))}")
+    names = [k for k in metric_names(plant_from_config(cfg).n_links) if k not in FLAGS]
+    if args.metric not in names:
+        raise ValueError(f"--metric '{args.metric}' is unknown: one of {', '.join(names)}")
     setup = _sweep.setup(cfg, varies, args.case, redesign=args.redesign, chunk=args.chunk)
     import jax
 
@@ -77,39 +84,21 @@ def sweep(args) -> int:
     print(f"  {summary['diverged']} diverged, {summary['unsettled']} not settled; "
           f"{timing['run_s']:.2f} s after {timing['compile_s']:.2f} s of compilation "
           f"({values.shape[0] * cfg['simulation']['t_final'] / run_s:.0f} simulated s per wall s)")
-    S = values.shape[0]
-    npz = args.npz or (str(Path(args.json).with_suffix(".npz")) if args.json and S >= NPZ_FROM else None)
+    npz = args.npz or (str(Path(args.json).with_suffix(".npz")) if args.json and values.shape[0] >= NPZ_FROM else None)
     if npz:
         Path(npz).parent.mkdir(parents=True, exist_ok=True)
         np.savez(npz, params=values, param_keys=np.asarray([v.key for v in varies]), **metrics)
         print(f"  wrote {npz}")
     if args.json:
-        from .cli import write_json
-
-        big = S > JSON_SAMPLE_LIMIT
-        out = {"samples": S, "case": args.case, "redesign": args.redesign,
-               "vary": {v.key: [v.low, v.high] for v in varies},
-               "mode": "grid" if args.grid else "monte_carlo", "seed": args.seed,
-               "params": (f"in {npz}" if big else {v.key: values[:, j] for j, v in enumerate(varies)}),
-               "metrics": (f"in {npz}" if big else {k: a for k, a in metrics.items()}),
-               "summary": summary, "wall_s": timing["wall_s"], "compile_s": timing["compile_s"],
-               "run_s": timing["run_s"], "devices": jax.device_count(),
-               "t_final": cfg["simulation"]["t_final"], "config": cfg}
-        write_json(args.json, out)
-        print(f"  wrote {args.json}")
+        save_json(args.json, _json(args, cfg, varies, values, metrics, summary, timing, npz))
     if args.plot:
-        from .plots import sweep_figure
+        from ..plots import sweep_figure
 
-        sweep_figure(cfg, setup, varies, values, metrics, summary, args, args.plot)
+        worst = summary["worst"].get(args.metric)
+        tr = _sweep.trajectory(setup, values[worst["sample"]], args.redesign, cfg) if worst and not args.grid else None
+        sweep_figure(varies, values, metrics, summary, args.metric, args.case, args.plot, grid=args.grid, worst=tr)
         print(f"  wrote {args.plot}")
     return 0 if summary["diverged"] == 0 else 1
 
 
-def _metric_names(cfg) -> list[str]:
-    return [k for k in _sweep.metric_names(plant_from_config(cfg).n_links) if k not in ("settled", "diverged")]
-
-
-if __name__ == "__main__":  # pragma: no cover
-    from .cli import main
-
-    sys.exit(main(["sweep", *sys.argv[1:]]))
+COMMAND = Command("sweep", "robustness sweep: the design over ranges of plant parameters", add_arguments, run, order=3)

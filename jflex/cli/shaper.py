@@ -1,27 +1,28 @@
-"""``jflex shaper NAME``: a named shaper for one mode, its insensitivity band and sensitivity curve."""
+"""``jflex shaper NAME``: a named shaper for one mode, its insensitivity band and sensitivity curve;
+``robust``: the shortest shaper for bands of frequency error, by gradient."""
 
 from __future__ import annotations
 
-import jax.numpy as jnp
 import numpy as np
 
-from ._robust_shapers import (BAND_SEARCH_MAX, ei, insensitivity_band, mzv, three_hump_ei, two_hump_ei,
-                              validate_vtol)
-from ._shaping import residual_vibration, validate_mode, zv, zvd, zvdd
-
-NAMED = {"zv": zv, "zvd": zvd, "zvdd": zvdd, "mzv": mzv,
-         "ei": ei, "2hump_ei": two_hump_ei, "3hump_ei": three_hump_ei}
-_NEEDS_VTOL = {"ei", "2hump_ei", "3hump_ei"}
+from ..shaping import (BAND_SEARCH_MAX, NAMED, convolve, ei, insensitivity_band, named_shaper,
+                       residual_vibration, shortest_shaper, zvd)
+from ._io import Command, save_json
 
 
-def named_shaper(name: str, omega_n: float, zeta: float, vtol: float = 0.05):
-    """The shaper ``name`` (one of `NAMED`) for the mode (ω_n rad/s, ζ)."""
-    if name not in NAMED:
-        raise ValueError(f"shaper '{name}' is unknown: one of {', '.join(NAMED)} is accepted")
-    validate_mode(omega_n, zeta)
-    vtol = validate_vtol(vtol)
-    f = NAMED[name]
-    return f(omega_n, zeta, vtol) if name in _NEEDS_VTOL else f(omega_n, zeta)
+def add_arguments(sh) -> None:
+    sh.add_argument("name", choices=[*NAMED, "robust"])
+    sh.add_argument("--omega-n", type=float, metavar="W", help="natural frequency, rad/s (named shapers)")
+    sh.add_argument("--mode", action="append", default=[], metavar="W,Z",
+                    help="robust: a mode, ω_n rad/s and ζ (repeatable, one --band each)")
+    sh.add_argument("--band", action="append", default=[], metavar="LOW:HIGH",
+                    help="robust: the band of ω/ω_n of the matching --mode where V ≤ vtol")
+    sh.add_argument("--starts", type=int, default=64, metavar="N", help="robust: random starts (default 64)")
+    sh.add_argument("--seed", type=int, default=0, metavar="S", help="robust: seed of the starts")
+    sh.add_argument("--zeta", type=float, default=0.0, metavar="Z", help="damping ratio in [0, 1)")
+    sh.add_argument("--vtol", type=float, default=0.05, metavar="V", help="vibration limit (default 0.05)")
+    sh.add_argument("--json", metavar="FILE")
+    sh.add_argument("--plot", metavar="FILE.png", help="sensitivity curve against ZVD and EI")
 
 
 def _pair(text: str, sep: str, what: str) -> tuple[float, float]:
@@ -35,11 +36,6 @@ def _pair(text: str, sep: str, what: str) -> tuple[float, float]:
 
 
 def robust(args) -> int:
-    from tuning._shaper_design import shortest_shaper
-
-    from ._robust_shapers import ei as ei_shaper
-    from ._shaping import convolve
-
     modes = [_pair(m, ",", "--mode") for m in args.mode]
     bands = [_pair(b, ":", "--band") for b in args.band]
     if args.starts < 1:
@@ -56,28 +52,25 @@ def robust(args) -> int:
     Td = [2 * np.pi / (w * np.sqrt(1 - z**2)) for w, z in res.modes]
     print(f"  duration {res.duration:.6g} s ({res.duration / Td[0]:.4f} damped periods of the first mode); "
           f"max V in the bands (dense check) {res.max_vibration_in_band:.4g}; "
-          f"ZVD{'s convolved' if len(res.modes) > 1 else ''}: {float(jnp.max(zvd_conv.times)):.6g} s")
+          f"ZVD{'s convolved' if len(res.modes) > 1 else ''}: {float(zvd_conv.duration):.6g} s")
     out = {"name": "robust", "modes": [list(m) for m in res.modes], "bands": [list(b) for b in res.bands],
            "vtol": res.vtol, "amplitudes": A.tolist(), "times": t.tolist(), "duration": res.duration,
            "duration_periods": [res.duration / T for T in Td],
            "max_vibration_in_band": res.max_vibration_in_band,
-           "zvd_duration": float(jnp.max(zvd_conv.times))}
+           "zvd_duration": float(zvd_conv.duration)}
     if args.plot:
-        from .plots import sensitivity_figure
+        from ..plots import sensitivity_figure
 
         w, z = res.modes[0]
-        others = {"zvd": zvd(w, z), "ei": ei_shaper(w, z, res.vtol)} if len(res.modes) == 1 else {"zvd ⊗ zvd": zvd_conv}
+        others = {"zvd": zvd(w, z), "ei": ei(w, z, res.vtol)} if len(res.modes) == 1 else {"zvd ⊗ zvd": zvd_conv}
         sensitivity_figure({"robust": s, **others}, w, z, res.vtol, args.plot)
         print(f"  wrote {args.plot}")
     if args.json:
-        from .cli import write_json
-
-        write_json(args.json, out)
-        print(f"  wrote {args.json}")
+        save_json(args.json, out)
     return 0
 
 
-def shaper(args) -> int:
+def run(args) -> int:
     if args.name == "robust":
         return robust(args)
     if args.omega_n is None:
@@ -104,14 +97,15 @@ def shaper(args) -> int:
            "duration_periods": float(t[-1] / Td), "band": [lo, hi], "band_open_above": open_above,
            "max_vibration_in_band": vmax}
     if args.plot:
-        from .plots import sensitivity_figure
+        from ..plots import sensitivity_figure
 
         others = {n: named_shaper(n, args.omega_n, args.zeta, args.vtol) for n in ("zvd", "ei") if n != args.name}
         sensitivity_figure({args.name: s, **others}, args.omega_n, args.zeta, args.vtol, args.plot)
         print(f"  wrote {args.plot}")
     if args.json:
-        from .cli import write_json
-
-        write_json(args.json, out)
-        print(f"  wrote {args.json}")
+        save_json(args.json, out)
     return 0
+
+
+COMMAND = Command("shaper", f"an input shaper: {', '.join(NAMED)} for a mode, or robust "
+                  "(the shortest shaper for bands of frequency error, by gradient)", add_arguments, run, order=2)

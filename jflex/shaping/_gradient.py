@@ -24,8 +24,8 @@ import numpy as np
 import optax
 from jax.scipy.special import logsumexp
 
-from jflex._robust_shapers import validate_vtol
-from jflex._shaping import Shaper, residual_vibration, validate_mode
+from ._ei import validate_vtol
+from ._shaper import Shaper, residual_vibration, validate_mode
 
 DENSE = 4001
 

@@ -4,11 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._beam import clamped_free_frequencies, natural_modes
-from ._config import plant_from_config, resolve_config
+from .._beam import clamped_free_frequencies, natural_modes
+from .._config import plant_from_config, resolve_config
+from ._io import Command, add_common_arguments, save_json
 
 
-def modes(args) -> int:
+def add_arguments(p) -> None:
+    add_common_arguments(p)
+    p.add_argument("--fixed-base", action="store_true", help="hold the cart still (the pole alone)")
+    p.add_argument("--no-gravity", action="store_true", help="set gravity to zero")
+    p.add_argument("--plot", metavar="FILE.png", help="plot the mode shapes")
+    p.add_argument("--count", type=int, default=6, metavar="K", help="modes to print (default 6)")
+
+
+def run(args) -> int:
     if args.count < 1:
         raise ValueError(f"--count = {args.count} is invalid: at least 1 mode")
     cfg = resolve_config(args.config, args.set, validate="plant")
@@ -31,13 +40,13 @@ def modes(args) -> int:
     if exact is not None:
         out["euler_bernoulli_omega_n"] = exact.tolist()
     if args.plot:
-        from .plots import mode_shapes_figure
+        from ..plots import mode_shapes_figure
 
         mode_shapes_figure(plant, shapes, omega, args.fixed_base, args.plot)
         print(f"  wrote {args.plot}")
     if args.json:
-        from .cli import write_json
-
-        write_json(args.json, out)
-        print(f"  wrote {args.json}")
+        save_json(args.json, out)
     return 0
+
+
+COMMAND = Command("modes", "natural frequencies and mode shapes of the open-loop plant", add_arguments, run, order=1)

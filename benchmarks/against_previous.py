@@ -1,0 +1,184 @@
+"""This tree's rollout against an earlier commit's, in one process: results and speed.
+
+The earlier commit's ``jflex`` is unpacked from git into a temporary folder and imported as
+``jflex_prev`` beside this tree's ``jflex``. Both then compute, each through its own API:
+
+- every `Metrics` leaf of the four Table IV cases (the config's 10 s at its 1 ms step), and every
+  metric of a 1024-sample Monte Carlo sweep (±20 % on both stiffnesses and both link masses,
+  seed 7): the largest difference of each, 0 meaning bit-identical;
+- compile time, forward time (a vmapped batch of perturbed plants) and the reverse-mode
+  gradient of a scalar loss, timed alternately old/new so that both see the same minutes of a
+  drifting machine; medians and the new/old ratios.
+
+    python benchmarks/against_previous.py --rev HEAD~1 --json FILE [--batch 1024 --t-final 10 --dt 0.001]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from jflex._devices import use_host_devices
+
+use_host_devices()
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import jflex  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+VARY = ["plant.joint_stiffness[0]=-20%:+20%", "plant.joint_stiffness[1]=-20%:+20%",
+        "plant.link_masses[0]=-20%:+20%", "plant.link_masses[1]=-20%:+20%"]
+
+
+def import_revision(rev: str, where: Path):
+    """The ``jflex`` package of git revision ``rev``, imported as ``jflex_prev``."""
+    subprocess.run(f"git -C {ROOT} archive {rev} jflex | tar -x -C {where}", shell=True, check=True)
+    spec = importlib.util.spec_from_file_location("jflex_prev", where / "jflex" / "__init__.py",
+                                                  submodule_search_locations=[str(where / "jflex")])
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["jflex_prev"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def max_diff(a, b) -> float:
+    """The largest |a − b| over matching leaves (inf where shapes differ, NaN-equal counted 0)."""
+    la, lb = jax.tree.leaves(a), jax.tree.leaves(b)
+    worst = 0.0
+    for x, y in zip(la, lb):
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        if x.shape != y.shape:
+            return float("inf")
+        same = (x == y) | (np.isnan(x) & np.isnan(y))
+        with np.errstate(invalid="ignore"):
+            worst = max(worst, float(np.max(np.where(same, 0.0, np.abs(x - y)), initial=0.0)))
+    return worst
+
+
+def table4_cases(prev, cfg):
+    """Per case, the largest difference of any Metrics leaf, old against new."""
+    plant, model, d_old = prev.design_from_config(cfg)
+    d_new = jflex.design_from_config(cfg)
+    out = {}
+    for case in jflex.CASES:
+        m_old, _ = prev.run_case(plant, model, d_old, cfg, case)
+        m_new, _ = jflex.simulate_jit(jflex.experiment(cfg, case, d_new))
+        out[case] = max_diff(m_old, m_new)
+    return out
+
+
+def sweep(prev, cfg, samples: int):
+    """Per sweep metric, the largest difference old against new."""
+    from jflex import _sweep as new_sweep
+
+    old_sweep = importlib.import_module("jflex_prev._sweep")
+    results = []
+    for mod, kw in ((old_sweep, {"progress": False}), (new_sweep, {"progress": False})):
+        varies = mod.parse_varies(VARY, jflex.plant_from_config(cfg))
+        values = mod.draw(varies, samples=samples, seed=7)
+        results.append(mod.run(mod.setup(cfg, varies, "two_mode"), values, **kw)[0])
+    return {k: max_diff(results[0][k], results[1][k]) for k in results[1]}
+
+
+def programs(prev, cfg, batch: int, t_final: float, dt: float):
+    """Old and new ``(forward, grad, args)``: the vmapped two-mode rollout over perturbed
+    plants and the gradient of a scalar loss of it w.r.t. plants and design."""
+    scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, 2)))
+    out = {}
+    for name in ("old", "new"):
+        if name == "old":
+            plant, model, d = prev.design_from_config(cfg)
+            cases = importlib.import_module("jflex_prev._closed_loop")
+            ref, obs = cases.case_inputs(model, d, cfg, "two_mode")
+            ref = cases.padded(ref, 27)
+            opts, rollout = prev.default_options(2), prev.rollout
+        else:
+            d = jflex.design_from_config(cfg)
+            plant = d.plant
+            ref, obs = jflex.case_inputs(d, "two_mode", 1.0, jflex.linearize_jit(plant))
+            opts, rollout = jflex.default_options(2), jflex.rollout
+        plants = jax.vmap(lambda s, p=plant: p._replace(joint_stiffness=p.joint_stiffness * s))(scale)
+
+        def forward(ps, design, rollout=rollout, ref=ref, opts=opts, obs=obs):
+            return jax.vmap(lambda p: rollout(p, design, ref, opts, t_final=t_final, dt=dt, observer=obs)[0])(ps)
+
+        def loss(ps, design, forward=forward):
+            m = forward(ps, design)
+            return jnp.mean(jnp.sum(m.q_max[:, 1:], axis=1) + 0.01 * m.u_max)
+
+        out[name] = (jax.jit(forward), jax.jit(jax.grad(loss, argnums=(0, 1))), (plants, d))
+    return out
+
+
+def timed(f, args) -> float:
+    t = time.perf_counter()
+    jax.block_until_ready(f(*args))
+    return time.perf_counter() - t
+
+
+def speed(progs, repeats: int) -> dict:
+    """Compile, forward and gradient times, old and new alternately."""
+    res = {k: {"compile_s": [], "forward_s": [], "grad_s": [], "grad_compile_s": []} for k in progs}
+    for _ in range(2):       # compile twice each, alternately (a fresh jit object each time)
+        for name, (fwd, grad, args) in progs.items():
+            t = time.perf_counter()
+            jax.jit(fwd.__wrapped__).lower(*args).compile()
+            res[name]["compile_s"].append(time.perf_counter() - t)
+    for name, (fwd, grad, args) in progs.items():
+        res[name]["grad_compile_s"].append(timed(grad, args))
+        timed(fwd, args)
+    for _ in range(repeats):
+        for name, (fwd, grad, args) in progs.items():
+            res[name]["forward_s"].append(timed(fwd, args))
+            res[name]["grad_s"].append(timed(grad, args))
+    med = {n: {k: statistics.median(v) for k, v in r.items()} for n, r in res.items()}
+    ratios = {k: med["new"][k] / med["old"][k] for k in med["new"]}
+    return {"runs": res, "median": med, "new_over_old": ratios}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rev", default="HEAD~1", help="the earlier commit (default HEAD~1)")
+    ap.add_argument("--json", required=True)
+    ap.add_argument("--batch", type=int, default=1024)
+    ap.add_argument("--t-final", type=float, default=10.0, help="forward horizon (s)")
+    ap.add_argument("--grad-t-final", type=float, default=2.0, help="gradient horizon (s)")
+    ap.add_argument("--dt", type=float, default=0.001)
+    ap.add_argument("--samples", type=int, default=1024, help="sweep samples for the equality check")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--skip-equality", action="store_true")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        prev = import_revision(args.rev, Path(tmp))
+        rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", args.rev], capture_output=True,
+                             text=True).stdout.strip()
+        cfg = jflex.resolve_config()
+        out = {"rev": rev, "devices": jax.device_count(), "batch": args.batch, "dt": args.dt}
+        if not args.skip_equality:
+            out["table4_max_diff"] = table4_cases(prev, cfg)
+            out["sweep_max_diff"] = sweep(prev, cfg, args.samples)
+            print("Table IV, largest difference per case:", out["table4_max_diff"])
+            print("sweep, largest difference of any metric:", max(out["sweep_max_diff"].values()))
+        fwd = programs(prev, cfg, args.batch, args.t_final, args.dt)
+        grad = programs(prev, cfg, args.batch, args.grad_t_final, args.dt)
+        progs = {k: (fwd[k][0], grad[k][1], fwd[k][2]) for k in fwd}
+        out["t_final"], out["grad_t_final"] = args.t_final, args.grad_t_final
+        out["speed"] = speed(progs, args.repeats)
+        print("medians:", json.dumps(out["speed"]["median"], indent=1))
+        print("new / old:", json.dumps(out["speed"]["new_over_old"], indent=1))
+    Path(args.json).write_text(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()

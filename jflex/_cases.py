@@ -1,0 +1,88 @@
+"""The closed-loop cases: the paper's four of Table IV, or a shaper read from a file.
+
+``unshaped`` is full-state feedback to the unit step; ``k``-mode shaping runs the observer with
+the step convolved with ZVD shapers on the ``k`` lowest closed-loop modes (docs/paper-notes.md).
+A shaper file (from ``jflex shaper``) runs the observer with that shaper, whatever the design.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+from ._design import Design, closed_loop_modes, mode_shaper
+from ._linear import LinearModel
+from ._reference import Reference, step_reference
+from .shaping import Shaper, pad_shaper
+
+CASES = {"unshaped": 0, "one_mode": 1, "two_mode": 2, "three_mode": 3}
+"""The named cases and how many closed-loop modes each shapes."""
+
+# every named case is padded to the 3³ impulses of the three-mode convolution, so that all of
+# them share one compilation
+PAD_IMPULSES = 3 ** 3
+
+
+class Case(NamedTuple):
+    """A parsed case: its ``name`` (a `CASES` key or the shaper file's path), ``n_modes``
+    (None for a file: its shaper does not follow the design) and the file's ``shaper``."""
+
+    name: str
+    n_modes: int | None
+    shaper: Shaper | None
+
+    @property
+    def observer(self) -> bool:
+        """The observer runs in every case but the unshaped one (full-state feedback)."""
+        return self.n_modes != 0
+
+
+def shaper_from_file(path) -> Shaper:
+    """A shaper from a ``jflex shaper`` JSON file (``amplitudes``, ``times``)."""
+    try:
+        data = json.loads(Path(path).read_text())
+        A, t = np.asarray(data["amplitudes"], dtype=float), np.asarray(data["times"], dtype=float)
+    except FileNotFoundError:
+        raise ValueError(f"case '{path}': no such shaper file (or one of {', '.join(CASES)})") from None
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+        raise ValueError(f"case '{path}' is not a shaper file: JSON with 'amplitudes' and 'times' is expected") from None
+    if A.ndim != 1 or A.shape != t.shape or A.size == 0 or not np.all(np.isfinite(A)) or np.any(t < 0):
+        raise ValueError(f"case '{path}': amplitudes and times must be equal-length lists, times ≥ 0")
+    if abs(A.sum() - 1.0) > 1e-6:
+        raise ValueError(f"case '{path}': the amplitudes sum to {A.sum():.6g}, a shaper's sum to 1")
+    return Shaper(jnp.asarray(A), jnp.asarray(t))
+
+
+def parse_case(case: str | Case) -> Case:
+    """A `Case` from a name of `CASES` or the path of a shaper ``.json`` file (read once here)."""
+    if isinstance(case, Case):
+        return case
+    if case in CASES:
+        return Case(case, CASES[case], None)
+    if str(case).endswith(".json"):
+        return Case(str(case), None, shaper_from_file(case))
+    raise ValueError(f"case '{case}' is unknown: one of {', '.join(CASES)} or a shaper .json file is accepted")
+
+
+def padded(ref: Reference, size: int = PAD_IMPULSES) -> Reference:
+    """The reference with its shaper padded to at least ``size`` impulses."""
+    return dataclasses.replace(ref, shaper=pad_shaper(ref.shaper, max(size, ref.shaper.amplitudes.shape[0])))
+
+
+def case_inputs(design: Design, case: str | Case, move=1.0, model: LinearModel | None = None):
+    """``(reference, observer)`` of a case for ``design``: the shaped step of ``move`` (m), padded
+    to `PAD_IMPULSES`, and whether the observer runs."""
+    c = parse_case(case)
+    if c.shaper is not None:
+        return padded(step_reference(c.shaper, move)), True
+    if c.n_modes:
+        available = int(closed_loop_modes(design, None, model)[0].shape[0])
+        if c.n_modes > available:
+            raise ValueError(f"{c.n_modes}-mode shaping asked, but the closed loop has only {available} "
+                             f"oscillatory modes")
+    return padded(step_reference(mode_shaper(design, c.n_modes, model), move)), c.observer

@@ -1,0 +1,84 @@
+"""The config's way in: a resolved config is parsed once into a `Design` and an `Experiment`,
+and `simulate(experiment)` is the one rollout that ``reproduce``, ``sweep``, ``tune`` and the
+tuning loss run."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._cases import Case, case_inputs, parse_case
+from ._config import lqr_Q, observer_poles, plant_from_config, weight_matrix
+from ._design import Design, check_stabilisable, design
+from ._linear import linearize_jit
+from ._options import SimOptions, options_from_config
+from ._plant import Plant
+from ._rollout import rollout
+
+_design_jit = jax.jit(design)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+    """One closed-loop run, everything a rollout needs (a pytree: vmap over any leaf).
+
+    ``plant`` the true plant, ``design`` the controller (designed on ``design.plant``),
+    ``reference`` the shaped command, ``options`` the real-world options, ``observer`` whether
+    the reduced-order observer runs (an array, so both kinds of feedback share a compilation);
+    ``t_final`` and ``dt`` (s, static) the horizon and the step.
+    """
+
+    plant: Plant
+    design: Design
+    reference: Reference
+    options: SimOptions
+    observer: jnp.ndarray
+    t_final: float = dataclasses.field(metadata=dict(static=True))
+    dt: float = dataclasses.field(metadata=dict(static=True))
+
+    def replace(self, **changes) -> "Experiment":
+        return dataclasses.replace(self, **changes)
+
+
+def design_from_config(cfg: dict) -> Design:
+    """Validate a resolved config's plant, weights and poles and design on its plant."""
+    plant = plant_from_config(cfg)
+    n = 2 * plant.n_dof
+    Q = lqr_Q(cfg, n)
+    R = weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)
+    poles = observer_poles(cfg, n - 1)
+    model = linearize_jit(plant)
+    check_stabilisable(model.A, model.B, "the plant (A, B)")
+    d = _design_jit(plant, Q, R, jnp.asarray(poles), model)
+    if not np.all(np.isfinite(np.asarray(d.K))):
+        raise ValueError("the LQR design failed: the Riccati solution is not finite for this plant and Q, R")
+    return d
+
+
+def experiment(cfg: dict, case: str | Case, design: Design | None = None, *,
+               t_final: float | None = None) -> Experiment:
+    """The `Experiment` of a resolved config and a case (a `jflex.CASES` name or a shaper file):
+    the config's plant under ``design`` (default: designed from the config), over
+    ``simulation.t_final`` or the given ``t_final`` (s)."""
+    d = design_from_config(cfg) if design is None else design
+    sim = cfg["simulation"]
+    plant = plant_from_config(cfg)
+    ref, observer = case_inputs(d, parse_case(case), sim["move"], linearize_jit(d.plant))
+    if not observer and d.K.shape[0] != 2 * plant.n_dof:
+        raise ValueError("the unshaped case is full-state feedback and needs a design of the plant's own size")
+    return Experiment(plant, d, ref, options_from_config(sim, plant.n_links), jnp.asarray(observer),
+                      float(sim["t_final"] if t_final is None else t_final), float(sim["dt"]))
+
+
+def simulate(exp: Experiment, save_every: int = 0):
+    """`jflex.rollout` of an `Experiment`: ``(Metrics, Trajectory | None)``."""
+    return rollout(exp.plant, exp.design, exp.reference, exp.options, t_final=exp.t_final, dt=exp.dt,
+                   observer=exp.observer, save_every=save_every)
+
+
+simulate_jit = jax.jit(simulate, static_argnames=("save_every",))
+"""`simulate` under ``jit`` (``save_every`` static)."""

@@ -1,0 +1,192 @@
+"""The closed-loop rollout: nonlinear plant + hybrid controller + observer under ``lax.scan``.
+
+The recipe: the `ClosedLoop` term (`jflex._closed_loop`), the exponential AB2-PEC integrator
+(`jflex._integrator`), the shaper's impulses between grid points (`jflex._impulses`), and the
+metric accumulators fed by each step's dense information (`jflex._accumulators`). Steps run in
+checkpointed blocks of about √(steps) (the gradient's memory policy); saving a `Trajectory` is
+separate from it. Every Table IV cell is within 2.8·10⁻⁴ of a tight DOP853 integration at 1 ms
+in every case (``benchmarks/accuracy.py``).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from . import _integrator as integrator
+from ._accumulators import default_metrics
+from ._closed_loop import closed_loop
+from ._design import Design
+from ._impulses import block_inputs, shaped_step_impulses
+from ._integrator import StepInputs, StepState
+from ._metrics import Metrics
+from ._options import SimOptions
+from ._plant import Plant
+from ._reference import Reference, command
+
+
+class Trajectory(NamedTuple):
+    """Saved samples: ``t`` (T,), ``q`` (T, n), ``dq`` (T, n), ``u`` (T,), ``x_hat`` (T, 2n),
+    ``r`` (T,) the shaped cart reference."""
+
+    t: jnp.ndarray
+    q: jnp.ndarray
+    dq: jnp.ndarray
+    u: jnp.ndarray
+    x_hat: jnp.ndarray
+    r: jnp.ndarray
+
+
+class Carry(NamedTuple):
+    """The loop's carry: the integrator's state and each accumulator's, by name."""
+
+    state: StepState
+    metrics: dict
+
+
+def checkpoint_block(n_steps: int) -> int:
+    """The largest divisor of n_steps not above ~√n_steps (memory ∝ n/b + b for the gradient)."""
+    target = max(1, int(n_steps**0.5))
+    for b in range(target, 0, -1):
+        if n_steps % b == 0:
+            return b
+    return 1
+
+
+@jax.custom_jvp
+def _per_member_tangent(x, one):
+    """``x`` itself (no work in the forward program); its tangent is multiplied by ``one``, a 1
+    for every member of a vmapped batch, so the tangent — and, in reverse mode, the cotangent
+    inside a loop — is per member even where ``x`` is shared by the batch. Under vmap of a jvp
+    the value comes out batched as well (a custom rule's primal and tangent share their
+    batching), so nothing that must stay shared — a branch's predicate — may be derived from it."""
+    return x
+
+
+@_per_member_tangent.defjvp
+def _per_member_tangent_jvp(primals, tangents):
+    (x, one), (dx, _) = primals, tangents
+    return x, dx * one
+
+
+def _is_float(a) -> bool:
+    return jnp.issubdtype(jnp.result_type(a), jnp.floating)
+
+
+def _batch_zero(inputs, nu0):
+    """A zero that depends on every input. Starting each carry entry from it makes the carry
+    batched (under vmap) and differentiated (under jvp) from the first iteration, so the
+    fixpoints of scan's and cond's vmap and jvp rules converge on the first pass instead of
+    re-tracing the nested loops once per newly batched entry (halves the trace). The step
+    counter stays unbatched: it keeps the impulse cond a branch."""
+    floats = [a for a in jax.tree.leaves(inputs) if _is_float(a) and jnp.size(a)]
+    anchor = nu0 + sum(jnp.ravel(a)[0] for a in floats)
+    return 0.0 * jnp.where(jnp.isfinite(anchor), anchor, 0.0)
+
+
+def _spread(shared, one):
+    """The design, the reference and the options are shared by every member of a vmapped batch,
+    so in the reverse pass the cotangents of the loop's constants derived from them would be
+    summed over the batch at every step — a cross-device all-reduce a step when the batch is
+    sharded. `_per_member_tangent` leaves the values as they are and makes their tangents per
+    member: the loop then accumulates per member and the batch sum happens once, after it."""
+    return jax.tree.map(lambda a: _per_member_tangent(a, one) if _is_float(a) else a, shared)
+
+
+def _noise(options: SimOptions, n_steps: int):
+    """The measurement noise at every step (none drawn when it is known to be zero)."""
+    if isinstance(options.noise_std, jax.core.Tracer) or bool(np.any(np.asarray(options.noise_std) != 0)):
+        return options.noise_std * jax.random.normal(options.noise_key, (n_steps + 1,))
+    return jnp.zeros(n_steps + 1)
+
+
+def _check(plant: Plant, design: Design, observer) -> None:
+    if design.K.shape[0] != 2 * plant.n_dof and isinstance(observer, bool) and not observer:
+        raise ValueError(f"full-state feedback needs a design of the plant's own size: the gain has "
+                         f"{design.K.shape[0]} entries, the plant {2 * plant.n_dof} states (use the observer)")
+
+
+def rollout(plant: Plant, design: Design, reference: Reference, options: SimOptions, *,
+            t_final: float, dt: float, observer=True, save_every: int = 0):
+    """Simulate the hybrid controller (eq. (18)) on the nonlinear plant from rest.
+
+    **Arguments:** the true ``plant``; the ``design`` (gain, observer and the nominal plant of
+    the feedforward); the ``reference``; ``options``; static ``t_final`` and ``dt`` (s);
+    ``observer`` — reduced-order observer (True) or full-state feedback (False), a bool or a
+    traced boolean, so both kinds of feedback share one compilation;
+    ``save_every`` — keep every k-th step in a `Trajectory` (0: metrics only).
+
+    The design may come from a different model than ``plant`` (say a two-link design on a
+    twenty-link pole): the hybrid controller sees the plant only through the measured cart
+    position, so it then always runs with its observer, and ``x_hat`` in the `Trajectory` is
+    the design model's estimate.
+
+    **Returns:** ``(Metrics, Trajectory | None)``. Pure: ``jit``, ``vmap`` and ``grad`` apply.
+    """
+    _check(plant, design, observer)
+    n_steps, h = int(round(t_final / dt)), float(dt)
+    nus = _noise(options, n_steps)
+    zero = _batch_zero((plant, design, reference, options), nus[0])
+    grid_times = lax.stop_gradient(reference.shaper.times)
+    design, reference, options = _spread((design, reference, options), 1.0 + zero)
+    loop = closed_loop(plant, design, reference, options, observer)
+    solver = integrator.init(loop, h, options.bound)
+    imp = shaped_step_impulses(reference, design.K[0], loop.L, loop.b, h, grid_times)
+    accs = default_metrics(loop, imp, reference, options, h, n_steps * h)
+
+    x0 = jnp.zeros(2 * plant.n_dof).at[1:plant.n_dof].set(options.initial_angles)
+    y0 = integrator.initial_state(solver, loop, jnp.concatenate([x0, jnp.zeros(design.K.shape[0] - 1)]) + zero,
+                                  nus[0], zero)
+    carry0 = Carry(y0, {k: a.init(y0, zero) for k, a in accs.items()})
+
+    def step(carry: Carry, inputs: StepInputs):
+        y1, dense = integrator.step(solver, loop, carry.state, inputs)
+        mets = {k: a.update(carry.metrics[k], dense) for k, a in accs.items()}
+        return Carry(y1, mets), ((y1.k * h, y1.z, y1.u) if save_every else None)
+
+    block = checkpoint_block(n_steps)
+
+    @jax.checkpoint
+    def run_block(carry: Carry, nu_pairs):
+        # The impulses' kicks are scattered into per-step inputs once a block, inside the
+        # checkpoint: in reverse mode their cotangent is gathered once a block (a loop constant
+        # read at every step would accumulate all the impulses' cotangents at every step), and
+        # the backward pass recomputes them instead of keeping a kick per step of the rollout.
+        kicks, dus = block_inputs(imp, carry.state.k, block)
+        # each step checkpointed too: the backward pass of a block keeps only the carries and
+        # recomputes a step's intermediates where it needs them (measured 15–25 % faster than
+        # storing them, and less memory)
+        return lax.scan(jax.checkpoint(step), carry, StepInputs(nu_pairs[:, 0], nu_pairs[:, 1], kicks, dus))
+
+    pairs = jnp.stack([nus[:-1], nus[1:]], axis=1).reshape(n_steps // block, block, 2)
+    carry, saved = lax.scan(run_block, carry0, pairs)
+    last = carry.state
+    fields = {}
+    for k, a in accs.items():
+        fields.update(a.finalize(carry.metrics[k], last))
+    metrics = Metrics(**fields)
+    if not save_every:
+        return metrics, None
+    return metrics, _trajectory(loop, reference, y0, saved, save_every)
+
+
+def _trajectory(loop, reference: Reference, y0: StepState, saved, every: int) -> Trajectory:
+    """The start and every ``every``-th step of the per-step samples ``(t, z, u)``."""
+    ts, zs, us = (a.reshape((-1,) + a.shape[2:])[every - 1::every] for a in saved)
+    n, nx = loop.n, 2 * loop.n
+    estimate = loop.controller.estimate
+    x_hat = jax.vmap(lambda z: estimate(z, 0.0)[1])(zs)
+    rs = jax.vmap(lambda t: command(reference, t)[0])(ts)
+    z0 = y0.z
+    return Trajectory(jnp.concatenate([jnp.zeros(1), ts]), jnp.concatenate([z0[None, :n], zs[:, :n]]),
+                      jnp.concatenate([z0[None, n:nx], zs[:, n:nx]]), jnp.concatenate([y0.u[None], us]),
+                      jnp.concatenate([estimate(z0, 0.0)[1][None], x_hat]),
+                      jnp.concatenate([command(reference, 0.0)[0][None], rs]))
+
+
+rollout_jit = jax.jit(rollout, static_argnames=("t_final", "dt", "save_every"))
+"""`rollout` under ``jit`` (``t_final``, ``dt`` and ``save_every`` static; ``observer`` traced)."""

@@ -1,0 +1,41 @@
+"""What every command shares: the `Command` record, the common options, writing results."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Callable, NamedTuple
+
+from .._atomic import write_json
+
+
+class Command(NamedTuple):
+    """A subcommand of ``jflex``, registered under the entry-point group ``jflex.commands``:
+    its ``name``, one line of ``help``, ``add_arguments(parser)`` and ``run(args) -> exit code``;
+    ``order`` places it in ``jflex --help``."""
+
+    name: str
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+    order: int = 100
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, no usage dump
+        sys.stderr.write(f"jflex: error: {message} (see jflex --help)\n")
+        raise SystemExit(2)
+
+
+def add_common_arguments(p: argparse.ArgumentParser) -> None:
+    """``--config``, ``--set`` and ``--json``: every command that reads a config takes them."""
+    p.add_argument("--config", metavar="FILE.toml", help="config file (the paper's values are the defaults)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one config key, VALUE a TOML literal (repeatable), e.g. --set plant.gravity=9.81")
+    p.add_argument("--json", metavar="FILE", help="write the results as JSON")
+
+
+def save_json(path, obj, indent: str = "  ") -> None:
+    """Write ``obj`` as JSON to ``path`` (atomically) and say so."""
+    write_json(path, obj)
+    print(f"{indent}wrote {path}")

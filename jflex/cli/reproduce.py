@@ -1,0 +1,81 @@
+"""``jflex reproduce``: the paper's design chain and closed loop, side by side with its tables."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from .. import _paper, _report
+from .._cases import CASES
+from .._config import resolve_config
+from .._experiment import design_from_config, experiment, simulate_jit
+from .._metrics import summary, table4_names
+from ._io import Command, add_common_arguments, save_json
+
+# plots take every other step (Figures 5–9 need no finer time grid)
+PLOT_EVERY = 2
+
+
+def add_arguments(p) -> None:
+    add_common_arguments(p)
+    p.add_argument("--out", default="jflex-out", metavar="DIR", help="folder for the figures (default jflex-out/)")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+
+
+def _print_design(cfg: dict, res: dict, d) -> None:
+    print(_report.table1(cfg), "\n")
+    print(_report.table2(cfg, d.K, d.observer.L), "\n")
+    print(_report.eigen_block([complex(*z) for z in res["open_loop_eigs"]],
+                              [complex(*z) for z in res["closed_loop_eigs"]],
+                              res["ctrb_rank"], res["obsv_rank"], res["n_states"]), "\n")
+    print(_report.table3(res["shapers"]), "\n")
+
+
+def _run_cases(cfg: dict, d, cases: list[str], save_every: int):
+    """``(summaries, trajectories, status)`` of the cases' rollouts; a divergence is one line on
+    stderr and exit status 1."""
+    full, trajs, status = {}, {}, 0
+    for case in cases:
+        m, traj = simulate_jit(experiment(cfg, case, d), save_every=save_every)
+        s = full[case] = summary(m)
+        if s["diverged"]:
+            print(f"jflex: the {case} rollout diverged at t = {s['t_diverged']:.4f} s "
+                  f"(a state left ±{cfg['simulation']['bound']:g} or became non-finite)", file=sys.stderr)
+            status = 1
+        elif traj is not None:
+            trajs[case] = traj
+    return full, trajs, status
+
+
+def run(args) -> int:
+    cfg = resolve_config(args.config, args.set)
+    d = design_from_config(cfg)
+    res = _report.design_report(cfg, d)
+    _print_design(cfg, res, d)
+    cases = [c for c, k in CASES.items() if k <= len(res["shapers"])]
+    plots = not args.no_plots
+    t0 = time.perf_counter()
+    full, trajs, status = _run_cases(cfg, d, cases, PLOT_EVERY if plots else 0)
+    names = table4_names(d.plant.n_links)
+    rows = {c: (None if s["diverged"] else {k: s[k] for k in names}) for c, s in full.items()}
+    print(_report.table4(rows, names))
+    sim = cfg["simulation"]
+    print(f"  horizon t_final = {sim['t_final']} s, dt = {sim['dt']} s, "
+          f"{time.perf_counter() - t0:.1f} s of simulation incl. compilation")
+    print("  settling time t_s (cart within 1 cm, |θ1| < 0.25°): "
+          + ", ".join(f"{c} {full[c]['t_s']:.3f} s{'' if full[c]['settled'] else ' (not settled)'}" for c in cases))
+    res["table4"] = full
+    res["paper_table4"] = {c: dict(zip(_paper.TABLE4_KEYS, v)) for c, v in _paper.TABLE4.items()}
+    if plots and len(trajs) == len(cases) == 4:
+        from ..plots import paper_figures
+
+        paths = paper_figures(trajs, Path(args.out))
+        res["figures"] = [str(p) for p in paths]
+        print(f"  figures: {', '.join(str(p) for p in paths)}")
+    if args.json:
+        save_json(args.json, res)
+    return status
+
+
+COMMAND = Command("reproduce", "the paper's Tables I–IV and Figures 5–9", add_arguments, run, order=0)
