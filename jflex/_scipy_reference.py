@@ -22,7 +22,8 @@ def reference_rollout(plant, design, reference: Reference, *, t_final: float, ob
                       initial_angles=None):
     """Integrate the closed loop tightly; returns a dict of peaks (SI, radians) and ``t_s``.
 
-    Keys: ``q_max`` (n,), ``dq_max`` (n,), ``u_max``, ``t_settle``, ``nfev``.
+    Keys: ``q_max`` (n,), ``dq_max`` (n,), ``u_max``, ``t_settle``, ``nfev``, ``z_final`` (the
+    plant's and observer's state at ``t_final``).
     """
     n = plant.n_dof
     nx = 2 * n
@@ -77,4 +78,4 @@ def reference_rollout(plant, design, reference: Reference, *, t_final: float, ob
         if np.any(viol):
             t_set = max(t_set, ts[np.nonzero(viol)[0][-1]])
         z = sol.y[:, -1]
-    return {"q_max": q_max, "dq_max": dq_max, "u_max": u_max, "t_settle": t_set, "nfev": nfev}
+    return {"q_max": q_max, "dq_max": dq_max, "u_max": u_max, "t_settle": t_set, "nfev": nfev, "z_final": z}

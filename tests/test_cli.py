@@ -85,8 +85,18 @@ def test_config_file_and_set_override(tmp_path):
     f.write_text("[plant]\ngravity = 9.81\n[lqr]\nR = 10\n")
     cfg = jflex.resolve_config(f, ["lqr.R=20"])
     assert cfg["plant"]["gravity"] == 9.81 and cfg["lqr"]["R"] == 20
-    assert jflex._config.resolve_config(sets=[]) == jflex.resolve_config()
-    text = jflex._config.to_toml(cfg)
+    assert cfg["simulation"] == jflex.DEFAULTS["simulation"]        # untouched sections stay default
+    text = jflex.to_toml(cfg)
     g = tmp_path / "round.toml"
     g.write_text(text)
     assert jflex.resolve_config(g) == cfg
+
+
+def test_tuning_plugs_its_section_and_command_into_jflex():
+    """[tuning] and `jflex tune` reach jflex through entry points, not imports."""
+    from tuning._spec import DEFAULTS as TUNING
+
+    assert "tuning" not in jflex.DEFAULTS and jflex.config_defaults()["tuning"] == TUNING
+    assert jflex.resolve_config(sets=["tuning.steps=3"])["tuning"]["steps"] == 3
+    assert "tune" in {c.name for c in jflex.cli._main.commands()}
+

@@ -1,0 +1,121 @@
+"""The package graph flows one way: jflex never imports tuning, and no import cycle runs through
+jflex/ and tuning/, counting imports inside functions. No function is longer than 80 lines."""
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("jflex", "tuning")
+
+
+def _modules() -> dict[str, Path]:
+    """Dotted module name -> file, for every module of the packages."""
+    out = {}
+    for pkg in PACKAGES:
+        for f in sorted((ROOT / pkg).rglob("*.py")):
+            parts = list(f.relative_to(ROOT).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            out[".".join(parts)] = f
+    return out
+
+
+def _targets(node, module: str, is_pkg: bool, known: set[str]) -> list[str]:
+    """The package modules an import statement names (``from X import m`` names X.m when m is a
+    module, else X), relative imports resolved."""
+    if isinstance(node, ast.Import):
+        names = [a.name for a in node.names]
+    else:
+        base = node.module or ""
+        if node.level:
+            parent = module.split(".") if is_pkg else module.split(".")[:-1]
+            parent = parent[:len(parent) - node.level + 1]
+            base = ".".join(parent + ([base] if base else []))
+        names = [f"{base}.{a.name}" if f"{base}.{a.name}" in known else base for a in node.names]
+    out = []
+    for name in names:
+        while name and name not in known:       # import a.b.c of a module a.b
+            name = name.rpartition(".")[0]
+        if name:
+            out.append(name)
+    return out
+
+
+def import_graph() -> dict[str, set[str]]:
+    mods = _modules()
+    known = set(mods)
+    graph = {}
+    for name, f in mods.items():
+        tree = ast.parse(f.read_text())
+        edges = set()
+        for node in ast.walk(tree):        # every import, at the top or inside a function
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                edges.update(_targets(node, name, f.name == "__init__.py", known))
+        graph[name] = edges - {name}
+    return graph
+
+
+def _cycle(graph):
+    """One import cycle as a list of modules, or None."""
+    state, stack = {}, []
+
+    def visit(m):
+        state[m] = "open"
+        stack.append(m)
+        for n in sorted(graph[m]):
+            if state.get(n) == "open":
+                return stack[stack.index(n):] + [n]
+            if n not in state:
+                found = visit(n)
+                if found:
+                    return found
+        stack.pop()
+        state[m] = "done"
+        return None
+
+    for m in sorted(graph):
+        if m not in state:
+            found = visit(m)
+            if found:
+                return found
+    return None
+
+
+def test_the_graph_is_read():
+    """The walker sees the edges that are known to exist (so the tests below can fail)."""
+    g = import_graph()
+    assert "jflex._plant" in g["jflex._linear"]
+    assert "jflex" in g["tuning._problem"]
+    assert "jflex._beam" in g["jflex._config"]          # an import inside a function counts
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+
+
+def test_jflex_never_imports_tuning():
+    bad = {(m, t) for m, ts in import_graph().items() if m.startswith("jflex") for t in ts if t.startswith("tuning")}
+    assert not bad
+
+
+def test_the_import_graph_has_no_cycle():
+    assert _cycle(import_graph()) is None
+
+
+def test_tuning_uses_only_the_public_api_of_jflex():
+    private = {(m, t) for m, ts in import_graph().items() if m.startswith("tuning") for t in ts
+               if t.startswith("jflex") and any(p.startswith("_") for p in t.split("."))}
+    assert not private
+
+
+def test_no_command_imports_another():
+    cmds = {m for m in import_graph() if m.startswith("jflex.cli.") and not m.split(".")[-1].startswith("_")}
+    cmds.add("tuning.cli")
+    crossed = {(m, t) for m in cmds for t in import_graph()[m] if t in cmds}
+    assert not crossed
+
+
+def test_no_function_is_longer_than_80_lines():
+    long = []
+    for f in _modules().values():
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno + 1 > 80:
+                long.append(f"{f.relative_to(ROOT)}:{node.name} ({node.end_lineno - node.lineno + 1} lines)")
+    assert not long
