@@ -32,10 +32,12 @@ def _order(errors):
 
 def test_second_order_when_the_input_is_smooth_between_steps(paper):
     """Unshaped (the step at t = 0, on the grid): AB2 with a trapezoidal corrector is second
-    order (measured 1.2e-3 … 2.3e-5, slope 2.0); DOP853 at rtol 1e-10 agrees with rtol 1e-12
-    to 1e-9 relative, far below the smallest error here."""
+    order. Measured 1.2e-3 … 2.3e-5: fitted slope 1.90, the error's ratio per halving 3.4, 3.8,
+    4.0 (the 4 ms point is not yet asymptotic). DOP853 at rtol 1e-10 agrees with rtol 1e-12 to
+    1e-9 relative, far below the smallest error here."""
     errors = _errors(paper, "unshaped")
-    assert 1.9 < _order(errors) < 2.1, errors
+    assert 1.8 < _order(errors) < 2.2, errors
+    assert 3.8 < errors[-2] / errors[-1] < 4.2, errors      # the finest halving: 2² within 5 %
     assert errors[-1] < 5e-5
 
 
