@@ -8,7 +8,8 @@ The earlier commit's ``jflex`` is unpacked from git into a temporary folder and 
   seed 7): the largest difference of each, 0 meaning bit-identical;
 - compile time, forward time (a vmapped batch of perturbed plants) and the reverse-mode
   gradient of a scalar loss, timed alternately old/new so that both see the same minutes of a
-  drifting machine; medians and the new/old ratios.
+  drifting machine; the new/old ratio is the median of the pairs' ratios;
+- the size of each optimised XLA program (fusions, operations).
 
     python benchmarks/against_previous.py --rev HEAD~1 --json FILE [--batch 1024 --t-final 10 --dt 0.001]
 """
@@ -19,6 +20,7 @@ import argparse
 import importlib
 import importlib.util
 import json
+import re
 import statistics
 import subprocess
 import sys
@@ -127,24 +129,42 @@ def timed(f, args) -> float:
     return time.perf_counter() - t
 
 
-def speed(progs, repeats: int) -> dict:
-    """Compile, forward and gradient times, old and new alternately."""
-    res = {k: {"compile_s": [], "forward_s": [], "grad_s": [], "grad_compile_s": []} for k in progs}
-    for _ in range(2):       # compile twice each, alternately (a fresh jit object each time)
-        for name, (fwd, grad, args) in progs.items():
-            t = time.perf_counter()
-            jax.jit(fwd.__wrapped__).lower(*args).compile()
-            res[name]["compile_s"].append(time.perf_counter() - t)
-    for name, (fwd, grad, args) in progs.items():
-        res[name]["grad_compile_s"].append(timed(grad, args))
-        timed(fwd, args)
-    for _ in range(repeats):
-        for name, (fwd, grad, args) in progs.items():
+def compile_time(f, args) -> float:
+    """Trace + XLA compilation of ``f`` (a jitted function) through a fresh function object, so
+    that no cache of an earlier compilation answers."""
+    fresh = jax.jit(lambda *a: f.__wrapped__(*a))
+    t = time.perf_counter()
+    fresh.lower(*args).compile()
+    return time.perf_counter() - t
+
+
+def program_size(f, args) -> dict:
+    """Fusions and operations of the optimised XLA program (equal counts: equal work)."""
+    text = f.lower(*args).compile().as_text()
+    return {"fusions": text.count(" fusion("), "ops": len(re.findall(r"= \w+\[[^\]]*\]\S* \w+\(", text))}
+
+
+def speed(progs, pairs: int) -> dict:
+    """Compile, forward and gradient times, old and new alternately (``pairs`` of each); the
+    ratio new/old is the median of the ratios of the pairs, each taken in the same minute."""
+    names = list(progs)
+    res = {k: {"compile_s": [], "forward_s": [], "grad_s": []} for k in names}
+    for _ in range(3):
+        for name in names:
+            res[name]["compile_s"].append(compile_time(progs[name][0], progs[name][2]))
+    # the first calls compile (their times are kept apart)
+    first = {name: {"forward_s": timed(progs[name][0], progs[name][2]), "grad_s": timed(progs[name][1], progs[name][2])}
+             for name in names}
+    for _ in range(pairs):
+        for name in names:
+            fwd, grad, args = progs[name]
             res[name]["forward_s"].append(timed(fwd, args))
             res[name]["grad_s"].append(timed(grad, args))
-    med = {n: {k: statistics.median(v) for k, v in r.items()} for n, r in res.items()}
-    ratios = {k: med["new"][k] / med["old"][k] for k in med["new"]}
-    return {"runs": res, "median": med, "new_over_old": ratios}
+    ratio = {k: statistics.median(n / o for o, n in zip(res["old"][k], res["new"][k])) for k in res["new"]}
+    return {"runs": res, "median": {n: {k: statistics.median(v) for k, v in r.items()} for n, r in res.items()},
+            "first_call": first, "new_over_old": ratio,
+            "program": {n: {"forward": program_size(progs[n][0], progs[n][2]),
+                            "grad": program_size(progs[n][1], progs[n][2])} for n in names}}
 
 
 def main():
@@ -156,7 +176,7 @@ def main():
     ap.add_argument("--grad-t-final", type=float, default=2.0, help="gradient horizon (s)")
     ap.add_argument("--dt", type=float, default=0.001)
     ap.add_argument("--samples", type=int, default=1024, help="sweep samples for the equality check")
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--pairs", type=int, default=9, help="alternating old/new timing pairs")
     ap.add_argument("--skip-equality", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
@@ -174,9 +194,10 @@ def main():
         grad = programs(prev, cfg, args.batch, args.grad_t_final, args.dt)
         progs = {k: (fwd[k][0], grad[k][1], fwd[k][2]) for k in fwd}
         out["t_final"], out["grad_t_final"] = args.t_final, args.grad_t_final
-        out["speed"] = speed(progs, args.repeats)
+        out["speed"] = speed(progs, args.pairs)
         print("medians:", json.dumps(out["speed"]["median"], indent=1))
-        print("new / old:", json.dumps(out["speed"]["new_over_old"], indent=1))
+        print("new / old (median of the pairs' ratios):", json.dumps(out["speed"]["new_over_old"], indent=1))
+        print("programs:", json.dumps(out["speed"]["program"]))
     Path(args.json).write_text(json.dumps(out, indent=2))
 
 

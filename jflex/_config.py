@@ -97,15 +97,15 @@ def _beam_table(val) -> dict:
 def parse_set(item: str) -> tuple[list[str], object]:
     """Parse ``KEY=VALUE`` with VALUE a TOML literal (``plant.gravity=9.81``, ``lqr.R=10``)."""
     if "=" not in item:
-        raise ValueError(f"--set '{item}' is malformed: expected KEY=VALUE with VALUE a TOML literal")
+        raise ValueError(f"override '{item}' is malformed: expected KEY=VALUE with VALUE a TOML literal")
     key, text = item.split("=", 1)
     key = key.strip()
     if not key or any(not part for part in key.split(".")):
-        raise ValueError(f"--set '{item}' is malformed: the key must be dotted, like plant.gravity")
+        raise ValueError(f"override '{item}' is malformed: the key must be dotted, like plant.gravity")
     try:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
-        raise ValueError(f"--set '{item}': '{text}' is not a TOML literal (try 9.81, [1, 2] or \"text\")") from None
+        raise ValueError(f"override '{item}': '{text}' is not a TOML literal (try 9.81, [1, 2] or \"text\")") from None
     return key.split("."), value
 
 

@@ -4,7 +4,7 @@ TABLE1 = {"cart_mass": 1.0, "link_masses": [0.05, 0.05], "link_lengths": [1.0, 1
           "joint_stiffness": [5.0, 500.0]}
 
 TABLE2_K = [10.0, -1.29, -0.43, 4.80, 0.02, -0.01]
-SECTION6_K = [10.0, -1.2922, -0.4276, 4.8004, 0.0176, -0.0148]  # NOTES.md, printed to 4 digits
+SECTION6_K = [10.0, -1.2922, -0.4276, 4.8004, 0.0176, -0.0148]  # docs/paper-notes.md, printed to 4 digits
 OBSERVER_L = [-19.49, 193.59, 184.0, -10721.42, 36914.31]
 OPEN_LOOP_EIGS = [0, 0, 5.886j, -5.886j, 638.925j, -638.925j]
 CLOSED_LOOP_EIGS = [-2.133 + 2.138j, -2.133 - 2.138j, -0.213 + 5.872j, -0.213 - 5.872j,

@@ -70,8 +70,3 @@ def command(ref: Reference, t):
     return (ref.move * jnp.sum(A * pos), ref.move * jnp.sum(A * vel) / T,
             ref.move * jnp.sum(A * acc) / T**2)
 
-
-def end_time(ref: Reference):
-    """When the reference stops moving (s)."""
-    last = jnp.max(ref.shaper.times)
-    return last if ref.kind == STEP else last + ref.duration

@@ -21,7 +21,7 @@ def table1(cfg: dict) -> str:
             ("Link masses (kg)", p["link_masses"], _paper.TABLE1["link_masses"]),
             ("Link lengths (m)", p["link_lengths"], _paper.TABLE1["link_lengths"]),
             ("Joint stiffness (N·m/rad)", p["joint_stiffness"], _paper.TABLE1["joint_stiffness"]),
-            ("Gravity (m/s²)", p["gravity"], "9.8 (not printed; NOTES.md)")]
+            ("Gravity (m/s²)", p["gravity"], "9.8 (not printed; docs/paper-notes.md)")]
     out = ["TABLE I — system parameters", f"  {'parameter':<28}{'used':<26}paper"]
     out += [f"  {name:<28}{str(v):<26}{ref}" for name, v, ref in rows]
     return "\n".join(out)

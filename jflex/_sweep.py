@@ -201,17 +201,17 @@ def _chunk_path(directory, i: int) -> Path:
     return Path(directory) / f"chunk_{i:06d}.npz"
 
 
-def _save_chunk(directory, i: int, values: np.ndarray, metrics: dict, fingerprint: str) -> None:
+def _save_chunk(directory, i: int, values: np.ndarray, metrics: dict, key: str) -> None:
     with atomic_file(_chunk_path(directory, i)) as fh:
-        np.savez(fh, fingerprint=np.asarray(fingerprint), values=values, **metrics)
+        np.savez(fh, fingerprint=np.asarray(key), values=values, **metrics)
 
 
-def _load_chunk(directory, i: int, values: np.ndarray, fingerprint: str) -> dict | None:
+def _load_chunk(directory, i: int, values: np.ndarray, key: str) -> dict | None:
     path = _chunk_path(directory, i)
     if not path.exists():
         return None
     with np.load(path) as z:
-        if str(z["fingerprint"]) != fingerprint or not np.array_equal(z["values"], values):
+        if str(z["fingerprint"]) != key or not np.array_equal(z["values"], values):
             raise ValueError(f"the chunks in '{directory}' belong to a different sweep "
                              f"(other config, ranges, seed or chunk size); use another checkpoint folder")
         return {k: z[k] for k in z.files if k not in ("fingerprint", "values")}

@@ -75,7 +75,7 @@ def test_damp_matches_python_control(paper):
 
 def test_lqr_gain_and_closed_loop_equal_table_II(paper):
     _, _, model, d = paper
-    # Section VI prints K to 4 decimals (NOTES.md); Table II rounds it to 2
+    # Section VI prints K to 4 decimals (docs/paper-notes.md); Table II rounds it to 2
     np.testing.assert_allclose(d.K, _paper.SECTION6_K, atol=5e-5)
     np.testing.assert_allclose(np.round(np.asarray(d.K), 2), _paper.TABLE2_K, atol=1e-12)
     cl = np.linalg.eigvals(np.asarray(model.A - model.B @ d.K[None, :]))

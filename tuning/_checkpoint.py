@@ -38,7 +38,7 @@ def load(directory, template, fingerprint: str):
         meta = json.loads(str(z["meta"]))
         if meta["fingerprint"] != fingerprint:
             raise ValueError(f"the checkpoint in '{directory}' belongs to a different tuning run "
-                             f"(other config or seed); use another --checkpoint folder or drop --resume")
+                             f"(other config or seed); use another checkpoint folder or do not resume")
         treedef = jax.tree_util.tree_structure(template)
         leaves = [z[f"leaf_{i}"] for i in range(meta["n_leaves"])]
         if len(leaves) != treedef.num_leaves:

@@ -159,7 +159,7 @@ class Tuner:
         """
         t0 = time.perf_counter()
         if resume and checkpoint is None:
-            raise ValueError("--resume needs --checkpoint DIR (the folder of the interrupted run)")
+            raise ValueError("resume needs a checkpoint folder (the folder of the interrupted run)")
         problem, spec = self.problem, self.problem.spec
         state = self.initial_state()
         history = {k: [] for k in HISTORY}

@@ -38,6 +38,10 @@ def _pair(text: str, sep: str, what: str) -> tuple[float, float]:
 def robust(args) -> int:
     modes = [_pair(m, ",", "--mode") for m in args.mode]
     bands = [_pair(b, ":", "--band") for b in args.band]
+    if not modes:
+        raise ValueError("shaper robust needs at least one --mode W,Z")
+    if len(bands) != len(modes):
+        raise ValueError(f"{len(modes)} --mode but {len(bands)} --band: give one --band LOW:HIGH per --mode")
     if args.starts < 1:
         raise ValueError(f"--starts {args.starts} is invalid: expected a positive integer")
     res = shortest_shaper(modes, bands, args.vtol, starts=args.starts, seed=args.seed)

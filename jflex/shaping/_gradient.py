@@ -42,9 +42,9 @@ class RobustShaper(NamedTuple):
 def validate_bands(modes, bands):
     """Modes ``[(ω_n, ζ)]`` and bands ``[(low, high)]`` (ratios of ω_n), one band a mode."""
     if len(modes) == 0:
-        raise ValueError("a robust shaper needs at least one --mode W,Z")
+        raise ValueError("a robust shaper needs at least one mode (ω_n, ζ)")
     if len(bands) != len(modes):
-        raise ValueError(f"{len(modes)} mode(s) but {len(bands)} band(s): give one --band LOW:HIGH per --mode")
+        raise ValueError(f"{len(modes)} mode(s) but {len(bands)} band(s): give one band (low, high) per mode")
     out_m, out_b = [], []
     for (w, z), (lo, hi) in zip(modes, bands):
         validate_mode(w, z)
@@ -221,7 +221,7 @@ def shortest_shaper(modes, bands, vtol: float = 0.05, *, n_impulses: int | None 
         if vmax <= vtol * (1 + 1e-6) and (result is None or t.max() < result[1].max()):
             result = (A, t, vmax)
     if result is None:
-        raise ValueError("the robust design did not verify on the dense grid (try more --starts)")
+        raise ValueError("the robust design did not verify on the dense grid (try more starts)")
     s = _tidy(result[0], result[1])
     vmax = _dense_vib(np.asarray(s.amplitudes), np.asarray(s.times), modes, bands)[0]
     return RobustShaper(s, float(jnp.max(s.times)), vmax, modes, bands, vtol)
