@@ -1,5 +1,7 @@
 """The paper's printed values (Tables I–IV and Section VI), for side-by-side reports and tests."""
 
+from ._metrics import table4_names
+
 TABLE1 = {"cart_mass": 1.0, "link_masses": [0.05, 0.05], "link_lengths": [1.0, 1.0],
           "joint_stiffness": [5.0, 500.0]}
 
@@ -17,8 +19,7 @@ TABLE3 = [
     ([0.250, 0.500, 0.250], [0.0, 0.0049, 0.0098]),
 ]
 
-TABLE4_KEYS = ["x_max", "theta1_max_deg", "theta2_max_deg", "dx_max", "dtheta1_max",
-               "dtheta2_max", "u_max"]
+TABLE4_KEYS = table4_names(2)
 TABLE4 = {
     "unshaped":   [1.0614, 13.0915, 0.0429, 1.3069, 1.1555, 0.0616, 10.00],
     "one_mode":   [1.0112, 12.030, 0.0393, 1.2002, 1.0613, 0.0585, 8.9206],

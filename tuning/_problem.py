@@ -93,7 +93,7 @@ def make_loss(problem: Problem, objective: Objective | None = None, t_final: flo
     spec = problem.spec
     obj = objective or (lambda m: settle_objective(m, spec))
     exp = problem.experiment if t_final is None else problem.experiment.replace(t_final=float(t_final))
-    move = float(problem.cfg["simulation"]["move"])
+    move = float(exp.reference.move)
 
     def loss(params):
         d, ref = design_chain(params, exp.design.plant, problem.model, problem.q_diag, problem.r,

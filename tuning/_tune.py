@@ -40,6 +40,7 @@ class TuneResult(NamedTuple):
     tuned case; ``best_step`` the step whose parameters were kept (−1: none feasible, the
     start); ``robust_before`` / ``robust_after`` the worst case and mean over the robust
     batch (``None`` without one). ``traces`` counts compilations of the step (1 = none per step).
+    ``design`` is the tuned config's `jflex.Design` (None when the result was not evaluated).
     """
 
     config: dict
@@ -53,6 +54,7 @@ class TuneResult(NamedTuple):
     best_step: int
     traces: int
     wall_s: float
+    design: jflex.Design | None = None
 
 
 def make_optimizer(spec: TuningSpec, steps: int) -> optax.GradientTransformation:
@@ -85,10 +87,11 @@ def _pole_text(p: complex) -> str:
     return f"{p.real!r}{'+' if p.imag >= 0 else '-'}{abs(p.imag)!r}j"
 
 
-def evaluate(cfg: dict, case: str, plants=None) -> tuple[dict, dict | None]:
-    """Ordinary rollouts of a config's design: ``(summary, robust)``; ``robust`` holds the worst
-    case and mean of the batch ``plants`` (the nominal design on each) when given."""
-    exp = jflex.experiment(cfg, case)
+def evaluate(cfg: dict, case: str, plants=None, design: jflex.Design | None = None) -> tuple[dict, dict | None]:
+    """Ordinary rollouts of a config's design (``design``, default designed from ``cfg``):
+    ``(summary, robust)``; ``robust`` holds the worst case and mean of the batch ``plants`` (the
+    nominal design on each) when given."""
+    exp = jflex.experiment(cfg, case, design)
     nominal = jflex.summary(jflex.simulate_jit(exp)[0])
     if plants is None:
         return nominal, None
@@ -187,12 +190,13 @@ class Tuner:
         found = int(state.best_step) >= 0
         params, best_step = (state.best, int(state.best_step)) if found else (start_params(problem), -1)
         tuned = tuned_config(problem, params)
-        before = after = rb = ra = None
+        before = after = rb = ra = design = None
         if evaluate_result:
-            before, rb = evaluate(self.cfg, spec.case, problem.plants)
-            after, ra = evaluate(tuned, spec.case, problem.plants)
+            before, rb = evaluate(self.cfg, spec.case, problem.plants, problem.experiment.design)
+            design = jflex.design_from_config(tuned)      # the design that the written config replays
+            after, ra = evaluate(tuned, spec.case, problem.plants, design)
         return TuneResult(tuned, jax.tree_util.tree_map(np.asarray, params), history, before, after,
-                          rb, ra, self.steps, best_step, self.traces, time.perf_counter() - t0)
+                          rb, ra, self.steps, best_step, self.traces, time.perf_counter() - t0, design)
 
 
 def tune_lqr(cfg: dict | None = None, *, steps: int | None = None, seed: int | None = None,

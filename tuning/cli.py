@@ -52,7 +52,7 @@ def run(args) -> int:
     if res.robust_after is not None:
         print(f"robust batch ({res.robust_after['samples']} plants), worst case:")
         print(_table(res.robust_before["worst"], res.robust_after["worst"], n_links))
-    report = jflex.design_report(res.config, jflex.design_from_config(res.config))
+    report = jflex.design_report(res.config, res.design)
     out = {
         "Q": res.config["lqr"]["Q"], "R": res.config["lqr"]["R"], "K": report["lqr_gain"],
         "observer_poles": res.config["observer"]["poles"], "shapers": report["shapers"],
