@@ -16,7 +16,7 @@ from ._design import Design, check_stabilisable, design
 from ._linear import linearize_jit
 from ._options import SimOptions, options_from_config
 from ._plant import Plant
-from ._rollout import rollout
+from ._rollout import rollout, rollout_jit
 
 _design_jit = jax.jit(design)
 
@@ -80,5 +80,8 @@ def simulate(exp: Experiment, save_every: int = 0):
                    observer=exp.observer, save_every=save_every)
 
 
-simulate_jit = jax.jit(simulate, static_argnames=("save_every",))
-"""`simulate` under ``jit`` (``save_every`` static)."""
+def simulate_jit(exp: Experiment, save_every: int = 0):
+    """`simulate` compiled: `jflex.rollout_jit` of the experiment (one compilation cache for
+    both; ``t_final``, ``dt`` and ``save_every`` static, everything else traced)."""
+    return rollout_jit(exp.plant, exp.design, exp.reference, exp.options, t_final=exp.t_final, dt=exp.dt,
+                       observer=exp.observer, save_every=save_every)
