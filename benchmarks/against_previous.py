@@ -178,6 +178,7 @@ def main():
     ap.add_argument("--samples", type=int, default=1024, help="sweep samples for the equality check")
     ap.add_argument("--pairs", type=int, default=9, help="alternating old/new timing pairs")
     ap.add_argument("--skip-equality", action="store_true")
+    ap.add_argument("--skip-speed", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         prev = import_revision(args.rev, Path(tmp))
@@ -190,6 +191,9 @@ def main():
             out["sweep_max_diff"] = sweep(prev, cfg, args.samples)
             print("Table IV, largest difference per case:", out["table4_max_diff"])
             print("sweep, largest difference of any metric:", max(out["sweep_max_diff"].values()))
+        if args.skip_speed:
+            Path(args.json).write_text(json.dumps(out, indent=2))
+            return
         fwd = programs(prev, cfg, args.batch, args.t_final, args.dt)
         grad = programs(prev, cfg, args.batch, args.grad_t_final, args.dt)
         progs = {k: (fwd[k][0], grad[k][1], fwd[k][2]) for k in fwd}

@@ -15,6 +15,7 @@ from ._config import lqr_Q, observer_poles, plant_from_config, weight_matrix
 from ._design import Design, check_stabilisable, design
 from ._linear import linearize_jit
 from ._options import SimOptions, options_from_config
+from ._place import check_placement
 from ._plant import Plant
 from ._rollout import rollout, rollout_jit
 
@@ -56,6 +57,11 @@ def design_from_config(cfg: dict) -> Design:
     d = _design_jit(plant, Q, R, jnp.asarray(poles), model)
     if not np.all(np.isfinite(np.asarray(d.K))):
         raise ValueError("the LQR design failed: the Riccati solution is not finite for this plant and Q, R")
+    A = np.asarray(model.A)
+    try:        # the observer's error poles are the eigenvalues of F = A22 − L A12
+        check_placement(A[1:, 1:].T, A[0:1, 1:].T, np.asarray(d.observer.L)[None, :], poles)
+    except ValueError as e:
+        raise ValueError(f"observer.poles: {e}") from None
     return d
 
 
@@ -83,5 +89,8 @@ def simulate(exp: Experiment, save_every: int = 0):
 def simulate_jit(exp: Experiment, save_every: int = 0):
     """`simulate` compiled: `jflex.rollout_jit` of the experiment (one compilation cache for
     both; ``t_final``, ``dt`` and ``save_every`` static, everything else traced)."""
+    # save_every only when saving: jit keys its cache on the keywords given, so a call that
+    # leaves it out and one through here then share one compilation
+    saving = {"save_every": save_every} if save_every else {}
     return rollout_jit(exp.plant, exp.design, exp.reference, exp.options, t_final=exp.t_final, dt=exp.dt,
-                       observer=exp.observer, save_every=save_every)
+                       observer=exp.observer, **saving)

@@ -174,6 +174,27 @@ def test_place_equals_control_place_on_random_systems():
         np.testing.assert_allclose(jflex.place(A, B, poles), control.place(A, B, poles), rtol=1e-8, atol=1e-10)
 
 
+def test_place_where_a_pole_is_an_eigenvalue_of_A_or_repeats():
+    """python-control's own case (a wanted pole equal to an eigenvalue of A: the resolvent
+    condition alone gave K = [nan, nan]) and repeated poles, which it could not place either."""
+    A, B = np.array([[1.0, -2.0], [3.0, -4.0]]), np.array([[5.0], [7.0]])     # eigenvalues −1, −2
+    np.testing.assert_allclose(jflex.place(A, B, [-2, -2.5]), [[4.5, -3.0]], rtol=1e-12)
+    np.testing.assert_allclose(jflex.place(A, B, [-2, -2.5]), control.place(A, B, [-2, -2.5]), rtol=1e-12)
+    for poles in ([-3.0, -3.0], [-1.0, -2.0], [-2.0, -2.0]):
+        K = np.asarray(jflex.place(A, B, poles))
+        # the characteristic polynomial (well conditioned, unlike a double root) is the wanted one
+        np.testing.assert_allclose(np.poly(A - B @ K), np.poly(poles), rtol=1e-10, atol=1e-10)
+    A2, B2 = np.array([[0.0, 1.0], [-4.0, 0.0]]), np.array([[0.0], [1.0]])    # ±2j placed onto itself
+    np.testing.assert_allclose(jflex.place(A2, B2, [2j, -2j]), [[0.0, 0.0]], atol=1e-12)
+    rng = np.random.default_rng(8)
+    A3, B3 = rng.normal(size=(5, 5)), rng.normal(size=(5, 1))
+    K = np.asarray(jflex.place(A3, B3, [-1 + 1j, -1 - 1j, -1 + 1j, -1 - 1j, -2.0]))   # a repeated pair
+    np.testing.assert_allclose(np.poly(A3 - B3 @ K), np.poly([-1 + 1j, -1 - 1j, -1 + 1j, -1 - 1j, -2.0]).real,
+                               rtol=1e-9, atol=1e-9)
+    with pytest.raises(ValueError, match="not finite"):                      # x₂ cannot be moved
+        jflex.place(np.diag([1.0, 2.0]), np.array([[1.0], [0.0]]), [-1.0, -2.0])
+
+
 def test_table_III_shapers(paper):
     _, _, model, d = paper
     for s, (amps, times) in zip(jflex.mode_shapers(d, None, model), _paper.TABLE3):
@@ -205,3 +226,12 @@ def test_residual_vibration_equals_superposed_impulse_responses():
     np.testing.assert_allclose(float(jflex.residual_vibration(s, w, z)), amp, rtol=1e-5)
     V = jflex.residual_vibration(s, jnp.linspace(1, 10, 7), 0.05)
     assert V.shape == (7,)
+
+
+def test_repeated_observer_poles_are_placed_and_verified():
+    """A config may ask for repeated observer poles: the observer's error dynamics F then has
+    exactly the wanted characteristic polynomial (design_from_config verifies the placement)."""
+    poles = ["-20", "-30", "-30", "-60+69j", "-60-69j"]
+    d = jflex.design_from_config(jflex.resolve_config(sets=[f"observer.poles={poles}".replace("'", '"')]))
+    np.testing.assert_allclose(np.poly(np.asarray(d.observer.F)), np.poly([complex(p) for p in poles]).real,
+                               rtol=1e-9)
