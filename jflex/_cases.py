@@ -15,10 +15,10 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from ._design import Design, closed_loop_modes, mode_shaper
+from ._design import Design, mode_shapers
 from ._linear import LinearModel
 from ._reference import Reference, step_reference
-from .shaping import Shaper, pad_shaper
+from .shaping import Shaper, convolve, pad_shaper
 
 CASES = {"unshaped": 0, "one_mode": 1, "two_mode": 2, "three_mode": 3}
 """The named cases and how many closed-loop modes each shapes."""
@@ -80,9 +80,10 @@ def case_inputs(design: Design, case: str | Case, move=1.0, model: LinearModel |
     c = parse_case(case)
     if c.shaper is not None:
         return padded(step_reference(c.shaper, move)), True
-    if c.n_modes:
-        available = int(closed_loop_modes(design, None, model)[0].shape[0])
-        if c.n_modes > available:
-            raise ValueError(f"{c.n_modes}-mode shaping asked, but the closed loop has only {available} "
-                             f"oscillatory modes")
-    return padded(step_reference(mode_shaper(design, c.n_modes, model), move)), c.observer
+    if not c.n_modes:
+        return padded(step_reference(None, move)), False
+    shapers = mode_shapers(design, None, model)          # every mode, eagerly
+    if c.n_modes > len(shapers):
+        raise ValueError(f"{c.n_modes}-mode shaping asked, but the closed loop has only {len(shapers)} "
+                         f"oscillatory modes")
+    return padded(step_reference(convolve(*shapers[:c.n_modes]), move)), True

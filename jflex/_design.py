@@ -69,19 +69,28 @@ def closed_loop_matrix(d: Design, model: LinearModel | None = None):
     return model.A - model.B @ d.K[None, :]
 
 
+def _lowest_modes(e, n_modes: int | None, xp):
+    """``(ω_n, ζ)`` of the ``n_modes`` lowest oscillatory eigenvalues ``e`` (all with None),
+    in the array module ``xp`` (NumPy eagerly, jax.numpy when traced)."""
+    mag = xp.abs(e)
+    osc = e.imag > 1e-9 * xp.maximum(1.0, mag)
+    if n_modes is None:
+        n_modes = int(np.sum(osc))
+    order = xp.argsort(xp.where(osc, mag, xp.inf))[:n_modes]
+    lam = e[order]
+    wn = xp.where(osc[order], xp.abs(lam), xp.nan)
+    return wn, -lam.real / wn
+
+
 def closed_loop_modes(d: Design, n_modes: int | None = None, model: LinearModel | None = None):
     """``(ω_n, ζ)`` of the ``n_modes`` lowest oscillatory modes of ``A − BK``, ω_n ascending
-    (rad/s); every oscillatory mode when ``n_modes`` is None (eager only). With ``n_modes``
-    given it traces and differentiates (simple eigenvalues); missing modes come out as NaN."""
-    e = jnp.linalg.eigvals(closed_loop_matrix(d, model))
-    mag = jnp.abs(e)
-    osc = e.imag > 1e-9 * jnp.maximum(1.0, mag)
+    (rad/s). With ``n_modes`` given it traces and differentiates (simple eigenvalues; missing
+    modes come out as NaN); with None, every oscillatory mode, eagerly in NumPy (no compilation;
+    its eigenvalues equal jax's bit for bit here)."""
+    A_cl = closed_loop_matrix(d, model)
     if n_modes is None:
-        n_modes = int(np.sum(np.asarray(osc)))
-    order = jnp.argsort(jnp.where(osc, mag, jnp.inf))[:n_modes]
-    lam = e[order]
-    wn = jnp.where(osc[order], jnp.abs(lam), jnp.nan)
-    return wn, -lam.real / wn
+        return _lowest_modes(np.linalg.eigvals(np.asarray(A_cl)), None, np)
+    return _lowest_modes(jnp.linalg.eigvals(A_cl), n_modes, jnp)
 
 
 def mode_shapers(d: Design, n_modes: int | None = None, model: LinearModel | None = None,
