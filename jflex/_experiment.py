@@ -17,6 +17,7 @@ from ._linear import linearize_jit
 from ._options import SimOptions, options_from_config
 from ._place import check_placement
 from ._plant import Plant
+from ._reference import Reference
 from ._rollout import rollout, rollout_jit
 
 _design_jit = jax.jit(design)

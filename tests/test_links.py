@@ -43,7 +43,7 @@ def test_five_link_beam_pipeline_runs_with_metrics_for_every_link():
 def test_three_link_sweep_equals_individual_rollouts():
     cfg = beam(3)
     d = jflex.design_from_config(cfg)
-    plant, model = d.plant, jflex.linearize_jit(d.plant)
+    plant = d.plant
     varies = _sweep.parse_varies(["plant.joint_stiffness[2]=-20%:+20%"], plant)
     vals = np.array([[float(plant.joint_stiffness[2]) * 0.8], [float(plant.joint_stiffness[2]) * 1.2]])
     metrics, _ = _sweep.run(_sweep.setup(cfg, varies, "two_mode", chunk=2), vals, progress=False)
@@ -61,7 +61,7 @@ def test_paper_pole_as_a_two_link_beam_is_the_papers_model(paper):
     cfg0, plant0, model0, d0 = paper
     cfg = jflex.resolve_config(sets=[PAPER_POLE % 2])
     d = jflex.design_from_config(cfg)
-    plant, model = d.plant, jflex.linearize_jit(d.plant)
+    plant = d.plant
     for a, b in zip(plant, plant0):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-15)
     np.testing.assert_allclose(d.K, d0.K, rtol=1e-12)

@@ -35,7 +35,7 @@ def test_sweep_metrics_equal_individual_rollouts(small):
     cfg, varies, values, s = small
     metrics, _ = _sweep.run(s, values, progress=False)
     d = jflex.design_from_config(cfg)
-    plant, model = d.plant, jflex.linearize_jit(d.plant)
+    plant = d.plant
     for i, row in enumerate(values):
         p = plant._replace(joint_stiffness=plant.joint_stiffness.at[0].set(row[0]),
                            link_masses=plant.link_masses.at[1].set(row[1]))
@@ -81,7 +81,7 @@ def test_redesign_equals_a_design_on_each_plant():
     for i, k2 in enumerate(values[:, 0]):
         c = jflex.resolve_config(sets=T + [f"plant.joint_stiffness=[5.0, {k2}]"])
         d = jflex.design_from_config(c)
-        p, model = d.plant, jflex.linearize_jit(d.plant)
+        p = d.plant
         m, _ = run_case(p, d, c, "two_mode")
         for k, v in jflex.table4(m).items():
             assert metrics[k][i] == pytest.approx(v, rel=1e-8, abs=1e-12), (i, k)
