@@ -20,6 +20,7 @@ from ._impulses import Impulses
 from ._integrator import Dense, StepState
 from ._linalg import dot
 from ._peaks import hermite_absmax, kinked_hermite_absmax, kinked_hermite_at, quintic_absmax
+from ._reference import STEP
 
 
 class Accumulator(NamedTuple):
@@ -162,7 +163,7 @@ def divergence(h: float) -> Accumulator:
 def default_metrics(loop: ClosedLoop, imp: Impulses, reference, options, h: float, t_end: float) -> dict:
     """The accumulators of every `jflex.Metrics` field, by name."""
     errors = band_errors(reference.move, options.settle_x_tol, options.settle_theta_tol)
-    return {"peaks": peaks(loop, imp, h, reference.kind == "step"),
+    return {"peaks": peaks(loop, imp, h, reference.kind == STEP),
             "settling": settling(errors, h),
             "soft_settling": soft_settling(reference.move, options.settle_x_tol, options.settle_theta_tol,
                                            options.soft_rate, options.soft_width, h, t_end),

@@ -79,11 +79,11 @@ def case_inputs(design: Design, case: str | Case, move=1.0, model: LinearModel |
     to `PAD_IMPULSES`, and whether the observer runs."""
     c = parse_case(case)
     if c.shaper is not None:
-        return padded(step_reference(c.shaper, move)), True
+        return padded(step_reference(c.shaper, move)), c.observer
     if not c.n_modes:
-        return padded(step_reference(None, move)), False
+        return padded(step_reference(None, move)), c.observer
     shapers = mode_shapers(design, None, model)          # every mode, eagerly
     if c.n_modes > len(shapers):
         raise ValueError(f"{c.n_modes}-mode shaping asked, but the closed loop has only {len(shapers)} "
                          f"oscillatory modes")
-    return padded(step_reference(convolve(*shapers[:c.n_modes]), move)), True
+    return padded(step_reference(convolve(*shapers[:c.n_modes]), move)), c.observer

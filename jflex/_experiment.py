@@ -73,7 +73,7 @@ def experiment(cfg: dict, case: str | Case, design: Design | None = None, *,
     ``simulation.t_final`` or the given ``t_final`` (s)."""
     d = design_from_config(cfg) if design is None else design
     sim = cfg["simulation"]
-    plant = plant_from_config(cfg)
+    plant = d.plant if design is None else plant_from_config(cfg)   # designed on the config's plant
     ref, observer = case_inputs(d, parse_case(case), sim["move"], linearize_jit(d.plant))
     if not observer and d.K.shape[0] != 2 * plant.n_dof:
         raise ValueError("the unshaped case is full-state feedback and needs a design of the plant's own size")
