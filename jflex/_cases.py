@@ -1,8 +1,9 @@
-"""The closed-loop cases: the paper's four of Table IV, or a shaper read from a file.
+"""The closed-loop cases: the paper's four of Table IV, the config's own shaper, or a file's.
 
 ``unshaped`` is full-state feedback to the unit step; ``k``-mode shaping runs the observer with
 the step convolved with ZVD shapers on the ``k`` lowest closed-loop modes (docs/paper-notes.md).
-A shaper file (from ``jflex shaper``) runs the observer with that shaper, whatever the design.
+``tuned`` runs the observer with the config's ``[shaper]`` (as ``jflex tune`` writes it), and a
+shaper file (from ``jflex shaper``) with that shaper, whatever the design.
 """
 
 from __future__ import annotations
@@ -12,16 +13,19 @@ import json
 from pathlib import Path
 from typing import NamedTuple
 
-import jax.numpy as jnp
 import numpy as np
 
+from ._config import shaper_from_config
 from ._design import Design, mode_shapers
 from ._linear import LinearModel
 from ._reference import Reference, step_reference
-from .shaping import Shaper, convolve, pad_shaper
+from .shaping import Shaper, checked_shaper, convolve, pad_shaper
 
 CASES = {"unshaped": 0, "one_mode": 1, "two_mode": 2, "three_mode": 3}
 """The named cases and how many closed-loop modes each shapes."""
+
+TUNED = "tuned"
+"""The case of the config's ``[shaper]`` section."""
 
 # every named case is padded to the 3³ impulses of the three-mode convolution, so that all of
 # them share one compilation
@@ -42,31 +46,40 @@ class Case(NamedTuple):
         return self.n_modes != 0
 
 
-def shaper_from_file(path) -> Shaper:
-    """A shaper from a ``jflex shaper`` JSON file (``amplitudes``, ``times``)."""
+def shaper_from_file(path, where: str | None = None) -> Shaper:
+    """A shaper from a ``jflex shaper`` JSON file (``amplitudes``, ``times``); ``where`` names
+    it in errors (default: as a case)."""
+    where = where or f"case '{path}'"
     try:
         data = json.loads(Path(path).read_text())
         A, t = np.asarray(data["amplitudes"], dtype=float), np.asarray(data["times"], dtype=float)
     except FileNotFoundError:
-        raise ValueError(f"case '{path}': no such shaper file (or one of {', '.join(CASES)})") from None
+        known = f" (or one of {', '.join(CASES)})" if where.startswith("case") else ""
+        raise ValueError(f"{where}: no such shaper file{known}") from None
+    except (OSError, UnicodeDecodeError):
+        raise ValueError(f"{where}: the shaper file cannot be read") from None
     except (json.JSONDecodeError, KeyError, TypeError, ValueError):
-        raise ValueError(f"case '{path}' is not a shaper file: JSON with 'amplitudes' and 'times' is expected") from None
-    if A.ndim != 1 or A.shape != t.shape or A.size == 0 or not np.all(np.isfinite(A)) or np.any(t < 0):
-        raise ValueError(f"case '{path}': amplitudes and times must be equal-length lists, times ≥ 0")
-    if abs(A.sum() - 1.0) > 1e-6:
-        raise ValueError(f"case '{path}': the amplitudes sum to {A.sum():.6g}, a shaper's sum to 1")
-    return Shaper(jnp.asarray(A), jnp.asarray(t))
+        raise ValueError(f"{where} is not a shaper file: JSON with 'amplitudes' and 'times' is expected") from None
+    return checked_shaper(A, t, where)
 
 
-def parse_case(case: str | Case) -> Case:
-    """A `Case` from a name of `CASES` or the path of a shaper ``.json`` file (read once here)."""
+def parse_case(case: str | Case, cfg: dict | None = None) -> Case:
+    """A `Case` from a name of `CASES`, ``tuned`` (the ``[shaper]`` of ``cfg``) or the path of a
+    shaper ``.json`` file (read once here)."""
     if isinstance(case, Case):
         return case
     if case in CASES:
         return Case(case, CASES[case], None)
+    if case == TUNED:
+        shaper = None if cfg is None else shaper_from_config(cfg)
+        if shaper is None:
+            raise ValueError("case 'tuned' needs a config with a [shaper] section (amplitudes, times), "
+                             "as jflex tune --write-config FILE.toml writes it")
+        return Case(TUNED, None, shaper)
     if str(case).endswith(".json"):
         return Case(str(case), None, shaper_from_file(case))
-    raise ValueError(f"case '{case}' is unknown: one of {', '.join(CASES)} or a shaper .json file is accepted")
+    raise ValueError(f"case '{case}' is unknown: one of {', '.join(CASES)}, {TUNED} or a shaper .json file "
+                     f"is accepted")
 
 
 def padded(ref: Reference, size: int = PAD_IMPULSES) -> Reference:

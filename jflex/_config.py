@@ -18,6 +18,7 @@ import numpy as np
 
 from ._plant import Plant, make_plant
 from .schema import Section, number, number_list
+from .shaping import Shaper, checked_shaper
 
 PAPER_OBSERVER_POLES = ["-20", "-22+60j", "-22-60j", "-60+69j", "-60-69j"]
 
@@ -43,6 +44,8 @@ DEFAULTS: dict = {
         "settle_theta_tol_deg": 0.25,
         "bound": 1e3,          # a state beyond this (m, rad, m/s, rad/s) counts as diverged
     },
+    # the shaper of case "tuned" (jflex tune --write-config writes it); empty = none
+    "shaper": {"amplitudes": [], "times": []},
 }
 
 
@@ -233,6 +236,18 @@ def observer_poles(cfg: dict, n_unmeasured: int) -> np.ndarray:
     return validate_poles(vals, n_unmeasured, "observer.poles")
 
 
+def shaper_from_config(cfg: dict) -> Shaper | None:
+    """The config's ``[shaper]`` (``amplitudes``, ``times``), None when it is empty."""
+    s = cfg.get("shaper", {})
+    if not s.get("amplitudes") and not s.get("times"):
+        return None
+    for key in ("amplitudes", "times"):
+        if not isinstance(s[key], list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                    for v in s[key]):
+            raise ValueError(f"shaper.{key} = {s[key]!r} is invalid: expected a list of numbers")
+    return checked_shaper(s["amplitudes"], s["times"], "[shaper]")
+
+
 def validate_config(cfg: dict) -> None:
     """Check every section that can be checked without designing anything."""
     plant = plant_from_config(cfg)
@@ -259,6 +274,7 @@ def validate_config(cfg: dict) -> None:
     ang = number_list(sim["initial_angles"], "simulation.initial_angles")
     if ang and len(ang) != plant.n_links:
         raise ValueError(f"simulation.initial_angles has {len(ang)} values, expected {plant.n_links} (one per link) or []")
+    shaper_from_config(cfg)
     for section in plugin_sections():
         section.validate(cfg)
 

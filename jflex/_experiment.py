@@ -68,13 +68,14 @@ def design_from_config(cfg: dict) -> Design:
 
 def experiment(cfg: dict, case: str | Case, design: Design | None = None, *,
                t_final: float | None = None) -> Experiment:
-    """The `Experiment` of a resolved config and a case (a `jflex.CASES` name or a shaper file):
+    """The `Experiment` of a resolved config and a case (a `jflex.CASES` name, ``tuned`` for the
+    config's ``[shaper]``, or a shaper file):
     the config's plant under ``design`` (default: designed from the config), over
     ``simulation.t_final`` or the given ``t_final`` (s)."""
     d = design_from_config(cfg) if design is None else design
     sim = cfg["simulation"]
     plant = d.plant if design is None else plant_from_config(cfg)   # designed on the config's plant
-    ref, observer = case_inputs(d, parse_case(case), sim["move"], linearize_jit(d.plant))
+    ref, observer = case_inputs(d, parse_case(case, cfg), sim["move"], linearize_jit(d.plant))
     if not observer and d.K.shape[0] != 2 * plant.n_dof:
         raise ValueError("the unshaped case is full-state feedback and needs a design of the plant's own size")
     return Experiment(plant, d, ref, options_from_config(sim, plant.n_links), jnp.asarray(observer),

@@ -80,7 +80,7 @@ def table4(rows: dict, names: list[str]) -> str:
                 continue
             v = r[key]
             j = _paper.TABLE4_KEYS.index(key) if key in _paper.TABLE4_KEYS else None
-            paper = f"({_paper.TABLE4[c][j]:g})" if j is not None else ""
+            paper = f"({_paper.TABLE4[c][j]:g})" if j is not None and c in _paper.TABLE4 else ""
             red = ""
             if base is not None and c != "unshaped" and base[key] != 0:
                 red = f" {100 * (base[key] - v) / base[key]:5.1f}%"

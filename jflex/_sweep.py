@@ -160,9 +160,9 @@ def _redesigned(exp: Experiment, p: Plant, poles, n_modes: int) -> Experiment:
 
 def setup(cfg: dict, varies: list[Vary], case: str | Case, *, redesign: bool = False, chunk: int = 1024) -> SweepSetup:
     """Design on the nominal config and a compile-ready chunk function (sharded over devices)."""
-    case = parse_case(case)
+    case = parse_case(case, cfg)
     if redesign and case.n_modes is None:
-        raise ValueError("redesign needs a named case (the shaper follows each plant's modes), not a shaper file")
+        raise ValueError("redesign needs a named case (the shaper follows each plant's modes), not tuned or a shaper file")
     if chunk < 1:
         raise ValueError(f"chunk = {chunk} is invalid: expected a positive integer")
     exp = experiment(cfg, case)

@@ -7,8 +7,8 @@ import time
 from pathlib import Path
 
 from .. import _paper, _report
-from .._cases import CASES
-from .._config import resolve_config
+from .._cases import CASES, TUNED
+from .._config import resolve_config, shaper_from_config
 from .._experiment import design_from_config, experiment, simulate_jit
 from .._metrics import summary, table4_names
 from ._io import Command, add_common_arguments, save_json
@@ -54,6 +54,8 @@ def run(args) -> int:
     res = _report.design_report(cfg, d)
     _print_design(cfg, res, d)
     cases = [c for c, k in CASES.items() if k <= len(res["shapers"])]
+    if shaper_from_config(cfg) is not None:
+        cases.append(TUNED)             # the config's own shaper, from jflex tune --write-config
     plots = not args.no_plots
     t0 = time.perf_counter()
     full, trajs, status = _run_cases(cfg, d, cases, PLOT_EVERY if plots else 0)
@@ -67,10 +69,10 @@ def run(args) -> int:
           + ", ".join(f"{c} {full[c]['t_s']:.3f} s{'' if full[c]['settled'] else ' (not settled)'}" for c in cases))
     res["table4"] = full
     res["paper_table4"] = {c: dict(zip(_paper.TABLE4_KEYS, v)) for c, v in _paper.TABLE4.items()}
-    if plots and len(trajs) == len(cases) == 4:
+    if plots and all(c in trajs for c in CASES):
         from ..plots import paper_figures
 
-        paths = paper_figures(trajs, Path(args.out))
+        paths = paper_figures({c: trajs[c] for c in CASES}, Path(args.out))
         res["figures"] = [str(p) for p in paths]
         print(f"  figures: {', '.join(str(p) for p in paths)}")
     if args.json:

@@ -27,7 +27,8 @@ def add_arguments(p) -> None:
     g.add_argument("--grid", type=int, metavar="N", help="full grid of N points per --vary")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
     p.add_argument("--case", default="two_mode", metavar="CASE",
-                   help=f"{', '.join(CASES)}, or a shaper file from jflex shaper (default two_mode)")
+                   help=f"{', '.join(CASES)}, tuned (the config's [shaper], from jflex tune), or a shaper "
+                        "file from jflex shaper (default two_mode)")
     p.add_argument("--redesign", action="store_true",
                    help="redesign K, observer and shapers for every sampled plant")
     p.add_argument("--chunk", type=int, default=1024, metavar="M", help="samples per chunk (default 1024)")

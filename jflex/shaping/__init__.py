@@ -16,6 +16,7 @@ from ._gradient import widest_band as widest_band
 from ._named import NAMED as NAMED
 from ._named import named_shaper as named_shaper
 from ._shaper import Shaper as Shaper
+from ._shaper import checked_shaper as checked_shaper
 from ._shaper import convolve as convolve
 from ._shaper import pad_shaper as pad_shaper
 from ._shaper import residual_vibration as residual_vibration

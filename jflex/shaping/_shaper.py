@@ -33,6 +33,19 @@ def validate_mode(omega_n, zeta) -> None:
         raise ValueError(f"zeta = {z.tolist()} is invalid: a damping ratio in [0, 1) is accepted")
 
 
+def checked_shaper(amplitudes, times, where: str) -> Shaper:
+    """A `Shaper` from lists of amplitudes and times (s), refused unless they are equal-length,
+    finite, amplitudes ≥ 0 summing to 1 and times ≥ 0 (``where`` names the source)."""
+    A, t = np.asarray(amplitudes, dtype=float), np.asarray(times, dtype=float)
+    if (A.ndim != 1 or A.shape != t.shape or A.size == 0 or not np.all(np.isfinite(A)) or not np.all(np.isfinite(t))
+            or np.any(t < 0) or np.any(A < 0)):
+        raise ValueError(f"{where}: amplitudes and times must be equal-length lists of finite numbers, "
+                         f"amplitudes and times ≥ 0")
+    if abs(A.sum() - 1.0) > 1e-6:
+        raise ValueError(f"{where}: the amplitudes sum to {A.sum():.6g}, a shaper's sum to 1")
+    return Shaper(jnp.asarray(A), jnp.asarray(t))
+
+
 def pad_shaper(shaper: Shaper, size: int) -> Shaper:
     """The same shaper with zero-amplitude impulses at t = 0 appended up to ``size`` impulses
     (so that shapers of different lengths share one compilation)."""
