@@ -112,3 +112,18 @@ def test_cli_writes_json_and_a_replayable_config(tmp_path, capsys):
 ])
 def test_bad_tuning_value_is_one_line(item, expected, cli_error):
     assert expected in cli_error(["tune", "--set", item, "--steps", "1"])
+
+
+def test_warmup_rises_linearly_then_follows_the_schedule():
+    from tuning._tune import make_optimizer
+
+    spec = tuning.tuning_spec(jflex.resolve_config(sets=["tuning.warmup=10", "tuning.learning_rate=0.2"]))
+    opt = make_optimizer(spec, 110)
+    params = {"p": jax.numpy.zeros(())}
+    state = opt.init(params)
+    steps = []
+    for _ in range(12):   # Adam's first steps are ±lr for a constant gradient: the rate itself
+        upd, state = opt.update({"p": jax.numpy.ones(())}, state, params)
+        steps.append(-float(upd["p"]))
+    np.testing.assert_allclose(steps[:11], 0.2 * np.arange(11) / 10, rtol=1e-6, atol=1e-12)
+    assert 0.2 * 0.99 < steps[11] < 0.2    # the cosine decay, just begun

@@ -2,8 +2,10 @@
 
 ``params`` → Q, R (and a scale of the observer poles) → LQR gain (differentiable Riccati
 solve) → closed-loop modes (eigenvalues of ``A − BK``) → ZVD shapers on the lowest modes →
-the shaped step. The shaper follows the design, as in the paper, and its impulse times carry
-real gradients: the rollout integrates each impulse exactly where it falls between grid points.
+the shaped step. The shaper follows the design, as in the paper, unless it is tuned itself
+(``shaper_*`` parameters, `tuning._shaper`): then its impulses are parameters of their own.
+Either way its impulse times carry real gradients: the rollout integrates each impulse exactly
+where it falls between grid points.
 
 **Parametrisation.** Each tuned weight is ``exp(p)``: positive, with relative steps under Adam
 (the weights span orders of magnitude). A weight of exactly zero, as in the paper's Q, starts at
@@ -17,6 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import jflex
+
+from ._shaper import params_shaper
 
 
 def initial_params(q_diag, r, tune, zero_floor: float) -> dict:
@@ -44,8 +48,15 @@ def weights(params: dict, q_diag, r, poles):
     return q, rr, p
 
 
-def design_chain(params: dict, plant, model, q_diag, r, poles, n_modes: int, move: float):
-    """``(design, reference)`` of ``params`` — the whole chain, traceable and differentiable."""
+def design_chain(params: dict, plant, model, q_diag, r, poles, n_modes: int, move: float,
+                 max_duration: float | None = None):
+    """``(design, reference)`` of ``params`` — the whole chain, traceable and differentiable.
+    The reference's shaper is the tuned one if ``params`` hold it (``max_duration`` its bound
+    in s), else the ZVD shapers of the design's ``n_modes`` lowest modes."""
     q, rr, p = weights(params, q_diag, r, poles)
     d = jflex.design(plant, jnp.diag(q), rr, p, model)
-    return d, jflex.step_reference(jflex.mode_shaper(d, n_modes, model), move)
+    if "shaper_logits" in params and not max_duration:
+        raise ValueError("a tuned shaper needs its bound max_duration (s) > 0")
+    shaper = (params_shaper(params, max_duration) if "shaper_logits" in params
+              else jflex.mode_shaper(d, n_modes, model))
+    return d, jflex.step_reference(shaper, move)

@@ -13,6 +13,7 @@ import jflex
 
 from ._chain import design_chain, initial_params
 from ._objective import aggregate, settle_objective
+from ._shaper import initial_shaper, shaper_params
 from ._spec import TuningSpec, tuning_spec
 
 
@@ -20,7 +21,8 @@ class Problem(NamedTuple):
     """``experiment`` the nominal closed loop of the tuned case over the tuning horizon (its
     design is replaced by each iterate's), ``model`` its plant's linear model, ``q_diag``, ``r``
     and ``poles`` the config's weights and observer poles, ``plants`` the perturbed batch
-    (robust tuning) or None, ``n_modes`` the shaped modes."""
+    (robust tuning) or None, ``n_modes`` the shaped modes, ``shaper0`` the start of the tuned
+    shaper (None when the shaper follows the modes)."""
 
     cfg: dict
     spec: TuningSpec
@@ -31,6 +33,7 @@ class Problem(NamedTuple):
     poles: np.ndarray
     plants: jflex.Plant | None
     n_modes: int
+    shaper0: jflex.Shaper | None = None
 
     @property
     def plant(self) -> jflex.Plant:
@@ -72,12 +75,22 @@ def make_problem(cfg: dict, seed: int | None = None) -> Problem:
     opts = exp.options._replace(soft_rate=jnp.asarray(spec.soft_rate), soft_width=jnp.asarray(spec.soft_width))
     # the observer as a python bool: the tuning program holds one kind of feedback
     exp = exp.replace(options=opts, observer=bool(exp.observer))
-    return Problem(cfg, spec, exp, jflex.linearize_jit(d.plant), q, r, poles, plants, jflex.CASES[spec.case])
+    model = jflex.linearize_jit(d.plant)
+    n_modes = jflex.CASES[spec.case]
+    shaper0 = None
+    if "shaper" in spec.tune:
+        shaper0 = initial_shaper(spec.shaper.init, d, n_modes, spec.shaper.impulses, model)
+        shaper_params(shaper0, spec.shaper.max_duration)   # refuses a start longer than the bound
+    return Problem(cfg, spec, exp, model, q, r, poles, plants, n_modes, shaper0)
 
 
 def start_params(problem: Problem) -> dict:
+    """The parameters of the start: the config's weights (and the start shaper, if tuned)."""
     s = problem.spec
-    return initial_params(problem.q_diag, problem.r, s.tune, s.zero_floor)
+    params = initial_params(problem.q_diag, problem.r, s.tune, s.zero_floor)
+    if problem.shaper0 is not None:
+        params.update(shaper_params(problem.shaper0, s.shaper.max_duration))
+    return params
 
 
 Objective = Callable[[jflex.Metrics], jnp.ndarray]
@@ -97,7 +110,7 @@ def make_loss(problem: Problem, objective: Objective | None = None, t_final: flo
 
     def loss(params):
         d, ref = design_chain(params, exp.design.plant, problem.model, problem.q_diag, problem.r,
-                              problem.poles, problem.n_modes, move)
+                              problem.poles, problem.n_modes, move, spec.shaper.max_duration)
         tuned = exp.replace(design=d, reference=ref)
         if problem.plants is None:
             m = jflex.simulate(tuned)[0]

@@ -13,9 +13,10 @@ DEFAULTS = {
     "optimizer": "adam",     # adam | sgd
     "learning_rate": 0.05,   # in the log of the weights
     "schedule": "cosine",    # cosine (decay to 10% over the steps) | constant
+    "warmup": 0,             # steps of a linear rise of the rate from 0 before the schedule
     "seed": 0,               # robust-batch draw (--seed overrides)
     "case": "two_mode",      # shaping of the tuned loop: unshaped, one_mode, two_mode, three_mode
-    "tune": ["Q", "R"],      # parameters: Q (its diagonal), R, observer (one log-scale of the poles)
+    "tune": ["Q", "R"],      # parameters: Q (its diagonal), R, observer (one log-scale of the poles), shaper
     "t_final": 5.0,          # s, horizon of the tuning rollouts (before/after use simulation.t_final)
     "u_max": 10.0,           # N, bound on the peak |u|
     "theta_max_deg": 10.0,   # bound on every peak |θ_i|
@@ -31,10 +32,16 @@ DEFAULTS = {
         "mass_error": 0.2,       # ± fraction, every link mass
         "worst_temperature": 0.05,  # s, soft maximum of the batch (0 = hard max)
     },
+    "shaper": {                  # the input shaper's impulses, when tune holds "shaper"
+        "impulses": 7,           # number of impulses, 2 to 32
+        "init": "modes",         # modes (ZVD/ZV on the case's lowest modes) | a jflex shaper JSON file
+        "max_duration": 0.0,     # s, bound on the shaper's duration; 0 = the tuning horizon t_final
+    },
 }
 OPTIMIZERS = ("adam", "sgd")
 SCHEDULES = ("cosine", "constant")
-PARAMETERS = ("Q", "R", "observer")
+PARAMETERS = ("Q", "R", "observer", "shaper")
+IMPULSES = (2, 32)
 ROBUST_MODES = ("none", "mean", "worst")
 
 
@@ -46,6 +53,14 @@ class RobustSpec(NamedTuple):
     worst_temperature: float
 
 
+class ShaperSpec(NamedTuple):
+    """``max_duration`` resolved: the tuning horizon where ``[tuning.shaper]`` gives 0."""
+
+    impulses: int
+    init: str
+    max_duration: float
+
+
 class TuningSpec(NamedTuple):
     """Everything `tuning.tune_lqr` needs from ``[tuning]`` (see `DEFAULTS` for meanings)."""
 
@@ -53,6 +68,7 @@ class TuningSpec(NamedTuple):
     optimizer: str
     learning_rate: float
     schedule: str
+    warmup: int
     seed: int
     case: str
     tune: tuple[str, ...]
@@ -65,6 +81,7 @@ class TuningSpec(NamedTuple):
     soft_width: float
     zero_floor: float
     robust: RobustSpec
+    shaper: ShaperSpec
 
 
 def tuning_spec(cfg: dict) -> TuningSpec:
@@ -98,6 +115,7 @@ def tuning_spec(cfg: dict) -> TuningSpec:
         optimizer=choice(t["optimizer"], "tuning.optimizer", OPTIMIZERS),
         learning_rate=num(t, "learning_rate", " > 0", lo=0.0, lo_open=True),
         schedule=choice(t["schedule"], "tuning.schedule", SCHEDULES),
+        warmup=integer(t["warmup"], "tuning.warmup", 0),
         seed=integer(t["seed"], "tuning.seed", 0),
         case=choice(t["case"], "tuning.case", tuple(jflex.CASES)),
         tune=tuple(tune),
@@ -109,7 +127,24 @@ def tuning_spec(cfg: dict) -> TuningSpec:
         soft_rate=num(t, "soft_rate", " > 0 (1/s)", lo=0.0, lo_open=True),
         soft_width=num(t, "soft_width", " in (0, 0.5]", lo=0.0, hi=0.5, lo_open=True),
         zero_floor=num(t, "zero_floor", " in (0, 1]", lo=0.0, hi=1.0, lo_open=True),
-        robust=robust)
+        robust=robust,
+        shaper=_shaper_spec(t, tuple(tune)))
+
+
+def _shaper_spec(t: dict, tune: tuple[str, ...]) -> ShaperSpec:
+    s, w = t["shaper"], "tuning.shaper"
+    impulses = integer(s["impulses"], f"{w}.impulses", IMPULSES[0])
+    if impulses > IMPULSES[1]:
+        raise ValueError(f"{w}.impulses = {impulses} is invalid: expected an integer in {IMPULSES[0]}…{IMPULSES[1]}")
+    init = s["init"]
+    if not isinstance(init, str) or not (init == "modes" or init.endswith(".json")):
+        raise ValueError(f"{w}.init = {init!r} is invalid: \"modes\" or the path of a jflex shaper .json file "
+                         f"is accepted")
+    if "shaper" in tune and t["case"] == "unshaped":
+        raise ValueError("tuning.case = 'unshaped' is full-state feedback, but a tuned shaper runs with the "
+                         "observer, as every shaped case: choose one_mode, two_mode or three_mode")
+    bound = number(s["max_duration"], f"{w}.max_duration", "a number ≥ 0 (s; 0 = the tuning horizon)", lo=0.0)
+    return ShaperSpec(impulses, init, bound or float(t["t_final"]))
 
 
 SECTION = Section("tuning", DEFAULTS, tuning_spec)

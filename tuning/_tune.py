@@ -16,6 +16,7 @@ import jflex
 from . import _checkpoint
 from ._chain import weights
 from ._problem import Objective, Problem, make_loss, make_problem, start_params
+from ._shaper import merged, params_shaper
 from ._spec import TuningSpec
 
 HISTORY = ("objective", "t_s", "t_s_soft", "u_max")
@@ -40,7 +41,9 @@ class TuneResult(NamedTuple):
     tuned case; ``best_step`` the step whose parameters were kept (−1: none feasible, the
     start); ``robust_before`` / ``robust_after`` the worst case and mean over the robust
     batch (``None`` without one). ``traces`` counts compilations of the step (1 = none per step).
-    ``design`` is the tuned config's `jflex.Design` (None when the result was not evaluated).
+    ``design`` is the tuned config's `jflex.Design` (None when the result was not evaluated);
+    ``shaper`` the tuned loop's shaper (``amplitudes``, ``times`` sorted, ``duration``): the
+    tuned one, or the modes' shaper of the tuned design.
     """
 
     config: dict
@@ -55,12 +58,17 @@ class TuneResult(NamedTuple):
     traces: int
     wall_s: float
     design: jflex.Design | None = None
+    shaper: dict | None = None
 
 
 def make_optimizer(spec: TuningSpec, steps: int) -> optax.GradientTransformation:
-    """The ``[tuning]`` optimiser; a cosine schedule decays the rate to 10% over ``steps``."""
-    lr = (optax.cosine_decay_schedule(spec.learning_rate, max(steps, 1), alpha=0.1)
-          if spec.schedule == "cosine" else spec.learning_rate)
+    """The ``[tuning]`` optimiser; a cosine schedule decays the rate to 10% over the steps
+    after ``warmup`` steps of a linear rise from 0."""
+    w = min(spec.warmup, steps)
+    lr = (optax.cosine_decay_schedule(spec.learning_rate, max(steps - w, 1), alpha=0.1)
+          if spec.schedule == "cosine" else optax.constant_schedule(spec.learning_rate))
+    if w:
+        lr = optax.join_schedules([optax.linear_schedule(0.0, spec.learning_rate, w), lr], [w])
     return {"adam": optax.adam, "sgd": optax.sgd}[spec.optimizer](lr)
 
 
@@ -78,7 +86,23 @@ def tuned_config(problem: Problem, params: dict) -> dict:
     cfg["lqr"]["R"] = float(r)
     if "log_observer" in params:
         cfg["observer"]["poles"] = [_pole_text(complex(p)) for p in np.asarray(poles)]
+    if "shaper_logits" in params:
+        sh = params_shaper(params, problem.spec.shaper.max_duration)
+        cfg["shaper"] = {"amplitudes": [float(v) for v in np.asarray(sh.amplitudes)],
+                         "times": [float(v) for v in np.asarray(sh.times)]}
     return cfg
+
+
+def tuned_case(problem: Problem) -> str:
+    """The case that replays the tuned loop: ``tuned`` (the config's ``[shaper]``) when the
+    shaper was tuned, else the tuned case of ``[tuning]``."""
+    return "tuned" if problem.shaper0 is not None else problem.spec.case
+
+
+def shaper_record(shaper: jflex.Shaper) -> dict:
+    """``{"amplitudes", "times", "duration"}`` of a shaper, sorted by time (coincident merged)."""
+    A, t = merged(shaper)
+    return {"amplitudes": A.tolist(), "times": t.tolist(), "duration": float(t[-1])}
 
 
 def _pole_text(p: complex) -> str:
@@ -190,13 +214,14 @@ class Tuner:
         found = int(state.best_step) >= 0
         params, best_step = (state.best, int(state.best_step)) if found else (start_params(problem), -1)
         tuned = tuned_config(problem, params)
-        before = after = rb = ra = design = None
+        before = after = rb = ra = design = shaper = None
         if evaluate_result:
             before, rb = evaluate(self.cfg, spec.case, problem.plants, problem.experiment.design)
             design = jflex.design_from_config(tuned)      # the design that the written config replays
-            after, ra = evaluate(tuned, spec.case, problem.plants, design)
+            after, ra = evaluate(tuned, tuned_case(problem), problem.plants, design)
+            shaper = shaper_record(jflex.experiment(tuned, tuned_case(problem), design).reference.shaper)
         return TuneResult(tuned, jax.tree_util.tree_map(np.asarray, params), history, before, after,
-                          rb, ra, self.steps, best_step, self.traces, time.perf_counter() - t0, design)
+                          rb, ra, self.steps, best_step, self.traces, time.perf_counter() - t0, design, shaper)
 
 
 def tune_lqr(cfg: dict | None = None, *, steps: int | None = None, seed: int | None = None,

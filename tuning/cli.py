@@ -18,8 +18,8 @@ def add_arguments(p) -> None:
     p.add_argument("--seed", type=int, metavar="S", help="seed of the robust batch (default tuning.seed)")
     p.add_argument("--checkpoint", metavar="DIR", help="save the state after every step (atomically)")
     p.add_argument("--resume", action="store_true", help="continue the run saved in --checkpoint DIR")
-    p.add_argument("--write-config", metavar="FILE.toml", help="write the tuned design as a config "
-                   "(jflex reproduce --config FILE.toml replays it)")
+    p.add_argument("--write-config", metavar="FILE.toml", help="write the tuned design as a config, with "
+                   "a tuned shaper as its [shaper] (jflex reproduce --config FILE.toml replays it)")
     p.add_argument("--plot", metavar="FILE.png", help="convergence plot (default: next to --json)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -30,7 +30,7 @@ def _rows(n_links: int) -> list[str]:
 
 
 def _table(before: dict, after: dict, n_links: int) -> str:
-    lines = [f"  {'':18s}{'paper gains':>14s}{'tuned':>14s}"]
+    lines = [f"  {'':18s}{'before':>14s}{'tuned':>14s}"]
     for k in _rows(n_links):
         if k in before and k in after:
             lines.append(f"  {k:18s}{before[k]:14.4f}{after[k]:14.4f}")
@@ -44,11 +44,16 @@ def run(args) -> int:
     res = tune_lqr(cfg, steps=args.steps, seed=args.seed, checkpoint=args.checkpoint,
                    resume=args.resume, progress=not args.no_progress)
     case = cfg["tuning"]["case"]
+    shaped = "shaper" in cfg["tuning"]["tune"]
     print(f"tuned {res.steps} steps ({res.wall_s:.1f} s); kept step {res.best_step} "
           f"(best feasible: |u| ≤ {cfg['tuning']['u_max']} N, |θ| ≤ {cfg['tuning']['theta_max_deg']}°)")
-    print(f"{case}, ordinary rollouts of {cfg['simulation']['t_final']} s:")
+    print(f"{case} before, {'the tuned shaper' if shaped else case} after; ordinary rollouts of "
+          f"{cfg['simulation']['t_final']} s:")
     n_links = jflex.plant_from_config(cfg).n_links
     print(_table(res.before, res.after, n_links))
+    sh = res.shaper
+    print(f"shaper of the tuned loop: {len(sh['times'])} impulses over {sh['duration']:.4f} s"
+          + ("" if shaped else f" (the {case} case of the tuned design)"))
     if res.robust_after is not None:
         print(f"robust batch ({res.robust_after['samples']} plants), worst case:")
         print(_table(res.robust_before["worst"], res.robust_after["worst"], n_links))
@@ -56,6 +61,7 @@ def run(args) -> int:
     out = {
         "Q": res.config["lqr"]["Q"], "R": res.config["lqr"]["R"], "K": report["lqr_gain"],
         "observer_poles": res.config["observer"]["poles"], "shapers": report["shapers"],
+        "shaper": res.shaper,
         "case": case, "steps": res.steps, "best_step": res.best_step, "seed": cfg["tuning"]["seed"]
         if args.seed is None else args.seed,
         "history": res.history, "before": res.before, "after": res.after,
