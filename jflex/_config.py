@@ -280,7 +280,8 @@ def validate_config(cfg: dict) -> None:
 
 
 def to_toml(cfg: dict) -> str:
-    """Serialise a config dict (numbers, strings, lists, nested tables) as TOML."""
+    """Serialise a config dict (numbers, strings, lists, nested tables) as TOML; a None value
+    (an optional key not given) is left out."""
 
     def lit(v):
         if isinstance(v, bool):
@@ -296,7 +297,8 @@ def to_toml(cfg: dict) -> str:
     lines: list[str] = []
 
     def table(prefix, d):
-        scalars = {k: v for k, v in d.items() if not isinstance(v, dict)}
+        # None: an optional key left out (TOML has no null)
+        scalars = {k: v for k, v in d.items() if not isinstance(v, dict) and v is not None}
         if scalars or not prefix:
             if prefix:
                 lines.append(f"[{prefix}]")

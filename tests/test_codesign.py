@@ -133,7 +133,12 @@ def test_paper_shaper_as_tuned_case_equals_two_mode(tmp_path, paper):
 
 @pytest.mark.parametrize("argv,expected", [
     (["sweep", "--case", "tuned", "--vary", "plant.cart_mass=-5%:+5%", "--samples", "2"], "case 'tuned' needs"),
+    (["tune", "--set", SHAPER, "--set", "tuning.shaper.impulses=0"], "tuning.shaper.impulses"),
     (["tune", "--set", SHAPER, "--set", "tuning.shaper.impulses=1"], "tuning.shaper.impulses"),
+    (["tune", "--set", SHAPER, "--set", "tuning.shaper.impulses=7.5"], "tuning.shaper.impulses"),
+    (["tune", "--set", SHAPER, "--set", "tuning.shaper.impulses=\"7\""], "tuning.shaper.impulses"),
+    (["tune", "--set", SHAPER, "--set", "tuning.shaper.max_duration=0"], "tuning.shaper.max_duration"),
+    (["tune", "--set", SHAPER, "--set", "tuning.shaper.init=\"tests\""], "tuning.shaper.init"),
     (["tune", "--set", SHAPER, "--set", "tuning.shaper.impulses=33"], "tuning.shaper.impulses"),
     (["tune", "--set", SHAPER, "--set", "tuning.shaper.impulses=3"], "tuning.shaper.impulses = 3 is too few"),
     (["tune", "--set", SHAPER, "--set", "tuning.shaper.init=\"zvd\""], "tuning.shaper.init"),
@@ -150,3 +155,49 @@ def test_paper_shaper_as_tuned_case_equals_two_mode(tmp_path, paper):
 ])
 def test_bad_codesign_input_is_one_line(argv, expected, cli_error):
     assert expected in cli_error(argv + (["--steps", "1"] if argv[0] == "tune" else []))
+
+
+def test_the_start_from_a_jflex_shaper_file(tmp_path, paper):
+    _, _, model, d = paper
+    path = tmp_path / "zv.json"
+    assert main(["shaper", "zv", "--omega-n", "2.0", "--zeta", "0.1", "--json", str(path)]) == 0
+    a, t, _, _ = _zv(2.0, 0.1)
+    s = initial_shaper(str(path), d, 2, 4, model)     # the file's two impulses and two pads
+    A, T = np.asarray(s.amplitudes), np.asarray(s.times)
+    assert A.size == 4 and np.count_nonzero(np.isclose(A, PAD_AMPLITUDE, rtol=1e-12)) == 2
+    keep = ~np.isclose(A, PAD_AMPLITUDE, rtol=1e-12)
+    np.testing.assert_allclose(A[keep], a * (1 - 2 * PAD_AMPLITUDE), rtol=1e-12)
+    np.testing.assert_allclose(T[keep], t, rtol=1e-12)
+    assert np.all(np.diff(T) > 0) and abs(A.sum() - 1) < 1e-12
+    with pytest.raises(ValueError, match="fewer than the start shaper's 2 impulses"):
+        initial_shaper(str(path), d, 2, 1, model)
+
+
+@pytest.mark.parametrize("content", [None, b"\xff\xfe not text", b'{"amplitudes": [1.0]}', b"[1, 2]"])
+def test_unreadable_init_file_is_one_line(content, tmp_path, cli_error):
+    path = tmp_path / "start.json"
+    if content is None:
+        path.mkdir()                        # a folder by that name
+    else:
+        path.write_bytes(content)
+    line = cli_error(["tune", "--set", SHAPER, "--set", f"tuning.shaper.init=\"{path}\"", "--steps", "1"])
+    assert "tuning.shaper.init" in line and str(path) in line
+
+
+def test_resume_with_the_shaper_tuned_equals_uninterrupted(tmp_path):
+    tuner = tuning.Tuner(jflex.resolve_config(sets=SHORT + ['tuning.tune=["R", "shaper"]', "tuning.t_final=1.0",
+                                                            "tuning.shaper.max_duration=4.0"]), steps=8)
+    full = tuner.run(checkpoint=tmp_path / "a", progress=False, evaluate_result=False)
+
+    def interrupt(k, rec):
+        if k == 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        tuner.run(checkpoint=tmp_path / "b", progress=False, callback=interrupt, evaluate_result=False)
+    resumed = tuner.run(checkpoint=tmp_path / "b", resume=True, progress=False, evaluate_result=False)
+    assert resumed.history == full.history          # bit for bit, every step
+    for key in ("shaper_logits", "shaper_gaps", "log_r"):
+        np.testing.assert_array_equal(resumed.params[key], full.params[key])
+    assert resumed.config == full.config and "shaper" in full.config
+    assert tuner.traces == 1

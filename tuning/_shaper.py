@@ -88,7 +88,7 @@ def shaper_params(shaper: jflex.Shaper, max_duration: float) -> dict:
         raise ValueError("the start shaper needs positive amplitudes and strictly increasing times")
     slack = max_duration - t[-1]
     if slack <= 0:
-        raise ValueError(f"tuning.shaper.max_duration = {max_duration} s (0: the tuning horizon) is not longer "
+        raise ValueError(f"tuning.shaper.max_duration = {max_duration} s (absent: tuning.t_final) is not longer "
                          f"than the start shaper ({t[-1]:.6g} s)")
     return {"shaper_logits": jnp.asarray(np.log(A)), "shaper_gaps": jnp.asarray(np.log(np.append(gaps, slack)))}
 

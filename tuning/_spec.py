@@ -8,6 +8,8 @@ from typing import NamedTuple
 import jflex
 from jflex.schema import Section, choice, integer, number
 
+from ._shaper import merged
+
 DEFAULTS = {
     "steps": 150,            # optimiser steps (--steps overrides)
     "optimizer": "adam",     # adam | sgd
@@ -35,7 +37,7 @@ DEFAULTS = {
     "shaper": {                  # the input shaper's impulses, when tune holds "shaper"
         "impulses": 7,           # number of impulses, 2 to 32
         "init": "modes",         # modes (ZVD/ZV on the case's lowest modes) | a jflex shaper JSON file
-        "max_duration": 0.0,     # s, bound on the shaper's duration; 0 = the tuning horizon t_final
+        "max_duration": None,    # s, bound on the shaper's duration (optional; absent: the tuning horizon)
     },
 }
 OPTIMIZERS = ("adam", "sgd")
@@ -54,7 +56,7 @@ class RobustSpec(NamedTuple):
 
 
 class ShaperSpec(NamedTuple):
-    """``max_duration`` resolved: the tuning horizon where ``[tuning.shaper]`` gives 0."""
+    """``max_duration`` resolved: the tuning horizon where ``[tuning.shaper]`` gives none."""
 
     impulses: int
     init: str
@@ -143,8 +145,16 @@ def _shaper_spec(t: dict, tune: tuple[str, ...]) -> ShaperSpec:
     if "shaper" in tune and t["case"] == "unshaped":
         raise ValueError("tuning.case = 'unshaped' is full-state feedback, but a tuned shaper runs with the "
                          "observer, as every shaped case: choose one_mode, two_mode or three_mode")
-    bound = number(s["max_duration"], f"{w}.max_duration", "a number ≥ 0 (s; 0 = the tuning horizon)", lo=0.0)
-    return ShaperSpec(impulses, init, bound or float(t["t_final"]))
+    bound = (float(t["t_final"]) if s["max_duration"] is None else
+             number(s["max_duration"], f"{w}.max_duration", "a number > 0 (s)", lo=0.0, lo_open=True))
+    if "shaper" in tune and init != "modes":    # read the file now, before anything is computed
+        A, times = merged(jflex.shaper_from_file(init, f"{w}.init = '{init}'"))
+        if A.size > impulses:
+            raise ValueError(f"{w}.impulses = {impulses} is fewer than the {A.size} impulses of {w}.init = '{init}'")
+        if times[-1] >= bound:
+            raise ValueError(f"{w}.max_duration = {bound} s is not longer than {w}.init = '{init}' "
+                             f"({times[-1]:.6g} s)")
+    return ShaperSpec(impulses, init, bound)
 
 
 SECTION = Section("tuning", DEFAULTS, tuning_spec)
