@@ -52,7 +52,7 @@ def test_the_start_is_zvd_and_zv_on_the_lowest_modes_padded(paper):
     want_A = (A1[:, None] * a2[None, :]).ravel()
     want_t = (T1[:, None] + t2[None, :]).ravel()
     order = np.argsort(want_t)
-    s = initial_shaper("modes", d, 2, 7, model)
+    s = initial_shaper("modes", d, 2, 7, 5.0, model)
     A, t = np.asarray(s.amplitudes), np.asarray(s.times)
     pad = np.flatnonzero(np.isclose(A, PAD_AMPLITUDE, rtol=1e-12))
     assert pad.size == 1
@@ -63,13 +63,21 @@ def test_the_start_is_zvd_and_zv_on_the_lowest_modes_padded(paper):
     i = int(np.argmax(gaps))
     assert t[pad[0]] == pytest.approx(0.5 * (want_t[order][i] + want_t[order][i + 1]), rel=1e-12)
     # nine impulses: ZVD on both modes, no pad
-    s9 = initial_shaper("modes", d, 2, 9, model)
+    s9 = initial_shaper("modes", d, 2, 9, 5.0, model)
     want9_t = (T1[:, None] + T2[None, :]).ravel()
     o9 = np.argsort(want9_t)
     np.testing.assert_allclose(np.asarray(s9.amplitudes), (A1[:, None] * A2[None, :]).ravel()[o9], rtol=1e-10)
     np.testing.assert_allclose(np.asarray(s9.times), want9_t[o9], rtol=1e-10, atol=1e-12)
     with pytest.raises(ValueError, match="tuning.shaper.impulses = 3 is too few"):
-        initial_shaper("modes", d, 2, 3, model)
+        initial_shaper("modes", d, 2, 3, 5.0, model)
+    # a bound shorter than ZVD ⊗ ZV (3.47 s) but longer than ZV ⊗ ZV (2.00 s): ZV on both
+    s2 = initial_shaper("modes", d, 2, 9, 2.5, model)
+    want2_t = (t1[:, None] + t2[None, :]).ravel()
+    o2 = np.argsort(want2_t)
+    keep2 = ~np.isclose(np.asarray(s2.amplitudes), PAD_AMPLITUDE, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(s2.amplitudes)[keep2],
+                               (a1[:, None] * a2[None, :]).ravel()[o2] * (1 - 5 * PAD_AMPLITUDE), rtol=1e-10)
+    np.testing.assert_allclose(np.asarray(s2.times)[keep2], want2_t[o2], rtol=1e-10, atol=1e-12)
 
 
 def test_shaper_gradient_through_the_rollout_equals_finite_differences():
@@ -145,7 +153,7 @@ def test_paper_shaper_as_tuned_case_equals_two_mode(tmp_path, paper):
     (["tune", "--set", SHAPER, "--set", "tuning.shaper.init=\"missing.json\""], "missing.json"),
     (["tune", "--set", SHAPER, "--set", "tuning.shaper.max_duration=-1"], "tuning.shaper.max_duration"),
     (["tune", "--set", SHAPER, "--set", "tuning.shaper.max_duration=1.0"], "not longer than the start"),
-    (["tune", "--set", SHAPER, "--set", "tuning.t_final=3.0"], "not longer than the start"),
+    (["tune", "--set", SHAPER, "--set", "tuning.t_final=1.5"], "not longer than the start"),
     (["tune", "--set", SHAPER, "--set", "tuning.case=\"unshaped\""], "tuning.case = 'unshaped'"),
     (["reproduce", "--set", "shaper.amplitudes=[0.5, 0.6]", "--set", "shaper.times=[0, 1]"], "sum to 1.1"),
     (["reproduce", "--set", "shaper.amplitudes=[1.0]", "--set", "shaper.times=[0, 1]"], "[shaper]"),
@@ -162,7 +170,7 @@ def test_the_start_from_a_jflex_shaper_file(tmp_path, paper):
     path = tmp_path / "zv.json"
     assert main(["shaper", "zv", "--omega-n", "2.0", "--zeta", "0.1", "--json", str(path)]) == 0
     a, t, _, _ = _zv(2.0, 0.1)
-    s = initial_shaper(str(path), d, 2, 4, model)     # the file's two impulses and two pads
+    s = initial_shaper(str(path), d, 2, 4, 5.0, model)     # the file's two impulses and two pads
     A, T = np.asarray(s.amplitudes), np.asarray(s.times)
     assert A.size == 4 and np.count_nonzero(np.isclose(A, PAD_AMPLITUDE, rtol=1e-12)) == 2
     keep = ~np.isclose(A, PAD_AMPLITUDE, rtol=1e-12)
@@ -170,7 +178,7 @@ def test_the_start_from_a_jflex_shaper_file(tmp_path, paper):
     np.testing.assert_allclose(T[keep], t, rtol=1e-12)
     assert np.all(np.diff(T) > 0) and abs(A.sum() - 1) < 1e-12
     with pytest.raises(ValueError, match="fewer than the start shaper's 2 impulses"):
-        initial_shaper(str(path), d, 2, 1, model)
+        initial_shaper(str(path), d, 2, 1, 5.0, model)
 
 
 @pytest.mark.parametrize("content", [None, b"\xff\xfe not text", b'{"amplitudes": [1.0]}', b"[1, 2]"])

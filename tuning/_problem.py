@@ -79,7 +79,8 @@ def make_problem(cfg: dict, seed: int | None = None) -> Problem:
     n_modes = jflex.CASES[spec.case]
     shaper0 = None
     if "shaper" in spec.tune:
-        shaper0 = initial_shaper(spec.shaper.init, d, n_modes, spec.shaper.impulses, model)
+        sh = spec.shaper
+        shaper0 = initial_shaper(sh.init, d, n_modes, sh.impulses, sh.max_duration, model)
         shaper_params(shaper0, spec.shaper.max_duration)   # refuses a start longer than the bound
     return Problem(cfg, spec, exp, model, q, r, poles, plants, n_modes, shaper0)
 

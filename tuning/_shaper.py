@@ -6,8 +6,8 @@ softmax([log_gaps, slack])[:-1]``, so that their sum, the duration, stays below 
 (``tuning.shaper.max_duration``, by default the tuning horizon: an impulse beyond the horizon
 would be invisible to the objective, its gradient zero).
 
-The start (`initial_shaper`) is a closed-form shaper of the design's lowest modes, or a shaper
-file, padded to the number of impulses by putting impulses of `PAD_AMPLITUDE` at the midpoints
+The start (`initial_shaper`) is a closed-form shaper of the design's lowest modes (ZVD where the
+impulse count and the bound allow, ZV elsewhere), or a shaper file, padded to the number of impulses by putting impulses of `PAD_AMPLITUDE` at the midpoints
 of the longest gaps: a zero amplitude would be out of the softmax's reach (its logit is −∞).
 """
 
@@ -24,16 +24,22 @@ PAD_AMPLITUDE = 1e-3
 MERGE_TOL = 1e-9  # s: impulses of a convolution closer than this are one impulse
 
 
-def _modes_shapers(design: jflex.Design, n_modes: int, impulses: int, model) -> list[jflex.Shaper]:
-    """ZVD on as many of the lowest modes as the impulse count allows, ZV on the rest."""
+def _modes_shapers(design: jflex.Design, n_modes: int, impulses: int, max_duration: float, model):
+    """ZVD on as many of the lowest modes as the impulse count and the duration bound allow, ZV
+    on the rest."""
     wn, zeta = jflex.closed_loop_modes(design, None, model)
     if n_modes > wn.shape[0]:
         raise ValueError(f"tuning.case shapes {n_modes} modes, but the closed loop has only {wn.shape[0]}")
     if 2 ** n_modes > impulses:
         raise ValueError(f"tuning.shaper.impulses = {impulses} is too few for ZV shapers on {n_modes} modes "
                          f"(2^{n_modes} = {2 ** n_modes} impulses); raise it or shape fewer modes")
-    n_zvd = max(j for j in range(n_modes + 1) if 3 ** j * 2 ** (n_modes - j) <= impulses)
-    return [(jflex.zvd if i < n_zvd else jflex.zv)(wn[i], zeta[i]) for i in range(n_modes)]
+
+    def shapers(n_zvd):
+        return [(jflex.zvd if i < n_zvd else jflex.zv)(wn[i], zeta[i]) for i in range(n_modes)]
+
+    fits = [j for j in range(n_modes + 1) if 3 ** j * 2 ** (n_modes - j) <= impulses
+            and float(jflex.convolve(*shapers(j)).duration) < max_duration]
+    return shapers(max(fits) if fits else 0)
 
 
 def merged(shaper: jflex.Shaper) -> tuple[np.ndarray, np.ndarray]:
@@ -69,11 +75,12 @@ def pad_to(A: np.ndarray, t: np.ndarray, impulses: int) -> jflex.Shaper:
     return jflex.Shaper(jnp.asarray(A), jnp.asarray(t))
 
 
-def initial_shaper(init: str, design: jflex.Design, n_modes: int, impulses: int, model=None) -> jflex.Shaper:
+def initial_shaper(init: str, design: jflex.Design, n_modes: int, impulses: int, max_duration: float,
+                   model=None) -> jflex.Shaper:
     """The start of the tuned shaper: ``init = "modes"`` (ZVD/ZV on the ``n_modes`` lowest
     closed-loop modes of ``design``, convolved) or a shaper file's path, padded to ``impulses``."""
     if init == "modes":
-        shaper = jflex.convolve(*_modes_shapers(design, n_modes, impulses, model))
+        shaper = jflex.convolve(*_modes_shapers(design, n_modes, impulses, max_duration, model))
     else:
         shaper = jflex.shaper_from_file(init, f"tuning.shaper.init = '{init}'")
     return pad_to(*merged(shaper), impulses)
