@@ -2,11 +2,11 @@
 
 For each design (paper, Q/R-tuned, co-designed, co-designed robust): the nominal settling time
 and peak |u| of a 10 s move, and the worst settling time over a Monte Carlo sweep of 1024
-plants (±20 % on both joint stiffnesses and both link masses, seed 1: not the tuning batch's
+plants (±20 % on both joint stiffnesses and both link masses, seed 7: not the tuning batch's
 draw, which is jax.random with tuning.seed 0), each run through ``jflex sweep``; beside them
 the time-optimal limit (`time_optimal.py`). The figure sets the residual vibration V(ω) of the
 robust co-designed shaper beside ZVD ⊗ ZVD and the direct robust shaper, on each of the two
-lowest closed-loop modes, with the modes of the 16 tuning plants marked (``--figure-only``
+lowest closed-loop modes, with the modes of the tuning plants marked (``--figure-only``
 redraws it from the committed configs).
 
     python benchmarks/codesign.py [--json benchmarks/results-codesign.json]
@@ -41,7 +41,7 @@ DESIGNS = [  # label, config, case
 ]
 VARY = ["plant.joint_stiffness[0]=-20%:+20%", "plant.joint_stiffness[1]=-20%:+20%",
         "plant.link_masses[0]=-20%:+20%", "plant.link_masses[1]=-20%:+20%"]
-SEED = 1
+SEED = 7
 
 
 def sweep(config: str | None, case: str, out: Path) -> dict:
@@ -98,7 +98,7 @@ def figure(path: Path) -> None:
     wn, zeta = (np.asarray(v) for v in jflex.closed_loop_modes(d, 2))
     rb = robust_cfg["tuning"]["robust"]
     plants = tuning.perturbed_plants(jflex.plant_from_config(robust_cfg), rb["samples"], rb["stiffness_error"],
-                                     rb["mass_error"], robust_cfg["tuning"]["seed"])
+                                     rb["mass_error"], robust_cfg["tuning"]["seed"], rb["vertices"])
     pts = mode_points(robust_cfg, plants)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.0))
     for j, ax in enumerate(axes):
@@ -111,7 +111,7 @@ def figure(path: Path) -> None:
         ax.set_ylim(1e-3, 100)
         ax.set_ylabel("residual vibration V (%)")
         ax.set_title(f"mode {j + 1}: nominal {wn[j] / (2 * np.pi):.3f} Hz, ζ = {zeta[j]:.3f}", fontsize=9)
-        ax.set_xlabel(f"frequency of mode {j + 1} (Hz); grey: the 16 tuning plants")
+        ax.set_xlabel(f"frequency of mode {j + 1} (Hz); grey: the {len(pts)} tuning plants")
     axes[0].legend(fontsize=7, loc="lower left")
     fig.suptitle("Residual vibration of the robust co-design's shaper beside ZVD ⊗ ZVD and the direct robust shaper")
     fig.tight_layout()

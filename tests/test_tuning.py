@@ -127,3 +127,14 @@ def test_warmup_rises_linearly_then_follows_the_schedule():
         steps.append(-float(upd["p"]))
     np.testing.assert_allclose(steps[:11], 0.2 * np.arange(11) / 10, rtol=1e-6, atol=1e-12)
     assert 0.2 * 0.99 < steps[11] < 0.2    # the cosine decay, just begun
+
+
+def test_robust_batch_with_the_corners_of_the_box():
+    plant = jflex.plant_from_config(jflex.resolve_config())
+    b = tuning.perturbed_plants(plant, 5, 0.2, 0.1, seed=0, vertices=True)
+    k = np.asarray(b.joint_stiffness) / np.asarray(plant.joint_stiffness)
+    m = np.asarray(b.link_masses) / np.asarray(plant.link_masses)
+    assert k.shape == m.shape == (5 + 16, 2)
+    assert np.all(np.abs(k[:5] - 1) <= 0.2) and np.all(np.abs(m[:5] - 1) <= 0.1)
+    corners = {tuple(np.round(np.concatenate([k[i], m[i]]), 12)) for i in range(5, 21)}
+    assert corners == {(a, b, c, d) for a in (0.8, 1.2) for b in (0.8, 1.2) for c in (0.9, 1.1) for d in (0.9, 1.1)}

@@ -48,13 +48,19 @@ def diagonal_weights(d: jflex.Design) -> tuple[np.ndarray, float]:
     return np.diag(Q).copy(), float(np.asarray(d.R)[0, 0])
 
 
-def perturbed_plants(plant: jflex.Plant, samples: int, stiffness_error: float, mass_error: float, seed: int):
+def perturbed_plants(plant: jflex.Plant, samples: int, stiffness_error: float, mass_error: float, seed: int,
+                     vertices: bool = False):
     """``samples`` plants with every joint stiffness and link mass scaled by an independent
-    uniform factor in ``[1 − e, 1 + e]`` (seeded; a batched `Plant`)."""
+    uniform factor in ``[1 − e, 1 + e]`` (seeded; a batched `Plant`), followed with
+    ``vertices`` by the 2^(2n) plants at the corners of that box."""
     ks, km = jax.random.split(jax.random.PRNGKey(seed))
     n = plant.n_links
     fk = jax.random.uniform(ks, (samples, n), minval=1 - stiffness_error, maxval=1 + stiffness_error)
     fm = jax.random.uniform(km, (samples, n), minval=1 - mass_error, maxval=1 + mass_error)
+    if vertices:
+        signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * (2 * n), indexing="ij")).reshape(2 * n, -1).T
+        fk = jnp.concatenate([fk, 1 + stiffness_error * signs[:, :n]])
+        fm = jnp.concatenate([fm, 1 + mass_error * signs[:, n:]])
     return jax.vmap(lambda a, b: plant._replace(joint_stiffness=plant.joint_stiffness * a,
                                                 link_masses=plant.link_masses * b))(fk, fm)
 
@@ -70,7 +76,7 @@ def make_problem(cfg: dict, seed: int | None = None) -> Problem:
     q, r = diagonal_weights(d)
     poles = jflex.observer_poles(cfg, 2 * d.plant.n_dof - 1)
     rb = spec.robust
-    plants = (perturbed_plants(exp.plant, rb.samples, rb.stiffness_error, rb.mass_error, spec.seed)
+    plants = (perturbed_plants(exp.plant, rb.samples, rb.stiffness_error, rb.mass_error, spec.seed, rb.vertices)
               if rb.mode != "none" else None)
     opts = exp.options._replace(soft_rate=jnp.asarray(spec.soft_rate), soft_width=jnp.asarray(spec.soft_width))
     # the observer as a python bool: the tuning program holds one kind of feedback

@@ -3,12 +3,13 @@
 **Amplitudes** ``A = softmax(logits)``: non-negative and summing to 1 whatever the logits.
 **Times** ``t_0 = 0`` and ``t_{i+1} = t_i + g_i``: increasing from 0, with gaps ``g = D ·
 softmax([log_gaps, slack])[:-1]``, so that their sum, the duration, stays below the bound D
-(``tuning.shaper.max_duration``, by default the tuning horizon: an impulse beyond the horizon
+(``tuning.shaper.max_duration``; absent, the tuning horizon: an impulse beyond the horizon
 would be invisible to the objective, its gradient zero).
 
 The start (`initial_shaper`) is a closed-form shaper of the design's lowest modes (ZVD where the
-impulse count and the bound allow, ZV elsewhere), or a shaper file, padded to the number of impulses by putting impulses of `PAD_AMPLITUDE` at the midpoints
-of the longest gaps: a zero amplitude would be out of the softmax's reach (its logit is −∞).
+impulse count and the bound allow, ZV elsewhere) or a shaper file, padded to the number of
+impulses with impulses of `PAD_AMPLITUDE` at the midpoints of the longest gaps: a zero
+amplitude would be out of the softmax's reach (its logit is −∞).
 """
 
 from __future__ import annotations

@@ -33,6 +33,7 @@ DEFAULTS = {
         "stiffness_error": 0.2,  # ± fraction, every joint stiffness drawn independently
         "mass_error": 0.2,       # ± fraction, every link mass
         "worst_temperature": 0.05,  # s, soft maximum of the batch (0 = hard max)
+        "vertices": False,       # add the 2^(2·links) corners of the error box to the batch
     },
     "shaper": {                  # the input shaper's impulses, when tune holds "shaper"
         "impulses": 7,           # number of impulses, 2 to 32
@@ -53,6 +54,7 @@ class RobustSpec(NamedTuple):
     stiffness_error: float
     mass_error: float
     worst_temperature: float
+    vertices: bool
 
 
 class ShaperSpec(NamedTuple):
@@ -111,7 +113,8 @@ def tuning_spec(cfg: dict) -> TuningSpec:
         mode=choice(r["mode"], f"{wr}.mode", ROBUST_MODES),
         samples=integer(r["samples"], f"{wr}.samples", 1),
         stiffness_error=float(r["stiffness_error"]), mass_error=float(r["mass_error"]),
-        worst_temperature=num(r, "worst_temperature", " ≥ 0 (s)", wr, lo=0.0))
+        worst_temperature=num(r, "worst_temperature", " ≥ 0 (s)", wr, lo=0.0),
+        vertices=_vertices(r["vertices"], cfg))
     return TuningSpec(
         steps=integer(t["steps"], "tuning.steps", 0),
         optimizer=choice(t["optimizer"], "tuning.optimizer", OPTIMIZERS),
@@ -131,6 +134,19 @@ def tuning_spec(cfg: dict) -> TuningSpec:
         zero_floor=num(t, "zero_floor", " in (0, 1]", lo=0.0, hi=1.0, lo_open=True),
         robust=robust,
         shaper=_shaper_spec(t, tuple(tune)))
+
+
+VERTICES_MAX_LINKS = 4   # 2^8 = 256 corner plants
+
+
+def _vertices(value, cfg: dict) -> bool:
+    if not isinstance(value, bool):
+        raise ValueError(f"tuning.robust.vertices = {value!r} is invalid: true or false is accepted")
+    n = jflex.plant_from_config(cfg).n_links
+    if value and n > VERTICES_MAX_LINKS:
+        raise ValueError(f"tuning.robust.vertices: a {n}-link plant has 2^{2 * n} corners; at most "
+                         f"{VERTICES_MAX_LINKS} links are accepted")
+    return value
 
 
 def _shaper_spec(t: dict, tune: tuple[str, ...]) -> ShaperSpec:
