@@ -127,9 +127,15 @@ def test_bad_sweep_input_is_one_line(vary, expected, cli_error):
 
 
 def test_cli_json_keys_and_grid(tmp_path, capsys):
-    out = tmp_path / "s.json"
+    out, npz = tmp_path / "s.json", tmp_path / "per-sample.dat"
+    npz.write_bytes(b"an earlier file, replaced whole")
     assert main(["sweep", "--set", "simulation.t_final=1.6", "--vary", VARY[0], "--grid", "3",
-                 "--case", "one_mode", "--json", str(out), "--no-progress", "--chunk", "3"]) == 0
+                 "--case", "one_mode", "--json", str(out), "--no-progress", "--chunk", "3", "--npz", str(npz)]) == 0
+    # the .npz is written atomically under exactly the name given, and that name is printed
+    assert f"wrote {npz}" in capsys.readouterr().out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["per-sample.dat", "s.json"]
+    with np.load(npz) as z:
+        assert z["params"].shape == (3, 1) and z["u_max"].shape == (3,)
     res = json.loads(out.read_text())
     for key in ("samples", "params", "metrics", "summary", "wall_s", "compile_s", "run_s"):
         assert key in res

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _sweep
+from .._atomic import atomic_file
 from .._cases import CASES
 from .._config import plant_from_config, resolve_config
 from .._metrics import FLAGS, metric_names
@@ -87,8 +88,8 @@ def run(args) -> int:
           f"({values.shape[0] * cfg['simulation']['t_final'] / run_s:.0f} simulated s per wall s)")
     npz = args.npz or (str(Path(args.json).with_suffix(".npz")) if args.json and values.shape[0] >= NPZ_FROM else None)
     if npz:
-        Path(npz).parent.mkdir(parents=True, exist_ok=True)
-        np.savez(npz, params=values, param_keys=np.asarray([v.key for v in varies]), **metrics)
+        with atomic_file(npz) as fh:    # to a handle: the exact name given, no ".npz" appended
+            np.savez(fh, params=values, param_keys=np.asarray([v.key for v in varies]), **metrics)
         print(f"  wrote {npz}")
     if args.json:
         save_json(args.json, _json(args, cfg, varies, values, metrics, summary, timing, npz))
