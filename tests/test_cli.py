@@ -100,3 +100,17 @@ def test_tuning_plugs_its_section_and_command_into_jflex():
     assert jflex.resolve_config(sets=["tuning.steps=3"])["tuning"]["steps"] == 3
     assert "tune" in {c.name for c in jflex.cli._main.commands()}
 
+
+
+def test_a_closed_pipe_ends_quietly():
+    """``jflex shaper … | true``: the reader is gone before the first write; no traceback, no
+    'Exception ignored' at exit, the SIGPIPE status 141."""
+    import subprocess
+    import sys
+
+    cmd = f'"{sys.executable}" -c "import sys; from jflex.cli import entry; sys.exit(entry())" shaper zv --omega-n 2'
+    r = subprocess.run(["bash", "-c", f"set -o pipefail; {cmd} | true; echo $?"], capture_output=True, text=True,
+                       timeout=120)
+    assert r.stderr == "" and r.stdout.strip() == "141"
+    r = subprocess.run(["bash", "-c", f"{cmd} > /dev/null; echo $?"], capture_output=True, text=True, timeout=120)
+    assert r.stdout.strip() == "0" and r.stderr == ""      # an open output: the ordinary status

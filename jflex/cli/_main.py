@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from importlib.metadata import entry_points
 
@@ -38,11 +39,23 @@ def main(argv=None) -> int:
         return 2
 
 
+# the exit status of a writer whose reader went away, as a shell reports a SIGPIPE (128 + 13)
+CLOSED_PIPE = 141
+
+
 def entry() -> int:
     """The ``jflex`` console script: `main` on ``sys.argv``, with one single-threaded CPU device
-    per core for ``jflex sweep`` (`jflex._devices`; a set ``XLA_FLAGS`` wins)."""
+    per core for ``jflex sweep`` (`jflex._devices`; a set ``XLA_FLAGS`` wins). A closed pipe
+    (``jflex shaper … | head``) ends the output quietly."""
     if "sweep" in sys.argv[1:2]:
         from .._devices import use_host_devices
 
         use_host_devices()
-    return main()
+    try:
+        status = main()
+        sys.stdout.flush()
+        return status
+    except BrokenPipeError:
+        # what is still buffered for the closed pipe goes nowhere, not into a traceback at exit
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return CLOSED_PIPE
