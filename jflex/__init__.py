@@ -13,6 +13,7 @@ from ._atomic import write_json as write_json
 from ._atomic import write_text_atomic as write_text_atomic
 from ._cases import CASES as CASES
 from ._cases import PAD_IMPULSES as PAD_IMPULSES
+from ._cases import TUNED as TUNED
 from ._cases import Case as Case
 from ._cases import case_inputs as case_inputs
 from ._cases import padded as padded

@@ -28,3 +28,22 @@ def paper():
     d = jflex.design_from_config(cfg)
     plant, model = d.plant, jflex.linearize_jit(d.plant)
     return cfg, plant, model, d
+
+
+@pytest.fixture
+def interrupted_and_resumed(tmp_path):
+    """``run(tuner, at) -> (full, resumed)``: the tuner run whole, and run again with Ctrl-C
+    after step ``at`` and then resumed, each in a checkpoint folder of its own."""
+
+    def run(tuner, at: int):
+        full = tuner.run(checkpoint=tmp_path / "whole", progress=False, evaluate_result=False)
+
+        def interrupt(k, rec):
+            if k == at:
+                raise KeyboardInterrupt
+
+        with pytest.raises(KeyboardInterrupt):
+            tuner.run(checkpoint=tmp_path / "cut", progress=False, callback=interrupt, evaluate_result=False)
+        return full, tuner.run(checkpoint=tmp_path / "cut", resume=True, progress=False, evaluate_result=False)
+
+    return run

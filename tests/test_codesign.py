@@ -192,18 +192,10 @@ def test_unreadable_init_file_is_one_line(content, tmp_path, cli_error):
     assert "tuning.shaper.init" in line and str(path) in line
 
 
-def test_resume_with_the_shaper_tuned_equals_uninterrupted(tmp_path):
+def test_resume_with_the_shaper_tuned_equals_uninterrupted(interrupted_and_resumed):
     tuner = tuning.Tuner(jflex.resolve_config(sets=SHORT + ['tuning.tune=["R", "shaper"]', "tuning.t_final=1.0",
                                                             "tuning.shaper.max_duration=4.0"]), steps=8)
-    full = tuner.run(checkpoint=tmp_path / "a", progress=False, evaluate_result=False)
-
-    def interrupt(k, rec):
-        if k == 4:
-            raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        tuner.run(checkpoint=tmp_path / "b", progress=False, callback=interrupt, evaluate_result=False)
-    resumed = tuner.run(checkpoint=tmp_path / "b", resume=True, progress=False, evaluate_result=False)
+    full, resumed = interrupted_and_resumed(tuner, at=4)
     assert resumed.history == full.history          # bit for bit, every step
     for key in ("shaper_logits", "shaper_gaps", "log_r"):
         np.testing.assert_array_equal(resumed.params[key], full.params[key])

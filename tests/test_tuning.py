@@ -55,16 +55,8 @@ def test_tuning_converges_to_the_grid_minimum(r_tuner):
     assert res.traces == 1                          # one compilation for all steps
 
 
-def test_resume_equals_uninterrupted(r_tuner, tmp_path):
-    full = r_tuner.run(checkpoint=tmp_path / "a", progress=False, evaluate_result=False)
-
-    def interrupt(k, rec):
-        if k == 6:
-            raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        r_tuner.run(checkpoint=tmp_path / "b", progress=False, callback=interrupt, evaluate_result=False)
-    resumed = r_tuner.run(checkpoint=tmp_path / "b", resume=True, progress=False, evaluate_result=False)
+def test_resume_equals_uninterrupted(r_tuner, interrupted_and_resumed):
+    full, resumed = interrupted_and_resumed(r_tuner, at=6)
     assert resumed.history == full.history          # bit for bit, every step
     assert resumed.best_step == full.best_step
     np.testing.assert_array_equal(resumed.params["log_r"], full.params["log_r"])

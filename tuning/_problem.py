@@ -87,7 +87,7 @@ def make_problem(cfg: dict, seed: int | None = None) -> Problem:
     if "shaper" in spec.tune:
         sh = spec.shaper
         shaper0 = initial_shaper(sh.init, d, n_modes, sh.impulses, sh.max_duration, model)
-        shaper_params(shaper0, spec.shaper.max_duration)   # refuses a start longer than the bound
+        shaper_params(shaper0, sh.max_duration)   # refuses a start longer than the bound
     return Problem(cfg, spec, exp, model, q, r, poles, plants, n_modes, shaper0)
 
 

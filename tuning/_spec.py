@@ -142,8 +142,10 @@ VERTICES_MAX_LINKS = 4   # 2^8 = 256 corner plants
 def _vertices(value, cfg: dict) -> bool:
     if not isinstance(value, bool):
         raise ValueError(f"tuning.robust.vertices = {value!r} is invalid: true or false is accepted")
-    n = jflex.plant_from_config(cfg).n_links
-    if value and n > VERTICES_MAX_LINKS:
+    if not value:
+        return value
+    n = jflex.plant_from_config(cfg).n_links    # built only when asked: every validation runs this
+    if n > VERTICES_MAX_LINKS:
         raise ValueError(f"tuning.robust.vertices: a {n}-link plant has 2^{2 * n} corners; at most "
                          f"{VERTICES_MAX_LINKS} links are accepted")
     return value

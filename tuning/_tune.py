@@ -96,7 +96,7 @@ def tuned_config(problem: Problem, params: dict) -> dict:
 def tuned_case(problem: Problem) -> str:
     """The case that replays the tuned loop: ``tuned`` (the config's ``[shaper]``) when the
     shaper was tuned, else the tuned case of ``[tuning]``."""
-    return "tuned" if problem.shaper0 is not None else problem.spec.case
+    return jflex.TUNED if problem.shaper0 is not None else problem.spec.case
 
 
 def shaper_record(shaper: jflex.Shaper) -> dict:
