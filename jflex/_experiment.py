@@ -12,8 +12,9 @@ import numpy as np
 
 from ._cases import Case, case_inputs, parse_case
 from ._config import lqr_Q, observer_poles, plant_from_config, weight_matrix
-from ._design import Design, check_stabilisable, design
-from ._linear import linearize_jit
+from ._design import Design, design
+from ._linear import check_stabilisable, linearize_jit
+from ._lqr import RESIDUAL_TOL, lqr, riccati_check
 from ._options import SimOptions, options_from_config
 from ._place import check_placement
 from ._plant import Plant
@@ -56,8 +57,10 @@ def design_from_config(cfg: dict) -> Design:
     model = linearize_jit(plant)
     check_stabilisable(model.A, model.B, "the plant (A, B)")
     d = _design_jit(plant, Q, R, jnp.asarray(poles), model)
-    if not np.all(np.isfinite(np.asarray(d.K))):
-        raise ValueError("the LQR design failed: the Riccati solution is not finite for this plant and Q, R")
+    res, re_max = riccati_check(model.A, model.B, Q, R, d.S)
+    if not (res <= RESIDUAL_TOL and re_max < 0):    # the jitted solver's result failed: the checked path
+        K, S, _ = lqr(model.A, model.B, Q, R)       # (Newton polish, Schur) or LqrError
+        d = d._replace(K=K[0], S=S)
     A = np.asarray(model.A)
     try:        # the observer's error poles are the eigenvalues of F = A22 − L A12
         check_placement(A[1:, 1:].T, A[0:1, 1:].T, np.asarray(d.observer.L)[None, :], poles)

@@ -126,3 +126,18 @@ linearize_jit = jax.jit(linearize)
 """`linearize` under ``jit``: the one compiled form that every eager caller uses, so that a design,
 its modes and its report see the same bits (the compiled and op-by-op forms differ in the last
 digit)."""
+
+
+def check_stabilisable(A, B, what: str = "(A, B)") -> None:
+    """PBH test on every eigenvalue with Re λ ≥ 0; raises ``ValueError`` if one is uncontrollable."""
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float).reshape(A.shape[0], -1)
+    n = A.shape[0]
+    scale = max(1.0, np.linalg.norm(A, 2))
+    for lam in np.linalg.eigvals(A):
+        if lam.real >= -1e-9 * scale:
+            M = np.hstack([lam * np.eye(n) - A, B])
+            s = np.linalg.svd(M / np.maximum(np.linalg.norm(M, axis=0), 1e-300), compute_uv=False)
+            if s[-1] < 1e-10 * s[0] * np.sqrt(n):
+                raise ValueError(f"{what} is not stabilisable: the mode at λ = {lam:.6g} cannot be "
+                                 f"moved by the cart force; change the plant (e.g. a stiffness of 0 "
+                                 f"decouples a link)")

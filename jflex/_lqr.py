@@ -9,10 +9,12 @@ matrix (``custom_vjp``) instead of unrolling the iterations.
 
 from __future__ import annotations
 
-
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
+
+from ._linear import check_stabilisable
 
 _MAX_SIGN_ITERS = 100
 
@@ -118,20 +120,136 @@ def _care_bwd(res, S_bar):
 care.defvjp(_care_fwd, _care_bwd)
 
 
+class LqrError(ValueError):
+    """An LQR problem refused (bad weights, not stabilisable) or a solution that failed its
+    checks (Riccati residual, closed-loop stability, finiteness) with every solver tried."""
+
+
+# a solution is accepted when the Riccati residual is below this, relative to the size of its
+# terms: six digits of the equation (the paper's design meets it at ~1e-15; an ill-conditioned
+# plant whose Q spans 1e-6…1e6 often cannot reach 1e-8 with any double-precision solver)
+RESIDUAL_TOL = 1e-6
+
+
+def riccati_check(A, B, Q, R, S) -> tuple[float, float]:
+    """``(relative residual, largest Re λ(A − B R⁻¹BᵀS))`` of a CARE solution, in NumPy.
+
+    The residual ‖AᵀS + SA − SGS + Q‖_F is divided by ‖AᵀS‖ + ‖SA‖ + ‖SGS‖ + ‖Q‖ (G = BR⁻¹Bᵀ);
+    NaN or inf anywhere gives an infinite residual."""
+    A, B, Q, R, S = (np.asarray(v, dtype=float) for v in (A, B, Q, R, S))
+    if not np.all(np.isfinite(S)):
+        return float("inf"), float("inf")
+    G = B @ np.linalg.solve(R, B.T)
+    terms = (A.T @ S, S @ A, -S @ G @ S, Q)
+    scale = sum(np.linalg.norm(t) for t in terms)
+    res = float(np.linalg.norm(sum(terms)) / max(scale, 1e-300))
+    return res, float(np.max(np.linalg.eigvals(A - G @ S).real))
+
+
+def _accepted(A, B, Q, R, S) -> bool:
+    res, re_max = riccati_check(A, B, Q, R, S)
+    return res <= RESIDUAL_TOL and re_max < 0
+
+
+def _schur_care(A, B, Q, R):
+    """SciPy's Schur-vector solver (Laub; balanced), for what the sign function cannot do."""
+    import scipy.linalg
+
+    try:
+        return scipy.linalg.solve_continuous_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError):
+        return np.full(A.shape, np.nan)
+
+
+def _newton_refined(A, B, Q, R, S, steps: int = 6):
+    """Newton–Kleinman steps from a stabilising ``S`` (Bartels–Stewart Lyapunov solves in SciPy),
+    stopping at the first that does not stabilise; the iterate of smallest residual (``S`` itself
+    when no step helps: in floating point an ill-conditioned problem can make them worse)."""
+    import scipy.linalg
+
+    G = B @ np.linalg.solve(R, B.T)
+    best, best_res = S, riccati_check(A, B, Q, R, S)[0]
+    for _ in range(steps):
+        Acl = A - G @ S
+        if not np.all(np.isfinite(S)) or np.max(np.linalg.eigvals(Acl).real) >= 0:
+            break
+        S = scipy.linalg.solve_continuous_lyapunov(Acl.T, -(S @ G @ S + Q))
+        S = 0.5 * (S + S.T)
+        res, re_max = riccati_check(A, B, Q, R, S)
+        if res < best_res and re_max < 0:
+            best, best_res = S, res
+    return best
+
+
+def _checked_care(A, B, Q, R):
+    """Of the sign-function solution, SciPy's Schur solution and their Newton polishes, the one
+    of smallest residual that passes the checks; `LqrError` (naming the best residual) if none."""
+    cands = []
+    for S in (np.asarray(_lqr_gain_jit(A, B, Q, R)[1]), _schur_care(A, B, Q, R)):
+        cands += [S, _newton_refined(A, B, Q, R, S)]
+    checked = [(riccati_check(A, B, Q, R, S), i) for i, S in enumerate(cands)]
+    good = [(res, i) for (res, re_max), i in checked if res <= RESIDUAL_TOL and re_max < 0]
+    if good:
+        return cands[min(good)[1]]
+    (res, re_max), _ = min(checked)
+    raise LqrError(f"lqr: no solver met the checks (best Riccati residual {res:.3g} relative, needs "
+                   f"≤ {RESIDUAL_TOL:g}; its largest closed-loop Re λ {re_max:.3g}, needs < 0): the "
+                   f"problem is too ill-conditioned (a nearly uncontrollable unstable mode, or Q, R "
+                   f"spanning too many decades)")
+
+
+def _lqr_inputs(A, B, Q, R):
+    """The four matrices as float64 NumPy arrays, shapes and values checked (`LqrError`)."""
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    B = B[:, None] if B.ndim == 1 else B
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    R = np.atleast_2d(np.asarray(R, dtype=float))
+    n = A.shape[0] if A.ndim == 2 else -1
+    m = B.shape[1] if B.ndim == 2 else -1
+    for name, M, shape in (("A", A, (n, n)), ("B", B, (n, m)), ("Q", Q, (n, n)), ("R", R, (m, m))):
+        if n < 1 or M.shape != shape:
+            raise LqrError(f"lqr: {name} has shape {M.shape}, expected {shape if n >= 1 else 'a square A'}")
+        if not np.all(np.isfinite(M)):
+            raise LqrError(f"lqr: {name} contains NaN or inf")
+    for name, M, definite in (("Q", Q, False), ("R", R, True)):
+        if not np.allclose(M, M.T, rtol=1e-10, atol=1e-300):
+            raise LqrError(f"lqr: {name} is not symmetric")
+        eig = np.linalg.eigvalsh(0.5 * (M + M.T))
+        if (eig.min() <= 0) if definite else (eig.min() < -1e-10 * max(1.0, abs(eig).max())):
+            raise LqrError(f"lqr: {name} is not positive {'definite' if definite else 'semi-definite'} "
+                           f"(smallest eigenvalue {eig.min():.3g})")
+    return A, B, Q, R
+
+
 def lqr(A, B, Q, R):
     """Continuous-time LQR, returned as python-control does: ``(K, S, E)``.
 
     ``K = R⁻¹ Bᵀ S`` minimises ``∫ xᵀQx + uᵀRu dt`` under ``u = −Kx``; ``S`` solves the CARE;
-    ``E`` are the closed-loop eigenvalues of ``A − BK`` (``E`` needs a CPU backend; use
-    `lqr_gain` inside transformed code that runs elsewhere).
+    ``E`` are the closed-loop eigenvalues of ``A − BK``.
+
+    Called on arrays (not under ``jit``/``grad``), the inputs are checked and so is the result:
+the Riccati residual (`RESIDUAL_TOL`, relative) and the stability of ``A − BK``. The
+    sign-function solution, SciPy's Schur solution and a Newton polish of each are checked and
+    the passing one of smallest residual is returned; if none passes, `LqrError` says so. Under a
+    transformation the result is `lqr_gain`'s, unchecked (check it after, with `riccati_check`).
     """
-    K, S = lqr_gain(A, B, Q, R)
-    E = jnp.linalg.eigvals(jnp.asarray(A, dtype=float) - jnp.asarray(B, dtype=float) @ K)
-    return K, S, E
+    if any(isinstance(v, jax.core.Tracer) for v in (A, B, Q, R)):
+        K, S = lqr_gain(A, B, Q, R)
+        return K, S, jnp.linalg.eigvals(jnp.asarray(A, dtype=float) - jnp.asarray(B, dtype=float) @ K)
+    A, B, Q, R = _lqr_inputs(A, B, Q, R)
+    try:
+        check_stabilisable(A, B, "lqr: (A, B)")
+    except ValueError as e:
+        raise LqrError(str(e)) from None
+    S = _checked_care(A, B, Q, R)
+    K = np.linalg.solve(R, B.T @ S)
+    return jnp.asarray(K), jnp.asarray(S), jnp.asarray(np.linalg.eigvals(A - B @ K))
 
 
 def lqr_gain(A, B, Q, R):
-    """``(K, S)`` of `lqr` without the eigenvalues: jit-, vmap- and grad-friendly on any device."""
+    """``(K, S)`` of `lqr` without the eigenvalues and without the checks: jit-, vmap- and
+    grad-friendly on any device (the design chain's solver; see `riccati_check`)."""
     A = jnp.asarray(A, dtype=float)
     B = jnp.asarray(B, dtype=float)
     B = B[:, None] if B.ndim == 1 else B
@@ -140,3 +258,6 @@ def lqr_gain(A, B, Q, R):
     S = care(A, B, Q, R)
     K = jnp.linalg.solve(R, B.T @ S)
     return K, S
+
+
+_lqr_gain_jit = jax.jit(lqr_gain)
