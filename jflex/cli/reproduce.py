@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from .. import _paper, _report
+from .._accuracy import step_error
 from .._cases import CASES, TUNED
 from .._config import resolve_config, shaper_from_config
 from .._experiment import design_from_config, experiment, simulate_jit
@@ -21,6 +22,9 @@ def add_arguments(p) -> None:
     add_common_arguments(p)
     p.add_argument("--out", default="jflex-out", metavar="DIR", help="folder for the figures (default jflex-out/)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--no-step-check", action="store_true",
+                   help="skip the accuracy probe (every case rerun at dt/2; a warning when a Table IV "
+                        "cell moves by more than 0.5 %%)")
 
 
 def _print_design(cfg: dict, res: dict, d) -> None:
@@ -68,6 +72,11 @@ def run(args) -> int:
     print("  settling time t_s (cart within 1 cm, |θ1| < 0.25°): "
           + ", ".join(f"{c} {full[c]['t_s']:.3f} s{'' if full[c]['settled'] else ' (not settled)'}" for c in cases))
     res["table4"] = full
+    if not args.no_step_check:
+        est = step_error(cfg, d, cases, full)
+        res["accuracy"] = est.as_dict()
+        if not est.ok:
+            print(f"jflex: warning: {est.message()}", file=sys.stderr)
     res["paper_table4"] = {c: dict(zip(_paper.TABLE4_KEYS, v)) for c, v in _paper.TABLE4.items()}
     if plots and all(c in trajs for c in CASES):
         from ..plots import paper_figures

@@ -1,0 +1,50 @@
+"""The step-size guard: a step far too coarse is reported with its estimated error and a step to
+use; the default step and 2.5 ms pass it."""
+
+import json
+
+import numpy as np
+
+import jflex
+from jflex._accuracy import STEP_TOL, step_error, suggested_step
+from jflex._experiment import design_from_config, experiment, simulate_jit
+from jflex.cli import main
+
+CASES = ["unshaped", "one_mode", "two_mode", "three_mode"]
+
+
+def _cells(cfg, d):
+    return {c: jflex.summary(simulate_jit(experiment(cfg, c, d))[0]) for c in CASES}
+
+
+def test_dt_005_is_warned_with_its_error_and_a_step(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["reproduce", "--no-plots", "--set", "simulation.dt=0.05", "--json", str(out)]) == 0
+    err = [line for line in capsys.readouterr().err.splitlines() if line]
+    assert len(err) == 1 and err[0].startswith("jflex: warning: simulation.dt = 0.05 s is too coarse"), err
+    acc = json.loads(out.read_text())["accuracy"]
+    assert not acc["ok"] and acc["estimated_error"] > 10 * STEP_TOL and acc["probe_dt"] == 0.025
+    assert f"try simulation.dt = {acc['suggested_dt']:g}" in err[0] and acc["suggested_dt"] <= 0.0025
+    # the warning is real: against a 1 ms run the cell named is off by more than the guard allows
+    cfg = jflex.resolve_config()
+    fine = jflex.summary(simulate_jit(experiment(cfg, acc["case"]))[0])[acc["cell"]]
+    coarse = json.loads(out.read_text())["table4"][acc["case"]][acc["cell"]]
+    assert abs(coarse - fine) / fine > 10 * STEP_TOL
+
+
+def test_the_default_step_and_2_5_ms_pass_the_guard():
+    """Over the first 3 s, to keep the test short (the cells there are within 0.7 % of the 10 s
+    ones; the step is what is tested, and the probe runs at the same horizon)."""
+    for dt in (0.001, 0.0025):
+        cfg = jflex.resolve_config(sets=[f"simulation.dt={dt}", "simulation.t_final=3.0"])
+        d = design_from_config(cfg)
+        est = step_error(cfg, d, CASES, _cells(cfg, d))
+        assert est.ok and est.suggested_dt is None and 0 < est.error < STEP_TOL, (dt, est)
+
+
+def test_the_suggested_step_divides_the_horizon():
+    assert suggested_step(0.05, 3.6, 10.0) == 0.001                # 0.05·√(0.005/3.6) = 1.9 ms
+    assert suggested_step(0.005, 0.23, 10.0) == 0.0005
+    assert suggested_step(0.01, 0.006, 10.0) == 0.005               # at most dt/2
+    h = suggested_step(0.03, 1.0, 0.9)
+    assert np.isclose(0.9 / h, round(0.9 / h)) and h <= 0.03 * np.sqrt(STEP_TOL)
