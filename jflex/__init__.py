@@ -12,6 +12,10 @@ from ._atomic import atomic_file as atomic_file
 from ._atomic import write_json as write_json
 from ._atomic import write_text_atomic as write_text_atomic
 from ._cases import CASES as CASES
+from ._checkpoint_files import folder_lock as folder_lock
+from ._checkpoint_files import load_checked as load_checked
+from ._checkpoint_files import run_identity as run_identity
+from ._checkpoint_files import save_checked as save_checked
 from ._cases import PAD_IMPULSES as PAD_IMPULSES
 from ._cases import TUNED as TUNED
 from ._cases import Case as Case

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -14,15 +16,21 @@ import numpy as np
 @contextlib.contextmanager
 def atomic_file(path):
     """``with atomic_file(path) as fh:`` write bytes to ``fh``; on success the file replaces
-    ``path`` in one rename (parent folders are created)."""
+    ``path`` in one rename (parent folders are created). The temporary file has a unique name
+    beside the target (two writers never share one) and is removed if the write fails."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        yield fh
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 def write_text_atomic(path, text: str) -> None:
@@ -31,8 +39,24 @@ def write_text_atomic(path, text: str) -> None:
 
 
 def write_json(path, obj) -> None:
-    """Write ``obj`` as JSON atomically (NumPy arrays and scalars as lists and numbers)."""
-    write_text_atomic(path, json.dumps(obj, indent=2, default=_plain))
+    """Write ``obj`` as strict JSON atomically: NumPy arrays and scalars as lists and numbers,
+    NaN and ±inf as ``null`` (strict parsers reject the ``NaN`` literal)."""
+    write_text_atomic(path, json.dumps(_finite(obj), indent=2, default=_plain, allow_nan=False))
+
+
+def _finite(o):
+    """``o`` with every float that is not finite replaced by None (arrays become lists)."""
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_finite(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _finite(o.tolist())
+    if isinstance(o, (float, np.floating)):
+        return float(o) if math.isfinite(o) else None
+    if isinstance(o, (np.integer, np.bool_)):
+        return o.item()
+    return o
 
 
 def _plain(o):

@@ -121,9 +121,15 @@ def _nest(keys: list[str], value) -> dict:
 
 def load_toml(path) -> dict:
     try:
-        return tomllib.loads(Path(path).read_text())
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ValueError(f"config file '{path}' does not exist") from None
+    except IsADirectoryError:
+        raise ValueError(f"config file '{path}' is a folder, not a file") from None
+    except UnicodeDecodeError as e:
+        raise ValueError(f"config file '{path}' is not UTF-8 text (byte {e.start}): TOML is UTF-8") from None
+    except OSError as e:
+        raise ValueError(f"config file '{path}' cannot be read: {e.strerror or e}") from None
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"config file '{path}' is not valid TOML: {e}") from None
 

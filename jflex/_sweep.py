@@ -10,6 +10,7 @@ completed chunks without losing or repeating a sample.
 from __future__ import annotations
 
 import functools
+import hashlib
 import re
 import time
 from pathlib import Path
@@ -20,8 +21,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._atomic import atomic_file
 from ._cases import Case, padded, parse_case
+from ._checkpoint_files import folder_lock, load_checked, run_identity, save_checked
 from ._config import observer_poles
 from ._design import design, mode_shaper
 from ._experiment import Experiment, experiment, simulate, simulate_jit
@@ -193,7 +194,9 @@ def setup(cfg: dict, varies: list[Vary], case: str | Case, *, redesign: bool = F
         spec = jax.ShapeDtypeStruct((chunk, len(varies)), jnp.float64, sharding=batch)
         return functools.partial(run_chunk, fn=run_values.lower(spec).compile())
 
-    key = fingerprint(cfg, [tuple(v) for v in varies], case.name, redesign, chunk)
+    sh = exp.reference.shaper      # the shaper's values, not a file's name: an edited file is another sweep
+    key = fingerprint(cfg, [tuple(v) for v in varies], case.name, np.asarray(sh.amplitudes).tolist(),
+                      np.asarray(sh.times).tolist(), redesign, chunk, run_identity())
     return SweepSetup(exp, varies, case, run_chunk, chunk, key, compile_chunk)
 
 
@@ -202,19 +205,21 @@ def _chunk_path(directory, i: int) -> Path:
 
 
 def _save_chunk(directory, i: int, values: np.ndarray, metrics: dict, key: str) -> None:
-    with atomic_file(_chunk_path(directory, i)) as fh:
-        np.savez(fh, fingerprint=np.asarray(key), values=values, **metrics)
+    save_checked(_chunk_path(directory, i), fingerprint=np.asarray(key), values=values, **metrics)
 
 
-def _load_chunk(directory, i: int, values: np.ndarray, key: str) -> dict | None:
+def _load_chunk(directory, i: int, values: np.ndarray, key: str, names) -> dict | None:
     path = _chunk_path(directory, i)
     if not path.exists():
         return None
-    with np.load(path) as z:
-        if str(z["fingerprint"]) != key or not np.array_equal(z["values"], values):
-            raise ValueError(f"the chunks in '{directory}' belong to a different sweep "
-                             f"(other config, ranges, seed or chunk size); use another checkpoint folder")
-        return {k: z[k] for k in z.files if k not in ("fingerprint", "values")}
+    z = load_checked(path, "sweep chunk")
+    if "fingerprint" not in z or str(z["fingerprint"]) != key:
+        raise ValueError(f"sweep chunk '{path}' belongs to a different sweep (other config, input file, "
+                         f"ranges, samples, seed, chunk size, jflex version or device count); use another folder")
+    if "values" not in z or not np.array_equal(z["values"], values) or any(
+            k not in z or z[k].shape != (values.shape[0],) for k in names):
+        raise ValueError(f"sweep chunk '{path}' does not hold this chunk's samples; delete it or use another folder")
+    return {k: z[k] for k in names}
 
 
 def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = False,
@@ -224,42 +229,57 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
     time, so ``run_s`` is the sweep after compilation (``wall_s`` = both).
 
     The last chunk is padded (repeating its last sample) to the fixed size and trimmed after.
-    With ``checkpoint``, each finished chunk is saved; with ``resume``, saved chunks are loaded
+    With ``checkpoint``, each finished chunk is saved (checksummed, under the folder's lock: a
+    second sweep on the folder is refused); with ``resume``, saved chunks are verified and loaded
     instead of computed. ``on_chunk(i)`` is called after chunk ``i`` is computed (not loaded).
+    Ctrl-C raises ``KeyboardInterrupt`` saying which chunk it stopped in.
     """
     if resume and checkpoint is None:
         raise ValueError("resume needs a checkpoint folder (the folder of the interrupted sweep)")
-    if checkpoint is not None:
-        Path(checkpoint).mkdir(parents=True, exist_ok=True)
+    if checkpoint is None:
+        return _run_chunks(s, values, None, False, progress, on_chunk, s.fingerprint)
+    values = np.ascontiguousarray(values, dtype=float)
+    key = fingerprint(s.fingerprint, values.shape, hashlib.sha256(values.tobytes()).hexdigest())   # + the sample plan
+    with folder_lock(checkpoint, "sweep"):
         if not resume and any(Path(checkpoint).glob("chunk_*.npz")):
             raise ValueError(f"'{checkpoint}' already holds chunks of a sweep: resume it, or choose an empty folder")
+        return _run_chunks(s, values, checkpoint, resume, progress, on_chunk, key)
+
+
+def _run_chunks(s: SweepSetup, values, checkpoint, resume, progress, on_chunk, key: str):
     S = values.shape[0]
     n_chunks = -(-S // s.chunk)
+    names = metric_names(s.experiment.plant.n_links)
     parts: list[dict] = []
     t0 = time.perf_counter()
     compiled, compile_s = None, 0.0      # compiled at the first chunk that is not on disk
     bar = progress_bar(S, "sweep", "sample", progress)
-    for i in range(n_chunks):
-        v = values[i * s.chunk:(i + 1) * s.chunk]
-        size = v.shape[0]
-        full = np.concatenate([v, np.repeat(v[-1:], s.chunk - size, axis=0)]) if size < s.chunk else v
-        got = _load_chunk(checkpoint, i, full, s.fingerprint) if (checkpoint is not None and resume) else None
-        if got is None:
-            if compiled is None:
-                tc = time.perf_counter()
-                compiled = s.compile()
-                compile_s = time.perf_counter() - tc
-            got = {k: np.asarray(a) for k, a in compiled(full).items()}
-            if checkpoint is not None:
-                _save_chunk(checkpoint, i, full, got, s.fingerprint)
-            if on_chunk is not None:
-                on_chunk(i)
-        parts.append({k: a[:size] for k, a in got.items()})
+    try:
+        for i in range(n_chunks):
+            v = values[i * s.chunk:(i + 1) * s.chunk]
+            size = v.shape[0]
+            full = np.concatenate([v, np.repeat(v[-1:], s.chunk - size, axis=0)]) if size < s.chunk else v
+            got = _load_chunk(checkpoint, i, full, key, names) if resume else None
+            if got is None:
+                if compiled is None:
+                    tc = time.perf_counter()
+                    compiled = s.compile()
+                    compile_s = time.perf_counter() - tc
+                got = {k: np.asarray(a) for k, a in compiled(full).items()}
+                if checkpoint is not None:
+                    _save_chunk(checkpoint, i, full, got, key)
+                if on_chunk is not None:
+                    on_chunk(i)
+            parts.append({k: a[:size] for k, a in got.items()})
+            if bar is not None:
+                bar.update(size)
+    except KeyboardInterrupt:
+        kept = (f"chunks 1–{i} are saved in '{checkpoint}'; --resume continues" if checkpoint and i
+                else "nothing saved" + ("" if checkpoint else " (--checkpoint DIR makes a sweep resumable)"))
+        raise KeyboardInterrupt(f"at chunk {i + 1} of {n_chunks}: {kept}") from None
+    finally:
         if bar is not None:
-            bar.update(size)
-    if bar is not None:
-        bar.close()
-    names = metric_names(s.experiment.plant.n_links)
+            bar.close()
     metrics = {k: np.concatenate([p[k] for p in parts]) for k in names}
     wall = time.perf_counter() - t0
     return metrics, {"wall_s": wall, "compile_s": compile_s, "run_s": wall - compile_s}

@@ -1,5 +1,5 @@
-"""Atomic checkpoints of an optimisation: the step, the parameters, the optimiser state and the
-history, in one ``.npz`` written to a temporary file and renamed into place."""
+"""Checkpoints of an optimisation: the step, the parameters, the optimiser state and the
+history, in one checksummed ``.npz`` written atomically (`jflex.save_checked`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from jflex import atomic_file
+from jflex import load_checked, save_checked
 
 FILE = "state.npz"
 
@@ -23,26 +23,39 @@ def save(directory, step: int, state, history: dict, fingerprint: str) -> Path:
     arrays.update({f"history_{k}": np.asarray(v, dtype=float) for k, v in history.items()})
     meta = json.dumps({"step": step, "fingerprint": fingerprint, "n_leaves": len(leaves),
                        "history": list(history)})
-    with atomic_file(d / FILE) as fh:
-        np.savez(fh, meta=np.asarray(meta), **arrays)
+    save_checked(d / FILE, meta=np.asarray(meta), **arrays)
     return d / FILE
+
+
+def exists(directory) -> bool:
+    return (Path(directory) / FILE).exists()
 
 
 def load(directory, template, fingerprint: str):
     """``(step, state, history)`` from ``directory``, the state shaped like ``template``;
-    ``None`` if there is no checkpoint. A checkpoint of another problem is refused."""
+    ``None`` if there is no checkpoint. A checkpoint of another problem, a corrupt or edited
+    file, or one whose arrays do not fit this optimiser's state is refused in one line."""
     path = Path(directory) / FILE
     if not path.exists():
         return None
-    with np.load(path) as z:
+    z = load_checked(path, "tuning checkpoint")
+    try:
         meta = json.loads(str(z["meta"]))
         if meta["fingerprint"] != fingerprint:
-            raise ValueError(f"the checkpoint in '{directory}' belongs to a different tuning run "
-                             f"(other config or seed); use another checkpoint folder or do not resume")
-        treedef = jax.tree_util.tree_structure(template)
+            raise ValueError(f"tuning checkpoint '{path}' belongs to a different tuning run (other config, "
+                             f"seed, start, jflex version or device count); use another folder or do not resume")
+        want = jax.tree_util.tree_leaves(template)
         leaves = [z[f"leaf_{i}"] for i in range(meta["n_leaves"])]
-        if len(leaves) != treedef.num_leaves:
-            raise ValueError(f"the checkpoint in '{directory}' does not match this optimiser's state")
-        state = jax.tree_util.tree_unflatten(treedef, [jax.numpy.asarray(v) for v in leaves])
         history = {k: z[f"history_{k}"].tolist() for k in meta["history"]}
-    return meta["step"], state, history
+        step = int(meta["step"])
+    except (KeyError, TypeError, json.JSONDecodeError):
+        raise ValueError(f"tuning checkpoint '{path}' is incomplete (a key is missing); delete it "
+                         f"or use another folder") from None
+    if len(leaves) != len(want) or any(np.shape(a) != np.shape(b) for a, b in zip(leaves, want)) or not all(
+            len(v) == step for v in history.values()):
+        raise ValueError(f"tuning checkpoint '{path}' does not match this optimiser's state; delete it "
+                         f"or use another folder")
+    treedef = jax.tree_util.tree_structure(template)
+    state = jax.tree_util.tree_unflatten(treedef, [jax.numpy.asarray(v, dtype=np.asarray(w).dtype)
+                                                   for v, w in zip(leaves, want)])
+    return step, state, history

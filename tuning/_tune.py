@@ -148,8 +148,10 @@ class Tuner:
         if self.steps < 0:
             raise ValueError(f"steps = {self.steps} is invalid: expected a non-negative integer")
         self.optimizer = optimizer or make_optimizer(spec, self.steps)
+        # the start's values (an init file's contents, not its name) and the build and devices
+        start = [np.asarray(v).tolist() for v in jax.tree_util.tree_leaves(start_params(self.problem))]
         self.fingerprint = jflex.fingerprint(self.problem.cfg, spec.seed, spec.optimizer if optimizer is None
-                                             else "custom", self.steps)
+                                             else "custom", self.steps, start, jflex.run_identity())
         self.traces = 0
         loss = make_loss(self.problem, objective)
         opt = self.optimizer
@@ -173,6 +175,41 @@ class Tuner:
         return TuneState(params, self.optimizer.init(params), params, jnp.full((), jnp.inf, jnp.float64),
                          jnp.full((), -1, jnp.int32), jnp.zeros((), jnp.int32))
 
+    def _steps(self, checkpoint, resume: bool, progress: bool, callback):
+        """The optimisation loop: ``(state, history)`` after ``steps`` steps (from the checkpoint
+        with ``resume``); Ctrl-C raises ``KeyboardInterrupt`` saying where it stopped."""
+        state = self.initial_state()
+        history = {k: [] for k in HISTORY}
+        start = 0
+        if resume:
+            loaded = _checkpoint.load(checkpoint, state, self.fingerprint)
+            if loaded is not None:
+                start, state, history = loaded
+        bar = jflex.progress(self.steps, "tune", "step", progress, initial=start)
+        k = start
+        try:
+            for k in range(start, self.steps):
+                state, value, m = self._update(state)
+                rec = {"objective": float(value), "t_s": float(jnp.max(m.t_settle)),
+                       "t_s_soft": float(jnp.max(m.t_settle_soft)), "u_max": float(jnp.max(m.u_max))}
+                for key in HISTORY:
+                    history[key].append(rec[key])
+                if checkpoint is not None:
+                    _checkpoint.save(checkpoint, k + 1, state, history, self.fingerprint)
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(objective=f"{rec['objective']:.4f}", t_s=f"{rec['t_s']:.3f}", u=f"{rec['u_max']:.2f}")
+                if callback is not None:
+                    callback(k, rec)
+        except KeyboardInterrupt:
+            kept = (f"steps 1–{k} are saved in '{checkpoint}'; --resume continues" if checkpoint and k
+                    else "nothing saved" + ("" if checkpoint else " (--checkpoint DIR makes a run resumable)"))
+            raise KeyboardInterrupt(f"at step {k + 1} of {self.steps}: {kept}") from None
+        finally:
+            if bar is not None:
+                bar.close()
+        return state, history
+
     def run(self, checkpoint=None, resume: bool = False, progress: bool = True,
             callback: Callable[[int, dict], None] | None = None, evaluate_result: bool = True) -> TuneResult:
         """Run to ``steps`` (from the checkpoint with ``resume``), saving after every step to
@@ -187,30 +224,15 @@ class Tuner:
         t0 = time.perf_counter()
         if resume and checkpoint is None:
             raise ValueError("resume needs a checkpoint folder (the folder of the interrupted run)")
+        if checkpoint is None:
+            state, history = self._steps(None, False, progress, callback)
+        else:
+            with jflex.folder_lock(checkpoint, "tuning run"):
+                if not resume and _checkpoint.exists(checkpoint):
+                    raise ValueError(f"'{checkpoint}' already holds a tuning checkpoint: resume it "
+                                     f"(--resume), or choose an empty folder")
+                state, history = self._steps(checkpoint, resume, progress, callback)
         problem, spec = self.problem, self.problem.spec
-        state = self.initial_state()
-        history = {k: [] for k in HISTORY}
-        start = 0
-        if resume:
-            loaded = _checkpoint.load(checkpoint, state, self.fingerprint)
-            if loaded is not None:
-                start, state, history = loaded
-        bar = jflex.progress(self.steps, "tune", "step", progress, initial=start)
-        for k in range(start, self.steps):
-            state, value, m = self._update(state)
-            rec = {"objective": float(value), "t_s": float(jnp.max(m.t_settle)),
-                   "t_s_soft": float(jnp.max(m.t_settle_soft)), "u_max": float(jnp.max(m.u_max))}
-            for key in HISTORY:
-                history[key].append(rec[key])
-            if checkpoint is not None:
-                _checkpoint.save(checkpoint, k + 1, state, history, self.fingerprint)
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(objective=f"{rec['objective']:.4f}", t_s=f"{rec['t_s']:.3f}", u=f"{rec['u_max']:.2f}")
-            if callback is not None:
-                callback(k, rec)
-        if bar is not None:
-            bar.close()
         found = int(state.best_step) >= 0
         params, best_step = (state.best, int(state.best_step)) if found else (start_params(problem), -1)
         tuned = tuned_config(problem, params)

@@ -7,6 +7,7 @@ import sys
 from importlib.metadata import entry_points
 
 from ._io import Command, Parser
+from ._paths import check_input_file, check_outputs
 
 
 def commands() -> list[Command]:
@@ -24,8 +25,14 @@ def build_parser(cmds: list[Command] | None = None) -> Parser:
     return parser
 
 
+# the exit status after Ctrl-C, as a shell reports a SIGINT (128 + 2)
+INTERRUPTED = 130
+
+
 def main(argv=None) -> int:
-    """Run ``jflex`` on ``argv``: the command's exit code; bad input is one line and exit 2."""
+    """Run ``jflex`` on ``argv``: the command's exit code. Bad input (and a file that cannot be
+    read or written) is one line and exit 2; Ctrl-C is one line and exit 130 (a run with
+    ``--checkpoint`` keeps what it finished). ``JFLEX_DEBUG=1`` shows the traceback instead."""
     cmds = commands()
     parser = build_parser(cmds)
     args = parser.parse_args(argv)
@@ -33,10 +40,29 @@ def main(argv=None) -> int:
         parser.print_help()
         return 2
     try:
+        check_outputs(args)
+        if getattr(args, "config", None) is not None:
+            check_input_file(args.config, "--config")
         return next(c for c in cmds if c.name == args.command).run(args)
-    except ValueError as e:
-        sys.stderr.write(f"jflex: error: {e}\n")
+    except (ValueError, OSError, MemoryError) as e:
+        if os.environ.get("JFLEX_DEBUG"):
+            raise
+        sys.stderr.write(f"jflex: error: {_one_line(e)}\n")
         return 2
+    except KeyboardInterrupt as e:
+        if os.environ.get("JFLEX_DEBUG"):
+            raise
+        where = f" {e}" if str(e) else ""
+        sys.stderr.write(f"jflex: interrupted{where}\n")
+        return INTERRUPTED
+
+
+def _one_line(e: BaseException) -> str:
+    if isinstance(e, MemoryError):
+        return f"out of memory ({e or 'the run is too large for this machine'}); make it smaller"
+    if isinstance(e, OSError) and e.filename is not None:
+        return f"{e.strerror or e}: '{e.filename}'"
+    return " ".join(str(e).split()) or type(e).__name__
 
 
 # the exit status of a writer whose reader went away, as a shell reports a SIGPIPE (128 + 13)

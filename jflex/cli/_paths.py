@@ -1,0 +1,66 @@
+"""Output paths checked before any computation: a file flag must not name a folder, a folder
+flag must not name a file, and the place must be writable (nothing is created by the check)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+# the flags that name files and folders written by some command (argparse's attribute names)
+OUTPUT_FILES = {"json": "--json", "plot": "--plot", "npz": "--npz", "write_config": "--write-config"}
+OUTPUT_DIRS = {"out": "--out", "checkpoint": "--checkpoint"}
+
+
+def _existing_ancestor(p: Path) -> Path:
+    p = p.absolute()
+    while not p.exists():
+        p = p.parent
+    return p
+
+
+def _writable_place(p: Path, flag: str) -> None:
+    """The nearest existing folder at or above ``p`` is a folder we may write in."""
+    anc = _existing_ancestor(p)
+    if not anc.is_dir():
+        raise ValueError(f"{flag} '{p}': '{anc}' is a file, so nothing can be created below it")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise ValueError(f"{flag} '{p}': the folder '{anc}' is not writable")
+
+
+def check_output_file(path, flag: str) -> None:
+    p = Path(path)
+    if str(path) == "" or p.is_dir():
+        raise ValueError(f"{flag} '{path}' is a folder (or empty): give a file name")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise ValueError(f"{flag} '{path}' exists and is not writable")
+    _writable_place(p.parent, flag)
+
+
+def check_output_dir(path, flag: str) -> None:
+    p = Path(path)
+    if str(path) == "" or (p.exists() and not p.is_dir()):
+        raise ValueError(f"{flag} '{path}' is a file (or empty): give a folder")
+    _writable_place(p, flag)
+
+
+def check_outputs(args) -> None:
+    """Every output flag of a parsed command line, before the command runs."""
+    for attr, flag in OUTPUT_FILES.items():
+        if getattr(args, attr, None) is not None:
+            check_output_file(getattr(args, attr), flag)
+    for attr, flag in OUTPUT_DIRS.items():
+        if attr == "out" and getattr(args, "no_plots", False):
+            continue        # no figures, so the folder is not written
+        if getattr(args, attr, None) is not None:
+            check_output_dir(getattr(args, attr), flag)
+
+
+def check_input_file(path, flag: str) -> None:
+    """An input file exists, is a file and is readable; a one-line ``ValueError`` naming it."""
+    p = Path(path)
+    if not p.exists():
+        raise ValueError(f"{flag} '{path}' does not exist")
+    if p.is_dir():
+        raise ValueError(f"{flag} '{path}' is a folder, not a file")
+    if not os.access(p, os.R_OK):
+        raise ValueError(f"{flag} '{path}' is not readable")
