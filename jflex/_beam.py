@@ -26,6 +26,8 @@ from ._plant import Plant, make_plant
 
 BEAM_KEYS = ("length", "EI", "rho_A", "n_links")
 BEAM_OPTIONAL = ("base_stiffness",)
+# the most links jflex designs for (2·(N+1) states; see jflex._budget.MAX_STATES)
+MAX_LINKS = 999
 CLAMPED_FREE_BETA_L = (1.875104068711961, 4.694091132974175, 7.854757438237613)
 
 
@@ -35,8 +37,8 @@ def beam_plant(length, EI, rho_A, n_links, cart_mass=1.0, gravity=9.8, base_stif
     for name, v in (("length", length), ("EI", EI), ("rho_A", rho_A)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
             raise ValueError(f"plant.beam.{name} = {v!r} is invalid: it must be a positive number")
-    if isinstance(n_links, bool) or not isinstance(n_links, int) or n_links < 1:
-        raise ValueError(f"plant.beam.n_links = {n_links!r} is invalid: it must be an integer ≥ 1")
+    if isinstance(n_links, bool) or not isinstance(n_links, int) or not 1 <= n_links <= MAX_LINKS:
+        raise ValueError(f"plant.beam.n_links = {n_links!r} is invalid: it must be an integer in 1 … {MAX_LINKS}")
     l = float(length) / n_links
     k = np.full(n_links, float(EI) / l)
     k[0] = 2.0 * float(EI) / l

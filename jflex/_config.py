@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from ._plant import Plant, make_plant
-from .schema import Section, number, number_list
+from ._budget import steps_of
+from .schema import Section, integer, number, number_list
 from .shaping import Shaper, checked_shaper
 
 PAPER_OBSERVER_POLES = ["-20", "-22+60j", "-22-60j", "-60+69j", "-60-69j"]
@@ -239,7 +240,11 @@ def observer_poles(cfg: dict, n_unmeasured: int) -> np.ndarray:
             vals.append(complex(v.replace(" ", "")) if isinstance(v, str) else complex(v))
         except (ValueError, TypeError):
             raise ValueError(f"observer.poles entry {v!r} is not a number (write complex poles as \"-22+60j\")") from None
-    return validate_poles(vals, n_unmeasured, "observer.poles")
+    poles = validate_poles(vals, n_unmeasured, "observer.poles")
+    if np.any(poles.real >= 0):
+        raise ValueError(f"observer.poles = {[str(v) for v in raw]} is invalid: every pole needs a negative real "
+                         f"part (an observer with a pole at Re ≥ 0 does not converge)")
+    return poles
 
 
 def shaper_from_config(cfg: dict) -> Shaper | None:
@@ -267,16 +272,16 @@ def validate_config(cfg: dict) -> None:
             raise ValueError(f"simulation.{key} = {sim[key]!r} is invalid: it must be positive")
     if sim["dt"] > sim["t_final"]:
         raise ValueError(f"simulation.dt = {sim['dt']} is larger than simulation.t_final = {sim['t_final']}")
+    steps_of(cfg)                   # a count of steps that fits (t_final / dt may overflow to inf)
     steps = sim["t_final"] / sim["dt"]
     if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
         raise ValueError(f"simulation.t_final = {sim['t_final']} is not a whole number of steps "
-                         f"dt = {sim['dt']}; choose t_final as a multiple of dt")
+                         f"simulation.dt = {sim['dt']}; choose t_final as a multiple of dt")
     for key in ("saturation", "noise_std", "settle_x_tol", "settle_theta_tol_deg"):
         if number(sim[key], f"simulation.{key}", "a non-negative number") < 0:
             raise ValueError(f"simulation.{key} = {sim[key]!r} is invalid: it must be ≥ 0")
     number(sim["move"], "simulation.move")
-    if isinstance(sim["noise_seed"], bool) or not isinstance(sim["noise_seed"], int):
-        raise ValueError(f"simulation.noise_seed = {sim['noise_seed']!r} is invalid: expected an integer")
+    integer(sim["noise_seed"], "simulation.noise_seed", 0)
     ang = number_list(sim["initial_angles"], "simulation.initial_angles")
     if ang and len(ang) != plant.n_links:
         raise ValueError(f"simulation.initial_angles has {len(ang)} values, expected {plant.n_links} (one per link) or []")

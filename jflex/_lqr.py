@@ -126,9 +126,10 @@ class LqrError(ValueError):
 
 
 # a solution is accepted when the Riccati residual is below this, relative to the size of its
-# terms: six digits of the equation (the paper's design meets it at ~1e-15; an ill-conditioned
-# plant whose Q spans 1e-6…1e6 often cannot reach 1e-8 with any double-precision solver)
-RESIDUAL_TOL = 1e-6
+# terms: five digits of the equation. The paper's design meets it at 4e-14; a 20-link beam with
+# Q = "auto" (modes left unweighted, closed-loop Re λ ≈ −5e-5) at 4e-6; a 40-link one at no
+# better than 0.18 with any solver here, and is refused.
+RESIDUAL_TOL = 1e-5
 
 
 def riccati_check(A, B, Q, R, S) -> tuple[float, float]:

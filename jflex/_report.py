@@ -31,7 +31,7 @@ def table2(cfg: dict, K, L) -> str:
     K, L = np.asarray(K), np.asarray(L)
     out = ["TABLE II — controller parameters",
            f"  Q = {cfg['lqr']['Q']}   R = {cfg['lqr']['R']}",
-           f"  observer poles = [{', '.join(cfg['observer']['poles'])}]",
+           f"  observer poles = [{', '.join(str(p) for p in cfg['observer']['poles'])}]",
            f"  {'':<10}{'computed':>12}{'Section VI':>12}{'Table II':>10}"]
     for i, k in enumerate(K):
         s6 = _paper.SECTION6_K[i] if i < len(_paper.SECTION6_K) else float("nan")

@@ -9,6 +9,7 @@ completed chunks without losing or repeating a sample.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import re
@@ -27,7 +28,7 @@ from ._config import observer_poles
 from ._design import design, mode_shaper
 from ._experiment import Experiment, experiment, simulate, simulate_jit
 from ._metrics import metric_arrays, metric_names
-from ._plant import Plant
+from ._plant import Plant, make_plant
 from ._progress import fingerprint
 from ._progress import progress as progress_bar
 from ._reference import step_reference
@@ -89,14 +90,26 @@ def parse_vary(item: str, plant: Plant) -> Vary:
         raise ValueError(f"vary '{item}': LOW = {low:g} is above HIGH = {high:g}")
     if field in _POSITIVE and low <= 0:
         raise ValueError(f"vary '{item}': the range reaches {low:g}, but plant.{field} must stay positive")
-    if field == "joint_stiffness" and low < 0:
-        raise ValueError(f"vary '{item}': the range reaches {low:g}, but a joint stiffness must be ≥ 0")
+    for end in (low, high):     # each end is held to the config's own rules (gravity ≥ 0, …)
+        _check_plant_value(plant, field, index, end, item)
     return Vary(item.split("=", 1)[0].strip(), field, index, low, high)
+
+
+def _check_plant_value(plant: Plant, field: str, index: int | None, value: float, item: str) -> None:
+    vals = {f: np.array(getattr(plant, f), dtype=float) for f in SCALAR_KEYS + ARRAY_KEYS}
+    if index is None:
+        vals[field] = np.asarray(value)
+    else:
+        vals[field][index] = value
+    try:
+        make_plant(**vals)
+    except ValueError as e:
+        raise ValueError(f"vary '{item}': the range reaches {value:g}, but {e}") from None
 
 
 def parse_varies(items, plant: Plant) -> list[Vary]:
     if not items:
-        raise ValueError("a sweep needs at least one varied plant value, plant.KEY=LOW:HIGH")
+        raise ValueError("a sweep needs at least one --vary plant.KEY=LOW:HIGH (the plant values it ranges over)")
     varies = [parse_vary(it, plant) for it in items]
     seen = [v.key for v in varies]
     dup = next((k for k in seen if seen.count(k) > 1), None)
@@ -240,7 +253,8 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
         return _run_chunks(s, values, None, False, progress, on_chunk, s.fingerprint)
     values = np.ascontiguousarray(values, dtype=float)
     key = fingerprint(s.fingerprint, values.shape, hashlib.sha256(values.tobytes()).hexdigest())   # + the sample plan
-    with folder_lock(checkpoint, "sweep"):
+    # over several processes, process 0 alone holds the folder and writes the chunks
+    with folder_lock(checkpoint, "sweep") if jax.process_index() == 0 else contextlib.nullcontext():
         if not resume and any(Path(checkpoint).glob("chunk_*.npz")):
             raise ValueError(f"'{checkpoint}' already holds chunks of a sweep: resume it, or choose an empty folder")
         return _run_chunks(s, values, checkpoint, resume, progress, on_chunk, key)
@@ -253,7 +267,7 @@ def _run_chunks(s: SweepSetup, values, checkpoint, resume, progress, on_chunk, k
     parts: list[dict] = []
     t0 = time.perf_counter()
     compiled, compile_s = None, 0.0      # compiled at the first chunk that is not on disk
-    bar = progress_bar(S, "sweep", "sample", progress)
+    bar = progress_bar(S, "sweep", "sample", progress and jax.process_index() == 0)
     try:
         for i in range(n_chunks):
             v = values[i * s.chunk:(i + 1) * s.chunk]
@@ -266,7 +280,7 @@ def _run_chunks(s: SweepSetup, values, checkpoint, resume, progress, on_chunk, k
                     compiled = s.compile()
                     compile_s = time.perf_counter() - tc
                 got = {k: np.asarray(a) for k, a in compiled(full).items()}
-                if checkpoint is not None:
+                if checkpoint is not None and jax.process_index() == 0:
                     _save_chunk(checkpoint, i, full, got, key)
                 if on_chunk is not None:
                     on_chunk(i)

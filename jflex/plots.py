@@ -123,7 +123,9 @@ def sweep_figure(varies, values, metrics, summary, metric: str, title: str, path
     """A heatmap of ``metric`` over a 2-D ``grid`` (points per axis); otherwise histograms of the
     main metrics and ``worst``, the `Trajectory` of the worst sample of ``metric``."""
     plt = _plt()
-    if grid and len(varies) == 2:
+    if not summary["metrics"]:
+        fig = _all_diverged(plt, varies, values, title)
+    elif grid and len(varies) == 2:
         fig, ax = plt.subplots(figsize=(6, 4.8))
         z = np.asarray(metrics[metric], dtype=float).reshape(grid, grid)
         im = ax.pcolormesh(values[:, 1].reshape(grid, grid)[0], values[:, 0].reshape(grid, grid)[:, 0], z,
@@ -140,6 +142,19 @@ def sweep_figure(varies, values, metrics, summary, metric: str, title: str, path
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _all_diverged(plt, varies, values, title: str):
+    """No sample to make histograms of: where the diverged samples lie (first two varied keys)."""
+    fig, ax = plt.subplots(figsize=(6, 4.8))
+    y = values[:, 1] if len(varies) > 1 else np.zeros(values.shape[0])
+    ax.scatter(values[:, 0], y, marker="x", color="C3", label="diverged")
+    ax.set(xlabel=varies[0].key, ylabel=varies[1].key if len(varies) > 1 else "",
+           title=f"{title}: all {values.shape[0]} samples diverged")
+    if len(varies) == 1:
+        ax.set_yticks([])
+    ax.legend(fontsize=8)
+    return fig
 
 
 def _histograms(axes, metrics, summary, metric) -> None:

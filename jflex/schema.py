@@ -4,6 +4,7 @@ how a package plugs a section of its own into jflex's config (entry-point group
 
 from __future__ import annotations
 
+import math
 from typing import Callable, NamedTuple
 
 
@@ -21,33 +22,41 @@ def _is_number(v) -> bool:
 
 
 def number(value, where: str, what: str = "a number", lo=None, hi=None, lo_open: bool = False) -> float:
-    """``value`` as a float: a number, not NaN, in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``);
-    else ``ValueError("{where} = {value} is invalid: expected {what}")``."""
-    bad = not _is_number(value) or value != value
+    """``value`` as a float: a finite number (not NaN, not ±inf) in ``[lo, hi]`` (``(lo, hi]``
+    with ``lo_open``); else ``ValueError("{where} = {value} is invalid: expected {what}")``."""
+    bad = not _is_number(value) or not math.isfinite(value)
     if not bad:
         v = float(value)
         bad = (lo is not None and (v < lo or (lo_open and v == lo))) or (hi is not None and v > hi)
     if bad:
-        raise ValueError(f"{where} = {value!r} is invalid: expected {what}")
+        finite = "" if (not _is_number(value) or math.isfinite(value)) else " (finite)"
+        raise ValueError(f"{where} = {value!r} is invalid: expected {what}{finite}")
     return float(value)
 
 
 def number_list(value, where: str) -> list[float]:
-    """A number or a list of numbers, as a list of floats."""
+    """A finite number or a list of finite numbers, as a list of floats."""
     if _is_number(value):
         value = [value]
     if not isinstance(value, list) or not all(_is_number(v) for v in value):
         raise ValueError(f"{where} = {value!r} is invalid: expected a list of numbers")
+    if not all(math.isfinite(v) for v in value):
+        raise ValueError(f"{where} = {value!r} is invalid: every entry must be finite (no nan or inf)")
     return [float(v) for v in value]
 
 
-def integer(value, where: str, lo: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise ValueError(f"{where} = {value!r} is invalid: expected an integer ≥ {lo}")
+# seeds and counts beyond this overflow NumPy's and XLA's 64-bit integers
+INT_MAX = 2**63 - 1
+
+
+def integer(value, where: str, lo: int, hi: int = INT_MAX) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        span = f"≥ {lo}" if hi == INT_MAX else f"in {lo} … {hi}"
+        raise ValueError(f"{where} = {value!r} is invalid: expected an integer {span}")
     return value
 
 
 def choice(value, where: str, options) -> str:
-    if value not in options:
+    if not isinstance(value, str) or value not in options:
         raise ValueError(f"{where} = {value!r} is invalid: one of {', '.join(options)} is accepted")
     return value

@@ -2,20 +2,21 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
 
 import jflex
-from jflex.cli import Command, add_common_arguments, save_json
+from jflex.cli import Command, add_common_arguments, count_int, save_json, seed_int
 
 from ._tune import tune_lqr
 
 
 def add_arguments(p) -> None:
     add_common_arguments(p)
-    p.add_argument("--steps", type=int, metavar="N", help="optimiser steps (default tuning.steps)")
-    p.add_argument("--seed", type=int, metavar="S", help="seed of the robust batch (default tuning.seed)")
+    p.add_argument("--steps", type=count_int, metavar="N", help="optimiser steps (default tuning.steps)")
+    p.add_argument("--seed", type=seed_int, metavar="S", help="seed of the robust batch (default tuning.seed)")
     p.add_argument("--checkpoint", metavar="DIR", help="save the state after every step (atomically)")
     p.add_argument("--resume", action="store_true", help="continue the run saved in --checkpoint DIR")
     p.add_argument("--write-config", metavar="FILE.toml", help="write the tuned design as a config, with "
@@ -37,13 +38,35 @@ def _table(before: dict, after: dict, n_links: int) -> str:
     return "\n".join(lines)
 
 
+def _check_budget(cfg: dict, args) -> None:
+    """Each step: value and gradient of the tuning rollouts (about four forward passes), over
+    the robust batch when there is one."""
+    t = cfg["tuning"]
+    steps = t["steps"] if args.steps is None else args.steps
+    batch = 1 + (t["robust"]["samples"] if t["robust"]["mode"] != "none" else 0)
+    horizon = {**cfg, "simulation": {**cfg["simulation"], "t_final": t["t_final"]}}
+    n = 2 * jflex.plant_from_config(cfg).n_dof
+    b = jflex.estimate_budget(horizon, n, rollouts=max(steps, 1) * batch * 4, batched=batch > 1)
+    jflex.check_budget(b, args.force, f"tune ({steps} steps)")
+
+
+def _report_divergence(res, case: str) -> None:
+    for when, r in (("start", res.before), ("tuned", res.after)):
+        if r is not None and r["diverged"]:
+            print(f"jflex: the {when} {case} rollout diverged at t = {r['t_diverged']:.4f} s", file=sys.stderr)
+    for when, r in (("start", res.robust_before), ("tuned", res.robust_after)):
+        if r is not None and r["diverged"]:
+            print(f"jflex: {r['diverged']} of the {r['samples']} robust-batch rollouts of the {when} design "
+                  f"diverged", file=sys.stderr)
+
+
 def run(args) -> int:
     cfg = jflex.resolve_config(args.config, args.set)
-    if args.steps is not None and args.steps < 0:
-        raise ValueError(f"--steps {args.steps} is invalid: expected a non-negative integer")
+    _check_budget(cfg, args)
     res = tune_lqr(cfg, steps=args.steps, seed=args.seed, checkpoint=args.checkpoint,
                    resume=args.resume, progress=not args.no_progress)
     case = cfg["tuning"]["case"]
+    _report_divergence(res, case)
     shaped = "shaper" in cfg["tuning"]["tune"]
     print(f"tuned {res.steps} steps ({res.wall_s:.1f} s); kept step {res.best_step} "
           f"(best feasible: |u| ≤ {cfg['tuning']['u_max']} N, |θ| ≤ {cfg['tuning']['theta_max_deg']}°)")

@@ -4,6 +4,9 @@ group ``jflex.commands`` and discovered at start, so a package on top adds comma
 
 from ._io import Command as Command
 from ._io import add_common_arguments as add_common_arguments
+from ._io import count_int as count_int
+from ._io import positive_int as positive_int
+from ._io import seed_int as seed_int
 from ._io import save_json as save_json
 from ._main import build_parser as build_parser
 from ._main import entry as entry

@@ -7,6 +7,7 @@ import sys
 from typing import Callable, NamedTuple
 
 from .._atomic import write_json
+from ..schema import INT_MAX
 
 
 class Command(NamedTuple):
@@ -33,6 +34,27 @@ def add_common_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one config key, VALUE a TOML literal (repeatable), e.g. --set plant.gravity=9.81")
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    p.add_argument("--force", action="store_true",
+                   help="run even when the estimated time (over an hour) or memory (over half the machine's) is refused")
+
+
+def _int_type(lo: int, what: str):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+        if not lo <= v <= INT_MAX:
+            raise argparse.ArgumentTypeError(f"{v} is invalid: expected {what}")
+        return v
+
+    return parse
+
+
+# argparse types: one line naming the flag when the value is not an integer in range
+positive_int = _int_type(1, "an integer ≥ 1")
+count_int = _int_type(0, "an integer ≥ 0")
+seed_int = _int_type(0, f"a seed in 0 … {INT_MAX}")
 
 
 def save_json(path, obj, indent: str = "  ") -> None:

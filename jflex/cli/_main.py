@@ -36,6 +36,7 @@ def main(argv=None) -> int:
     cmds = commands()
     parser = build_parser(cmds)
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)     # for a command that starts workers
     if args.command is None:
         parser.print_help()
         return 2
@@ -44,6 +45,8 @@ def main(argv=None) -> int:
         if getattr(args, "config", None) is not None:
             check_input_file(args.config, "--config")
         return next(c for c in cmds if c.name == args.command).run(args)
+    except BrokenPipeError:
+        raise                           # the reader went away: `entry` ends quietly
     except (ValueError, OSError, MemoryError) as e:
         if os.environ.get("JFLEX_DEBUG"):
             raise
@@ -73,7 +76,8 @@ def entry() -> int:
     """The ``jflex`` console script: `main` on ``sys.argv``, with one single-threaded CPU device
     per core for ``jflex sweep`` (`jflex._devices`; a set ``XLA_FLAGS`` wins). A closed pipe
     (``jflex shaper … | head``) ends the output quietly."""
-    if "sweep" in sys.argv[1:2]:
+    if "sweep" in sys.argv[1:2] and not any(a.startswith("--processes") for a in sys.argv):
+        # (a launcher of workers leaves the devices to them: jflex._distributed.launch)
         from .._devices import use_host_devices
 
         use_host_devices()

@@ -6,7 +6,7 @@ import numpy as np
 
 from .._beam import clamped_free_frequencies, natural_modes
 from .._config import plant_from_config, resolve_config
-from ._io import Command, add_common_arguments, save_json
+from ._io import Command, add_common_arguments, positive_int, save_json
 
 
 def add_arguments(p) -> None:
@@ -14,7 +14,7 @@ def add_arguments(p) -> None:
     p.add_argument("--fixed-base", action="store_true", help="hold the cart still (the pole alone)")
     p.add_argument("--no-gravity", action="store_true", help="set gravity to zero")
     p.add_argument("--plot", metavar="FILE.png", help="plot the mode shapes")
-    p.add_argument("--count", type=int, default=6, metavar="K", help="modes to print (default 6)")
+    p.add_argument("--count", type=positive_int, default=6, metavar="K", help="modes to print (default 6)")
 
 
 def run(args) -> int:

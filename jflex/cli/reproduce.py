@@ -8,8 +8,9 @@ from pathlib import Path
 
 from .. import _paper, _report
 from .._accuracy import step_error
+from .._budget import LONG_RUN_S, check_budget, estimate
 from .._cases import CASES, TUNED
-from .._config import resolve_config, shaper_from_config
+from .._config import plant_from_config, resolve_config, shaper_from_config
 from .._experiment import design_from_config, experiment, simulate_jit
 from .._metrics import summary, table4_names
 from ._io import Command, add_common_arguments, save_json
@@ -52,8 +53,19 @@ def _run_cases(cfg: dict, d, cases: list[str], save_every: int):
     return full, trajs, status
 
 
+def _check_budget(cfg: dict, args) -> None:
+    """Up to five cases, each run again at dt/2 by the step check (three times the steps)."""
+    plant = plant_from_config(cfg)
+    b = estimate(cfg, 2 * plant.n_dof, rollouts=5 * (1 if args.no_step_check else 3),
+                 saved_every=0 if args.no_plots else PLOT_EVERY)
+    check_budget(b, args.force, "reproduce")
+    if b.wall_s > LONG_RUN_S:
+        print(f"jflex: a long run: {b.describe()} (Ctrl-C stops it)", file=sys.stderr)
+
+
 def run(args) -> int:
     cfg = resolve_config(args.config, args.set)
+    _check_budget(cfg, args)
     d = design_from_config(cfg)
     res = _report.design_report(cfg, d)
     _print_design(cfg, res, d)

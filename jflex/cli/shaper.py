@@ -7,7 +7,7 @@ import numpy as np
 
 from ..shaping import (BAND_SEARCH_MAX, NAMED, convolve, ei, insensitivity_band, named_shaper,
                        residual_vibration, shortest_shaper, zvd)
-from ._io import Command, save_json
+from ._io import Command, positive_int, save_json, seed_int
 
 
 def add_arguments(sh) -> None:
@@ -17,8 +17,8 @@ def add_arguments(sh) -> None:
                     help="robust: a mode, ω_n rad/s and ζ (repeatable, one --band each)")
     sh.add_argument("--band", action="append", default=[], metavar="LOW:HIGH",
                     help="robust: the band of ω/ω_n of the matching --mode where V ≤ vtol")
-    sh.add_argument("--starts", type=int, default=64, metavar="N", help="robust: random starts (default 64)")
-    sh.add_argument("--seed", type=int, default=0, metavar="S", help="robust: seed of the starts")
+    sh.add_argument("--starts", type=positive_int, default=64, metavar="N", help="robust: random starts (default 64)")
+    sh.add_argument("--seed", type=seed_int, default=0, metavar="S", help="robust: seed of the starts")
     sh.add_argument("--zeta", type=float, default=0.0, metavar="Z", help="damping ratio in [0, 1)")
     sh.add_argument("--vtol", type=float, default=0.05, metavar="V", help="vibration limit (default 0.05)")
     sh.add_argument("--json", metavar="FILE")
@@ -40,6 +40,12 @@ def robust(args) -> int:
     bands = [_pair(b, ":", "--band") for b in args.band]
     if not modes:
         raise ValueError("shaper robust needs at least one --mode W,Z")
+    for (w, z), text in zip(modes, args.mode):
+        if not (np.isfinite(w) and w > 0 and np.isfinite(z) and 0 <= z < 1):
+            raise ValueError(f"--mode '{text}' is invalid: W a positive frequency (rad/s), Z a damping ratio in [0, 1)")
+    for (lo, hi), text in zip(bands, args.band):
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+            raise ValueError(f"--band '{text}' is invalid: 0 < LOW < HIGH, ratios of ω_n, is required")
     if len(bands) != len(modes):
         raise ValueError(f"{len(modes)} --mode but {len(bands)} --band: give one --band LOW:HIGH per --mode")
     if args.starts < 1:
@@ -74,11 +80,26 @@ def robust(args) -> int:
     return 0
 
 
-def run(args) -> int:
+def _check_flags(args) -> None:
+    """The numbers of the command line, named by their flags (before anything is designed)."""
+    import math
+
+    if not (math.isfinite(args.vtol) and 0 < args.vtol < 1):
+        raise ValueError(f"--vtol {args.vtol} is invalid: a vibration limit in (0, 1) is accepted (0.05 = 5 %)")
     if args.name == "robust":
-        return robust(args)
+        return
     if args.omega_n is None:
         raise ValueError(f"shaper {args.name} needs --omega-n W (rad/s)")
+    if not (math.isfinite(args.omega_n) and args.omega_n > 0):
+        raise ValueError(f"--omega-n {args.omega_n} is invalid: a positive, finite frequency in rad/s is accepted")
+    if not (math.isfinite(args.zeta) and 0 <= args.zeta < 1):
+        raise ValueError(f"--zeta {args.zeta} is invalid: a damping ratio in [0, 1) is accepted")
+
+
+def run(args) -> int:
+    _check_flags(args)
+    if args.name == "robust":
+        return robust(args)
     s = named_shaper(args.name, args.omega_n, args.zeta, args.vtol)
     A, t = np.asarray(s.amplitudes), np.asarray(s.times)
     lo, hi = insensitivity_band(s, args.omega_n, args.zeta, args.vtol, r_max=BAND_SEARCH_MAX)

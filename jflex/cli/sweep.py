@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
 
+from .. import _distributed as _distributed_mod
 from .. import _sweep
 from .._atomic import atomic_file
+from .._budget import LONG_RUN_S, check_budget, estimate
 from .._cases import CASES
 from .._config import plant_from_config, resolve_config
 from .._metrics import FLAGS, metric_names
-from ._io import Command, add_common_arguments, save_json
+from ._io import Command, add_common_arguments, count_int, positive_int, save_json, seed_int
 
 # JSON lists of per-sample values up to this many samples; above, they live in the .npz only
 JSON_SAMPLE_LIMIT = 100_000
@@ -24,15 +28,15 @@ def add_arguments(p) -> None:
                    help="a plant value and its range, e.g. plant.joint_stiffness[1]=400:600 or "
                         "plant.cart_mass=-20%%:+20%% (repeatable)")
     g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--samples", type=int, metavar="N", help="Monte Carlo: N uniform draws")
-    g.add_argument("--grid", type=int, metavar="N", help="full grid of N points per --vary")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
+    g.add_argument("--samples", type=positive_int, metavar="N", help="Monte Carlo: N uniform draws")
+    g.add_argument("--grid", type=positive_int, metavar="N", help="full grid of N points per --vary")
+    p.add_argument("--seed", type=seed_int, default=0, metavar="S", help="seed of the draws (default 0)")
     p.add_argument("--case", default="two_mode", metavar="CASE",
                    help=f"{', '.join(CASES)}, tuned (the config's [shaper], from jflex tune), or a shaper "
                         "file from jflex shaper (default two_mode)")
     p.add_argument("--redesign", action="store_true",
                    help="redesign K, observer and shapers for every sampled plant")
-    p.add_argument("--chunk", type=int, default=1024, metavar="M", help="samples per chunk (default 1024)")
+    p.add_argument("--chunk", type=positive_int, default=1024, metavar="M", help="samples per chunk (default 1024, or the sample count if smaller)")
     p.add_argument("--checkpoint", metavar="DIR", help="save every finished chunk here (atomically)")
     p.add_argument("--resume", action="store_true", help="continue the sweep saved in --checkpoint DIR")
     p.add_argument("--npz", metavar="FILE.npz", help=f"per-sample arrays (default beside --json from {NPZ_FROM} samples)")
@@ -40,6 +44,13 @@ def add_arguments(p) -> None:
     p.add_argument("--metric", default="theta1_max_deg", metavar="NAME",
                    help="metric of the heatmap and worst-case trajectory (default theta1_max_deg)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    d = p.add_argument_group("across processes (jax.distributed; see the README)")
+    d.add_argument("--processes", type=positive_int, metavar="N",
+                   help="run as N worker processes on this machine (a launcher starts and watches them)")
+    d.add_argument("--coordinator", metavar="HOST:PORT", help="one worker of a run over several machines: "
+                   "the address of process 0 (with --num-processes and --process-id)")
+    d.add_argument("--num-processes", type=positive_int, metavar="N", help="the run's number of processes")
+    d.add_argument("--process-id", type=count_int, metavar="I", help="this worker's index, 0 … N−1")
 
 
 def _table(summary: dict) -> str:
@@ -61,26 +72,72 @@ def _json(args, cfg, varies, values, metrics, summary, timing, npz) -> dict:
             "params": (f"in {npz}" if big else {v.key: values[:, j] for j, v in enumerate(varies)}),
             "metrics": (f"in {npz}" if big else dict(metrics)),
             "summary": summary, "wall_s": timing["wall_s"], "compile_s": timing["compile_s"],
-            "run_s": timing["run_s"], "devices": jax.device_count(),
+            "run_s": timing["run_s"], "devices": jax.device_count(), "processes": jax.process_count(),
             "t_final": cfg["simulation"]["t_final"], "config": cfg}
 
 
+def _distributed(args) -> int | None:
+    """Start the local workers (``--processes``; their exit status), or join a run as one worker
+    (``--coordinator``; None: go on)."""
+    given = [args.coordinator is not None, args.num_processes is not None, args.process_id is not None]
+    if any(given) and not all(given):
+        raise ValueError("--coordinator, --num-processes and --process-id go together (one worker of a run)")
+    if args.processes is not None and any(given):
+        raise ValueError("--processes starts the workers itself: leave out --coordinator, --num-processes, --process-id")
+    if args.processes is not None and args.processes > 1:
+        return _distributed_mod.launch(args.argv, args.processes, args.checkpoint)
+    if all(given):
+        _distributed_mod.initialize(args.coordinator, args.num_processes, args.process_id)
+    return None
+
+
 def run(args) -> int:
+    launched = _distributed(args)
+    if launched is not None:
+        return launched
     cfg = resolve_config(args.config, args.set)
-    varies = _sweep.parse_varies(args.vary, plant_from_config(cfg))
+    plant = plant_from_config(cfg)
+    varies = _sweep.parse_varies(args.vary, plant)
+    S = args.samples if args.samples is not None else args.grid ** len(varies)
+    # per sample: the drawn values, about 20 metrics, and (batched) the chunk's states
+    b = estimate(cfg, 2 * plant.n_dof, rollouts=S, batched=True, per_sample_floats=len(varies) + 20)
+    check_budget(b, args.force, f"sweep of {S:,} samples")
+    if b.wall_s > LONG_RUN_S:
+        print(f"jflex: a long run: {b.describe()} (Ctrl-C stops it; --checkpoint DIR makes it resumable)",
+              file=sys.stderr)
     values = _sweep.draw(varies, args.samples, args.grid, args.seed)
     names = [k for k in metric_names(plant_from_config(cfg).n_links) if k not in FLAGS]
     if args.metric not in names:
         raise ValueError(f"--metric '{args.metric}' is unknown: one of {', '.join(names)}")
-    setup = _sweep.setup(cfg, varies, args.case, redesign=args.redesign, chunk=args.chunk)
+    # a chunk no larger than the sweep: 64 samples compile and run as 64, not padded to 1024
+    setup = _sweep.setup(cfg, varies, args.case, redesign=args.redesign, chunk=min(args.chunk, values.shape[0]))
     import jax
 
     print(f"sweep: {values.shape[0]} samples of {args.case}, {cfg['simulation']['t_final']} s each, "
           f"chunks of {setup.chunk} on {jax.device_count()} device(s) ({jax.devices()[0].platform})"
           + (", redesigned per sample" if args.redesign else ""))
-    metrics, timing = _sweep.run(setup, values, checkpoint=args.checkpoint, resume=args.resume,
-                                 progress=not args.no_progress)
+    try:
+        metrics, timing = _sweep.run(setup, values, checkpoint=args.checkpoint, resume=args.resume,
+                                     progress=not args.no_progress)
+    except jax.errors.JaxRuntimeError:
+        if jax.process_count() == 1:
+            raise
+        if not os.environ.get(_distributed_mod.LAUNCHED):     # the launcher says which one went
+            print("jflex: error: another process of this sweep went away (its collective failed); "
+                  "--resume continues from the saved chunks", file=sys.stderr)
+        return _distributed_mod.PEER_LOST
     summary = _sweep.summarise(varies, values, metrics)
+    if jax.process_index() == 0:        # one report and one set of files for a run over processes
+        _report(args, cfg, setup, varies, values, metrics, summary, timing)
+    return 0 if summary["diverged"] == 0 else 1
+
+
+def _report(args, cfg, setup, varies, values, metrics, summary, timing) -> None:
+    """The table, the one-line divergence note, and the files asked for."""
+    if summary["diverged"]:
+        print(f"jflex: {summary['diverged']} of {values.shape[0]} samples diverged (a state left "
+              f"±{cfg['simulation']['bound']:g} or became non-finite); their metrics are left out of the table",
+              file=sys.stderr)
     print(_table(summary))
     run_s = max(timing["run_s"], 1e-9)
     print(f"  {summary['diverged']} diverged, {summary['unsettled']} not settled; "
@@ -100,7 +157,6 @@ def run(args) -> int:
         tr = _sweep.trajectory(setup, values[worst["sample"]], args.redesign, cfg) if worst and not args.grid else None
         sweep_figure(varies, values, metrics, summary, args.metric, args.case, args.plot, grid=args.grid, worst=tr)
         print(f"  wrote {args.plot}")
-    return 0 if summary["diverged"] == 0 else 1
 
 
 COMMAND = Command("sweep", "robustness sweep: the design over ranges of plant parameters", add_arguments, run, order=3)
