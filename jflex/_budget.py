@@ -2,9 +2,10 @@
 one-line refusal when that is more than this machine has (``--force`` runs it anyway).
 
 The rates are this project's measured ones (2 CPU cores, the paper's 6-state loop): a single
-rollout about 1.4e5 steps per wall second, a batch about 8e6 rollout-steps per second, both
-scaling as the square of the state count (the step is a few dense matrix-vector products).
-They err on the slow side; the estimate is for refusing what cannot finish, not for planning.
+rollout about 1.4e5 steps per wall second; a batch 2.5e6 rollout-steps per second (the 10⁶-sample
+sweep; the throughput benchmark's 1024-sample batch reaches 8e6), both scaling as the square of
+the state count (the step is a few dense matrix-vector products). The estimate is for saying
+how long a run will take and refusing what cannot reasonably finish, not for planning.
 """
 
 from __future__ import annotations
@@ -13,10 +14,10 @@ import os
 from typing import NamedTuple
 
 SINGLE_STEPS_PER_S = 1.4e5
-BATCH_STEPS_PER_S = 8e6
+BATCH_STEPS_PER_S = 2.5e6
 PAPER_STATES = 6
-# refused without --force: an estimate beyond an hour, or beyond half the memory
-MAX_WALL_S = 3600.0
+# refused without --force: an estimate beyond twelve hours, or beyond half the memory
+MAX_WALL_S = 12 * 3600.0
 # a run estimated longer than this says so before it starts
 LONG_RUN_S = 60.0
 MEMORY_SHARE = 0.5
@@ -89,5 +90,5 @@ def check_budget(b: Budget, force: bool, what: str) -> None:
         raise ValueError(f"{what}: {b.describe()}, more than half of this machine's "
                          f"{have / 2**30:.3g} GiB; make it smaller, or pass --force")
     if b.wall_s > MAX_WALL_S:
-        raise ValueError(f"{what}: {b.describe()}, beyond the hour jflex runs without asking; "
-                         f"make it smaller, or pass --force")
+        raise ValueError(f"{what}: {b.describe()}, beyond the {MAX_WALL_S / 3600:.0f} h jflex runs "
+                         f"without asking; make it smaller, or pass --force")

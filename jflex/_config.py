@@ -174,7 +174,13 @@ def weight_matrix(value, n: int, where: str, definite: bool) -> np.ndarray:
     """Q or R from a config value: a number, a diagonal list, or a full matrix; validated."""
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         value = [value]
-    arr = np.asarray(value, dtype=float) if isinstance(value, list) else None
+    def numbers(v):
+        return all(numbers(x) for x in v) if isinstance(v, list) else (
+            isinstance(v, (int, float)) and not isinstance(v, bool))
+    try:
+        arr = np.asarray(value, dtype=float) if isinstance(value, list) and numbers(value) else None
+    except ValueError:          # ragged rows
+        arr = None
     if arr is None or arr.dtype == object:
         raise ValueError(f"{where} = {value!r} is invalid: expected a diagonal list or an {n}x{n} matrix")
     if arr.ndim == 1:
@@ -236,6 +242,8 @@ def observer_poles(cfg: dict, n_unmeasured: int) -> np.ndarray:
         raise ValueError(f"observer.poles = {raw!r} is invalid: expected a list like [\"-20\", \"-22+60j\"]")
     vals = []
     for v in raw:
+        if isinstance(v, bool):
+            raise ValueError(f"observer.poles entry {v!r} is not a number (write complex poles as \"-22+60j\")")
         try:
             vals.append(complex(v.replace(" ", "")) if isinstance(v, str) else complex(v))
         except (ValueError, TypeError):

@@ -10,6 +10,7 @@ completed chunks without losing or repeating a sample.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import hashlib
 import re
@@ -31,7 +32,6 @@ from ._metrics import metric_arrays, metric_names
 from ._plant import Plant, make_plant
 from ._progress import fingerprint
 from ._progress import progress as progress_bar
-from ._reference import step_reference
 
 ARRAY_KEYS = ("link_masses", "link_lengths", "joint_stiffness")
 SCALAR_KEYS = ("cart_mass", "gravity")
@@ -137,14 +137,29 @@ def draw(varies: list[Vary], samples: int | None = None, grid: int | None = None
 
 def plants_of(plant: Plant, varies: list[Vary], values) -> Plant:
     """The batched `Plant` of ``values`` (B, d): the nominal plant with the varied entries set."""
+    return _plants_at(plant, tuple((v.field, v.index) for v in varies), values)
+
+
+def _plants_at(plant: Plant, keys, values) -> Plant:
     values = jnp.asarray(values)
     B = values.shape[0]
     leaves = {f: jnp.broadcast_to(jnp.asarray(getattr(plant, f)), (B,) + jnp.shape(getattr(plant, f)))
               for f in SCALAR_KEYS + ARRAY_KEYS}
-    for j, v in enumerate(varies):
-        leaves[v.field] = (leaves[v.field].at[:, v.index].set(values[:, j]) if v.index is not None
-                           else values[:, j])
+    for j, (field, index) in enumerate(keys):
+        leaves[field] = leaves[field].at[:, index].set(values[:, j]) if index is not None else values[:, j]
     return plant._replace(**leaves)
+
+
+@functools.partial(jax.jit, static_argnames=("keys", "n_modes", "redesign", "observer"))
+def _run_values(exp: Experiment, poles, values, *, keys, n_modes, redesign: bool, observer: bool) -> dict:
+    """Metrics of the plants ``values`` (B, d) under ``exp``: ``keys`` the varied (field, index)
+    pairs; ``observer`` a python bool, so the program holds one kind of feedback."""
+    exp = exp.replace(observer=observer)
+
+    def one(p):
+        return simulate(_redesigned(exp, p, poles, n_modes) if redesign else exp.replace(plant=p))[0]
+
+    return metric_arrays(jax.vmap(one)(_plants_at(exp.plant, keys, values)))
 
 
 class SweepSetup(NamedTuple):
@@ -168,7 +183,9 @@ def _redesigned(exp: Experiment, p: Plant, poles, n_modes: int) -> Experiment:
     dp = design(p, exp.design.Q, exp.design.R, poles)
     if n_modes == 0:
         return exp.replace(plant=p, design=dp)
-    ref = padded(step_reference(mode_shaper(dp, n_modes), exp.reference.move), exp.reference.shaper.amplitudes.shape[0])
+    # the nominal step (its move traced: an argument of the sweep's program) on p's own shaper
+    ref = padded(dataclasses.replace(exp.reference, shaper=mode_shaper(dp, n_modes)),
+                 exp.reference.shaper.amplitudes.shape[0])
     return exp.replace(plant=p, design=dp, reference=ref)
 
 
@@ -180,19 +197,15 @@ def setup(cfg: dict, varies: list[Vary], case: str | Case, *, redesign: bool = F
     if chunk < 1:
         raise ValueError(f"chunk = {chunk} is invalid: expected a positive integer")
     exp = experiment(cfg, case)
-    # a python bool: the sweep's program holds one kind of feedback
-    exp = exp.replace(observer=bool(exp.observer))
     poles = jnp.asarray(observer_poles(cfg, 2 * exp.plant.n_dof - 1))
     n_dev = jax.device_count()
     chunk = int(-(-chunk // n_dev) * n_dev)
     batch = NamedSharding(Mesh(np.array(jax.devices()), ("batch",)), PartitionSpec("batch"))
-
-    def one(p):
-        return simulate(_redesigned(exp, p, poles, case.n_modes) if redesign else exp.replace(plant=p))[0]
-
-    @jax.jit
-    def run_values(values):
-        return metric_arrays(jax.vmap(one)(plants_of(exp.plant, varies, values)))
+    # the experiment is an argument, not a constant of the program: sweeps of equal shapes (other
+    # plants, gains, bounds) share one compilation in a process
+    static = dict(keys=tuple((v.field, v.index) for v in varies), n_modes=case.n_modes, redesign=redesign,
+                  observer=bool(exp.observer))
+    run_values = functools.partial(_run_values, exp, poles, **static)
 
     def run_chunk(values, fn=run_values):
         values = np.asarray(values, dtype=float)
@@ -205,7 +218,8 @@ def setup(cfg: dict, varies: list[Vary], case: str | Case, *, redesign: bool = F
 
     def compile_chunk():
         spec = jax.ShapeDtypeStruct((chunk, len(varies)), jnp.float64, sharding=batch)
-        return functools.partial(run_chunk, fn=run_values.lower(spec).compile())
+        compiled = _run_values.lower(exp, poles, spec, **static).compile()
+        return functools.partial(run_chunk, fn=functools.partial(compiled, exp, poles))
 
     sh = exp.reference.shaper      # the shaper's values, not a file's name: an edited file is another sweep
     key = fingerprint(cfg, [tuple(v) for v in varies], case.name, np.asarray(sh.amplitudes).tolist(),

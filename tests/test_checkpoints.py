@@ -220,3 +220,20 @@ def test_an_all_diverged_sweep_plots_and_reports(tmp_path, capsys):
     assert plot.stat().st_size > 1000
     res = json.loads((tmp_path / "s.json").read_text())         # strict JSON: no NaN literals
     assert res["summary"]["diverged"] == 3 and res["summary"]["metrics"] == {}
+
+
+def test_tune_reports_a_divergence_in_one_line_each(capsys):
+    """What `jflex tune` prints when its start, its result or robust-batch members diverge."""
+    from types import SimpleNamespace
+
+    from tuning.cli import _report_divergence
+
+    ok = {"diverged": False, "t_diverged": float("nan")}
+    res = SimpleNamespace(before=ok, after={"diverged": True, "t_diverged": 1.25},
+                          robust_before=None, robust_after={"diverged": 3, "samples": 16})
+    _report_divergence(res, "two_mode")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["jflex: the tuned two_mode rollout diverged at t = 1.2500 s",
+                   "jflex: 3 of the 16 robust-batch rollouts of the tuned design diverged"]
+    _report_divergence(SimpleNamespace(before=ok, after=ok, robust_before=None, robust_after=None), "two_mode")
+    assert capsys.readouterr().err == ""

@@ -99,7 +99,7 @@ def test_gradient_of_peaks_equals_finite_differences(paper):
     # accumulates per member and sums once, `_per_member_tangent`)
     ks = jnp.stack([plant.joint_stiffness, plant.joint_stiffness * jnp.asarray([0.9, 1.1])])
     g_batch = jax.jit(jax.grad(lambda K: jnp.sum(jax.vmap(lambda k: loss(k, K))(ks))))(d.K)
-    g_each = jnp.sum(jax.jit(jax.vmap(lambda k: grad(k, d.K)[1]))(ks), axis=0)
+    g_each = grad(ks[0], d.K)[1] + grad(ks[1], d.K)[1]     # the compiled gradient, member by member
     # to rounding, which programs of another structure (batched or not, grad of vmap or vmap
     # of grad) were seen to move by up to 2.8e-12 on this 1.5e-2 gradient (2e-10 of it, in the
     # smallest component); a sum gone wrong (a mean, a member lost) is off by its whole size

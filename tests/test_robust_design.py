@@ -38,10 +38,10 @@ def test_widest_band_at_one_and_a_half_periods_reaches_the_two_hump_ei():
 
 
 @pytest.mark.parametrize("argv,expected", [
-    (["--mode", "3,0.1", "--band", "1.2:1.1"], "is empty"),
-    (["--mode", "3,1.2", "--band", "0.9:1.1"], "zeta"),
-    (["--mode=-3,0.1", "--band", "0.9:1.1"], "omega_n"),
-    (["--mode", "3,0.1", "--band", "0:1.1"], "infeasible"),
+    (["--mode", "3,0.1", "--band", "1.2:1.1"], "--band '1.2:1.1'"),
+    (["--mode", "3,1.2", "--band", "0.9:1.1"], "--mode '3,1.2'"),
+    (["--mode=-3,0.1", "--band", "0.9:1.1"], "--mode '-3,0.1'"),
+    (["--mode", "3,0.1", "--band", "0:1.1"], "--band '0:1.1'"),      # a band down to ω = 0: refused as given
     (["--mode", "3,0.1", "--band", "0.9:1.1", "--vtol", "1.5"], "vtol"),
     (["--mode", "3,0.1"], "one --band"),
     (["--mode", "3,0.1", "--band", "0.9-1.1"], "malformed"),

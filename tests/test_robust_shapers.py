@@ -93,8 +93,8 @@ def test_cli_band_open_above(tmp_path):
     assert np.all(v(s, r * 5.0 / W, 0.3) <= 0.05 * (1 + 1e-9))
 
 
-@pytest.mark.parametrize("args,word", [(["--omega-n", "0"], "omega_n"), (["--omega-n", "1", "--zeta", "1.0"], "zeta"),
-                                       (["--omega-n", "1", "--zeta", "-0.1"], "zeta"),
-                                       (["--omega-n", "1", "--vtol", "0"], "vtol")])
+@pytest.mark.parametrize("args,word", [(["--omega-n", "0"], "--omega-n"), (["--omega-n", "1", "--zeta", "1.0"], "--zeta"),
+                                       (["--omega-n", "1", "--zeta", "-0.1"], "--zeta"),
+                                       (["--omega-n", "1", "--vtol", "0"], "--vtol")])
 def test_cli_shaper_bad_input(cli_error, args, word):
     assert word in cli_error(["shaper", "ei", *args])

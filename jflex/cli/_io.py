@@ -35,7 +35,7 @@ def add_common_arguments(p: argparse.ArgumentParser) -> None:
                    help="override one config key, VALUE a TOML literal (repeatable), e.g. --set plant.gravity=9.81")
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
     p.add_argument("--force", action="store_true",
-                   help="run even when the estimated time (over an hour) or memory (over half the machine's) is refused")
+                   help="run even when the estimated time (over 12 h) or memory (over half the machine's) is refused")
 
 
 def _int_type(lo: int, what: str):

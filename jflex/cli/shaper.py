@@ -41,7 +41,7 @@ def robust(args) -> int:
     if not modes:
         raise ValueError("shaper robust needs at least one --mode W,Z")
     for (w, z), text in zip(modes, args.mode):
-        if not (np.isfinite(w) and w > 0 and np.isfinite(z) and 0 <= z < 1):
+        if not (np.isfinite(w) and 0 < w <= OMEGA_MAX and np.isfinite(z) and 0 <= z < 1):
             raise ValueError(f"--mode '{text}' is invalid: W a positive frequency (rad/s), Z a damping ratio in [0, 1)")
     for (lo, hi), text in zip(bands, args.band):
         if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
@@ -80,6 +80,10 @@ def robust(args) -> int:
     return 0
 
 
+# beyond this a shaper's times are below a nanosecond: no actuator or integrator resolves them
+OMEGA_MAX = 1e9
+
+
 def _check_flags(args) -> None:
     """The numbers of the command line, named by their flags (before anything is designed)."""
     import math
@@ -90,8 +94,8 @@ def _check_flags(args) -> None:
         return
     if args.omega_n is None:
         raise ValueError(f"shaper {args.name} needs --omega-n W (rad/s)")
-    if not (math.isfinite(args.omega_n) and args.omega_n > 0):
-        raise ValueError(f"--omega-n {args.omega_n} is invalid: a positive, finite frequency in rad/s is accepted")
+    if not (math.isfinite(args.omega_n) and 0 < args.omega_n <= OMEGA_MAX):
+        raise ValueError(f"--omega-n {args.omega_n} is invalid: a frequency in (0, {OMEGA_MAX:g}] rad/s is accepted")
     if not (math.isfinite(args.zeta) and 0 <= args.zeta < 1):
         raise ValueError(f"--zeta {args.zeta} is invalid: a damping ratio in [0, 1) is accepted")
 
