@@ -10,11 +10,11 @@ one line, and ``--resume`` continues from the chunks already saved.
 from __future__ import annotations
 
 import os
-import signal
 import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 # the JAX processes of a worker give up on a silent peer after this long (s)
 HEARTBEAT_S = 10
@@ -79,7 +79,7 @@ def launch(argv: list[str], processes: int, checkpoint: str | None) -> int:
     try:
         return _watch(procs, checkpoint)
     except KeyboardInterrupt:
-        _stop(procs)
+        _stop(procs, checkpoint)
         raise KeyboardInterrupt("(every worker stopped" + (f"; --resume continues from '{checkpoint}')"
                                                             if checkpoint else ")")) from None
 
@@ -93,7 +93,7 @@ def _watch(procs, checkpoint) -> int:
                 time.sleep(0.5)
                 codes = [p.poll() for p in procs]
                 failed = next((i for i, c in enumerate(codes) if c not in (None, 0, PEER_LOST)), failed)
-            _stop(procs)
+            _stop(procs, checkpoint)
             code = codes[failed]
             if failed == 0 and code in (1, 2):
                 return code             # process 0 said why itself (bad input, divergence)
@@ -107,14 +107,13 @@ def _watch(procs, checkpoint) -> int:
         time.sleep(0.05)
 
 
-def _stop(procs) -> None:
+def _stop(procs, checkpoint=None) -> None:
+    """Kill the workers still running (a peer is gone: their collectives cannot finish; every
+    saved chunk is whole, by its atomic rename) and remove a half-written chunk's temporary file."""
     for p in procs:
         if p.poll() is None:
-            p.send_signal(signal.SIGTERM)
-    deadline = time.monotonic() + 5
-    for p in procs:
-        try:
-            p.wait(timeout=max(0.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
             p.kill()
-            p.wait()
+        p.wait()
+    if checkpoint is not None:
+        for tmp in Path(checkpoint).glob(".chunk_*.tmp"):
+            tmp.unlink(missing_ok=True)

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from jflex.cli import main
+
 ARGS = ["--samples", "24", "--chunk", "2", "--seed", "5", "--vary", "plant.cart_mass=0.8:1.2",
         "--vary", "plant.joint_stiffness[1]=400:600", "--set", "simulation.t_final=2.0", "--no-progress"]
 
@@ -44,6 +46,15 @@ def test_two_processes_equal_one_and_a_killed_worker_resumes(tmp_path):
     p = _jflex("sweep", *ARGS, "--json", str(tmp_path / "one.json"))
     assert p.communicate(timeout=300) and p.returncode == 0
     one = _metrics(tmp_path / "one.json")
+    assert json.loads((tmp_path / "one.json").read_text())["devices"] == 2
+    # sharded over the two devices against unsharded (this process has one device): the batch
+    # per device differs (1 and 2), and XLA's vectorisation with it, by up to 3e-12 in x_max
+    assert main(["sweep", *ARGS, "--json", str(tmp_path / "unsharded.json")]) == 0
+    unsharded = _metrics(tmp_path / "unsharded.json")
+    for k in one:
+        np.testing.assert_allclose(one[k], unsharded[k], rtol=1e-11, atol=1e-300, err_msg=k)
+    for k in ("u_max", "theta1_max_deg", "t_s"):
+        np.testing.assert_allclose(one[k], unsharded[k], rtol=1e-12, atol=1e-300, err_msg=k)
 
     ck = tmp_path / "ck"
     p = _jflex("sweep", *ARGS, "--processes", "2", "--checkpoint", str(ck))

@@ -6,6 +6,7 @@ import json
 import numpy as np
 
 import jflex
+from jflex import _paper
 from jflex._accuracy import STEP_TOL, step_error, suggested_step
 from jflex._experiment import design_from_config, experiment, simulate_jit
 from jflex.cli import main
@@ -25,11 +26,11 @@ def test_dt_005_is_warned_with_its_error_and_a_step(tmp_path, capsys):
     acc = json.loads(out.read_text())["accuracy"]
     assert not acc["ok"] and acc["estimated_error"] > 10 * STEP_TOL and acc["probe_dt"] == 0.025
     assert f"try simulation.dt = {acc['suggested_dt']:g}" in err[0] and acc["suggested_dt"] <= 0.0025
-    # the warning is real: against a 1 ms run the cell named is off by more than the guard allows
-    cfg = jflex.resolve_config()
-    fine = jflex.summary(simulate_jit(experiment(cfg, acc["case"]))[0])[acc["cell"]]
+    # the warning is real: the cell named is off the paper's printed value by far more than the
+    # guard allows (the converged values are within 25 % of the printed ones, every cell)
+    printed = dict(zip(_paper.TABLE4_KEYS, _paper.TABLE4[acc["case"]]))[acc["cell"]]
     coarse = json.loads(out.read_text())["table4"][acc["case"]][acc["cell"]]
-    assert abs(coarse - fine) / fine > 10 * STEP_TOL
+    assert abs(coarse - printed) / printed > 1.0
 
 
 def test_the_default_step_and_2_5_ms_pass_the_guard():

@@ -1,10 +1,8 @@
 """Robustness sweeps (issue 7): per-sample metrics = individual rollouts, chunks and resume,
-redesign, sharding over 4 host devices, and the boundary."""
+redesign, and the boundary (sharding over devices and processes: test_distributed.py)."""
 
 import json
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -85,33 +83,6 @@ def test_redesign_equals_a_design_on_each_plant():
         m, _ = run_case(p, d, c, "two_mode")
         for k, v in jflex.table4(m).items():
             assert metrics[k][i] == pytest.approx(v, rel=1e-8, abs=1e-12), (i, k)
-
-
-_SHARDED = r"""
-import json, sys, numpy as np, jax, jflex
-from jflex import _sweep
-cfg = jflex.resolve_config(sets=["simulation.t_final=0.8"])
-varies = _sweep.parse_varies(["plant.joint_stiffness[0]=4:6", "plant.cart_mass=0.8:1.2"], jflex.plant_from_config(cfg))
-values = _sweep.draw(varies, samples=8, seed=0)
-s = _sweep.setup(cfg, varies, "two_mode", chunk=8)
-out = s.run_chunk(values)
-print(json.dumps({"devices": jax.device_count(), "shards": len(out["u_max"].sharding.device_set),
-                  "u_max": np.asarray(out["u_max"]).tolist(), "theta1": np.asarray(out["theta1_max_deg"]).tolist()}))
-"""
-
-
-def test_sharded_over_four_devices_equals_one():
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
-    res = subprocess.run([sys.executable, "-c", _SHARDED], capture_output=True, text=True, env=env, timeout=600)
-    assert res.returncode == 0, res.stderr[-2000:]
-    four = json.loads(res.stdout.strip().splitlines()[-1])
-    assert four["devices"] == 4 and four["shards"] == 4      # the batch really is split
-    cfg = jflex.resolve_config(sets=["simulation.t_final=0.8"])
-    varies = _sweep.parse_varies(["plant.joint_stiffness[0]=4:6", "plant.cart_mass=0.8:1.2"], jflex.plant_from_config(cfg))
-    one, _ = _sweep.run(_sweep.setup(cfg, varies, "two_mode", chunk=8), _sweep.draw(varies, samples=8, seed=0),
-                        progress=False)
-    np.testing.assert_allclose(four["u_max"], one["u_max"], rtol=1e-12)
-    np.testing.assert_allclose(four["theta1"], one["theta1_max_deg"], rtol=1e-12)
 
 
 @pytest.mark.parametrize("vary,expected", [
