@@ -1,6 +1,7 @@
 """The command line and config boundary: bad input is one line on stderr and exit 2."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -46,7 +47,8 @@ def test_unstabilisable_plant_is_refused():
 
 
 def _run(*args):
-    return subprocess.run([sys.executable, "-m", "jflex.cli", *args], capture_output=True, text=True)
+    env = dict(os.environ, JFLEX_CACHE_DIR="off")       # no compilation cache in the user's home
+    return subprocess.run([sys.executable, "-m", "jflex.cli", *args], capture_output=True, text=True, env=env)
 
 
 @pytest.mark.parametrize("args", [["reproduce", "--set", "plant.cart_mass=-1"],
@@ -109,8 +111,36 @@ def test_a_closed_pipe_ends_quietly():
     import sys
 
     cmd = f'"{sys.executable}" -c "import sys; from jflex.cli import entry; sys.exit(entry())" shaper zv --omega-n 2'
+    env = dict(os.environ, JFLEX_CACHE_DIR="off")       # no compilation cache in the user's home
     r = subprocess.run(["bash", "-c", f"set -o pipefail; {cmd} | true; echo $?"], capture_output=True, text=True,
-                       timeout=120)
+                       timeout=120, env=env)
     assert r.stderr == "" and r.stdout.strip() == "141"
-    r = subprocess.run(["bash", "-c", f"{cmd} > /dev/null; echo $?"], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(["bash", "-c", f"{cmd} > /dev/null; echo $?"], capture_output=True, text=True, timeout=120,
+                       env=env)
     assert r.stdout.strip() == "0" and r.stderr == ""      # an open output: the ordinary status
+
+
+def test_the_compilation_cache_folder(tmp_path, monkeypatch):
+    """``JFLEX_CACHE_DIR`` picks the folder of the console script's persistent compilation
+    cache, ``off`` disables it; a compiled program lands there (checked in a fresh process, so
+    this session's JAX settings stay as they are)."""
+    import subprocess
+    import sys
+
+    from jflex._compile_cache import ENV, cache_dir
+
+    monkeypatch.setenv(ENV, "off")
+    assert cache_dir() is None
+    monkeypatch.setenv(ENV, "OFF ")
+    assert cache_dir() is None
+    monkeypatch.setenv(ENV, str(tmp_path / "c"))
+    assert cache_dir() == tmp_path / "c"
+    monkeypatch.delenv(ENV)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache_dir() == tmp_path / "xdg" / "jflex" / "xla"
+    code = ("import os, jax, jflex._compile_cache as c; c.MIN_COMPILE_S = 0; d = c.use_compilation_cache(); "
+            "jax.jit(lambda x: x * 2.0)(1.0).block_until_ready(); print(d, len(os.listdir(d)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env=dict(os.environ, **{ENV: str(tmp_path / "c")}))
+    d, n = out.stdout.split()
+    assert d == str(tmp_path / "c") and int(n) >= 1, out.stderr[-1000:]

@@ -57,6 +57,18 @@ count_int = _int_type(0, "an integer ≥ 0")
 seed_int = _int_type(0, f"a seed in 0 … {INT_MAX}")
 
 
+def compile_note(what: str) -> None:
+    """Say, on an interactive terminal, that compilation is running and where it is cached."""
+    if not sys.stderr.isatty():
+        return
+    from .._compile_cache import cache_dir
+
+    d = cache_dir()
+    where = (f"the first run only: later runs load it from {d}" if d is not None
+             else "JFLEX_CACHE_DIR=off: every run compiles")
+    sys.stderr.write(f"jflex: compiling {what} ({where})\n")
+
+
 def save_json(path, obj, indent: str = "  ") -> None:
     """Write ``obj`` as JSON to ``path`` (atomically) and say so."""
     write_json(path, obj)

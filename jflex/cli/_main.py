@@ -74,13 +74,17 @@ CLOSED_PIPE = 141
 
 def entry() -> int:
     """The ``jflex`` console script: `main` on ``sys.argv``, with one single-threaded CPU device
-    per core for ``jflex sweep`` (`jflex._devices`; a set ``XLA_FLAGS`` wins). A closed pipe
-    (``jflex shaper … | head``) ends the output quietly."""
+    per core for ``jflex sweep`` (`jflex._devices`; a set ``XLA_FLAGS`` wins) and JAX's
+    persistent compilation cache (`jflex._compile_cache`; ``JFLEX_CACHE_DIR=off`` disables it).
+    A closed pipe (``jflex shaper … | head``) ends the output quietly."""
     if "sweep" in sys.argv[1:2] and not any(a.startswith("--processes") for a in sys.argv):
         # (a launcher of workers leaves the devices to them: jflex._distributed.launch)
         from .._devices import use_host_devices
 
         use_host_devices()
+    from .._compile_cache import use_compilation_cache
+
+    use_compilation_cache()
     try:
         status = main()
         sys.stdout.flush()

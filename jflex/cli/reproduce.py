@@ -13,7 +13,7 @@ from .._cases import CASES, TUNED
 from .._config import plant_from_config, resolve_config, shaper_from_config
 from .._experiment import design_from_config, experiment, simulate_jit
 from .._metrics import summary, table4_names
-from ._io import Command, add_common_arguments, save_json
+from ._io import Command, add_common_arguments, compile_note, save_json
 
 # plots take every other step (Figures 5–9 need no finer time grid)
 PLOT_EVERY = 2
@@ -74,6 +74,7 @@ def run(args) -> int:
         cases.append(TUNED)             # the config's own shaper, from jflex tune --write-config
     plots = not args.no_plots
     t0 = time.perf_counter()
+    compile_note("the rollouts")
     full, trajs, status = _run_cases(cfg, d, cases, PLOT_EVERY if plots else 0)
     names = table4_names(d.plant.n_links)
     rows = {c: (None if s["diverged"] else {k: s[k] for k in names}) for c, s in full.items()}

@@ -15,7 +15,7 @@ from .._budget import LONG_RUN_S, check_budget, estimate
 from .._cases import CASES
 from .._config import plant_from_config, resolve_config
 from .._metrics import FLAGS, metric_names
-from ._io import Command, add_common_arguments, count_int, positive_int, save_json, seed_int
+from ._io import Command, add_common_arguments, compile_note, count_int, positive_int, save_json, seed_int
 
 # JSON lists of per-sample values up to this many samples; above, they live in the .npz only
 JSON_SAMPLE_LIMIT = 100_000
@@ -116,6 +116,8 @@ def run(args) -> int:
     print(f"sweep: {values.shape[0]} samples of {args.case}, {cfg['simulation']['t_final']} s each, "
           f"chunks of {setup.chunk} on {jax.device_count()} device(s) ({jax.devices()[0].platform})"
           + (", redesigned per sample" if args.redesign else ""))
+    if jax.process_index() == 0:
+        compile_note(f"the sweep's chunk of {setup.chunk}")
     try:
         metrics, timing = _sweep.run(setup, values, checkpoint=args.checkpoint, resume=args.resume,
                                      progress=not args.no_progress)

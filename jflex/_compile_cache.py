@@ -1,0 +1,44 @@
+"""JAX's persistent compilation cache for the command line: compiled programs are kept in a
+per-user folder, so a second ``jflex`` run of the same shapes loads them instead of compiling.
+
+``JFLEX_CACHE_DIR`` chooses the folder (default ``$XDG_CACHE_HOME/jflex/xla``, else
+``~/.cache/jflex/xla``); ``JFLEX_CACHE_DIR=off`` turns the cache off. The library leaves JAX's
+own settings alone: only `jflex.cli.entry` calls `use_compilation_cache`.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+ENV = "JFLEX_CACHE_DIR"
+# programs that compile faster than this are not worth a file
+MIN_COMPILE_S = 0.2
+
+
+def cache_dir() -> Path | None:
+    """The folder in use (None: off)."""
+    d = os.environ.get(ENV)
+    if d is not None and d.strip().lower() == "off":
+        return None
+    if d:
+        return Path(d).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "jflex" / "xla"
+
+
+def use_compilation_cache() -> Path | None:
+    """Point JAX's persistent cache at `cache_dir` (before anything compiles); the folder, or
+    None when off or when it cannot be created (then every run compiles, as before)."""
+    d = cache_dir()
+    if d is None:
+        return None
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", str(d))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_S)
+    return d
