@@ -9,10 +9,19 @@ from ._design import Design, closed_loop_matrix, closed_loop_modes, mode_shapers
 from ._linear import ctrb, linearize_jit, matrix_rank, obsv
 
 
+def fixed(x: float, digits: int = 4, width: int = 0) -> str:
+    """``x`` to ``digits`` decimals, right-aligned in ``width``; a value that rounds to zero is
+    ``0.000…``, never ``-0.000…``."""
+    s = f"{x:.{digits}f}"
+    if s.startswith("-") and float(s) == 0:
+        s = s[1:]
+    return f"{s:>{width}}"
+
+
 def _fmt_c(z: complex, digits: int = 3) -> str:
     if abs(z.imag) < 1e-9 * max(1.0, abs(z)):
-        return f"{z.real:.{digits}f}"
-    return f"{z.real:.{digits}f} {'+' if z.imag >= 0 else '-'} {abs(z.imag):.{digits}f}i"
+        return fixed(z.real, digits)
+    return f"{fixed(z.real, digits)} {'+' if z.imag >= 0 else '-'} {fixed(abs(z.imag), digits)}i"
 
 
 def table1(cfg: dict) -> str:
@@ -36,11 +45,11 @@ def table2(cfg: dict, K, L) -> str:
     for i, k in enumerate(K):
         s6 = _paper.SECTION6_K[i] if i < len(_paper.SECTION6_K) else float("nan")
         t2 = _paper.TABLE2_K[i] if i < len(_paper.TABLE2_K) else float("nan")
-        out.append(f"  {'K[' + str(i) + ']':<10}{k:>12.4f}{s6:>12.4f}{t2:>10.2f}")
+        out.append(f"  {'K[' + str(i) + ']':<10}{fixed(k, 4, 12)}{fixed(s6, 4, 12)}{fixed(t2, 2, 10)}")
     out.append(f"  {'':<10}{'computed':>12}{'paper':>12}")
     for i, v in enumerate(L):
         ref = _paper.OBSERVER_L[i] if i < len(_paper.OBSERVER_L) else float("nan")
-        out.append(f"  {'L[' + str(i) + ']':<10}{v:>12.2f}{ref:>12.2f}")
+        out.append(f"  {'L[' + str(i) + ']':<10}{fixed(v, 2, 12)}{fixed(ref, 2, 12)}")
     return "\n".join(out)
 
 
@@ -80,11 +89,11 @@ def table4(rows: dict, names: list[str]) -> str:
                 continue
             v = r[key]
             j = _paper.TABLE4_KEYS.index(key) if key in _paper.TABLE4_KEYS else None
-            paper = f"({_paper.TABLE4[c][j]:g})" if j is not None and c in _paper.TABLE4 else ""
+            paper = f"({fixed(_paper.TABLE4[c][j], 4)})" if j is not None and c in _paper.TABLE4 else ""
             red = ""
             if base is not None and c != "unshaped" and base[key] != 0:
                 red = f" {100 * (base[key] - v) / base[key]:5.1f}%"
-            cells.append(f"{v:>10.4f} {paper:>9}{red:>6}" if red else f"{v:>10.4f} {paper:>9}      ")
+            cells.append(f"{fixed(v, 4, 10)} {paper:>9}{red:>6}" if red else f"{fixed(v, 4, 10)} {paper:>9}      ")
         out.append(f"  {key:<17}" + "".join(f"{c:>26}" for c in cells))
     return "\n".join(out)
 

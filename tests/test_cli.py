@@ -69,6 +69,9 @@ def test_reproduce_writes_the_json_schema(tmp_path, capsys):
     assert code == 0
     printed = capsys.readouterr().out
     assert "TABLE III" in printed and "TABLE IV" in printed
+    # the paper's values as numbers (not "(1)"), and no negative zero anywhere
+    assert "(1.0000)" in printed and "(10.0000)" in printed and "(1)" not in printed
+    assert "-0.000" not in printed and "−0.000" not in printed
     res = json.loads(out.read_text())
     for key in ("config", "open_loop_eigs", "closed_loop_eigs", "ctrb_rank", "obsv_rank", "lqr_gain",
                 "observer_gain", "shapers", "table4"):
@@ -144,3 +147,10 @@ def test_the_compilation_cache_folder(tmp_path, monkeypatch):
                          env=dict(os.environ, **{ENV: str(tmp_path / "c")}))
     d, n = out.stdout.split()
     assert d == str(tmp_path / "c") and int(n) >= 1, out.stderr[-1000:]
+
+
+def test_fixed_never_prints_a_negative_zero():
+    from jflex._report import fixed
+
+    assert fixed(-1e-9, 3) == "0.000" and fixed(-0.0, 2) == "0.00" and fixed(-0.0006, 3) == "-0.001"
+    assert fixed(1.0, 4, 9) == "   1.0000" and fixed(-2.5, 1) == "-2.5"
