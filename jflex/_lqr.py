@@ -201,9 +201,9 @@ def _checked_care(A, B, Q, R):
 
 def _lqr_inputs(A, B, Q, R):
     """The four matrices as float64 NumPy arrays, shapes and values checked (`LqrError`)."""
-    A = np.asarray(A, dtype=float)
+    A = np.atleast_2d(np.asarray(A, dtype=float))       # a scalar is a 1-state system
     B = np.asarray(B, dtype=float)
-    B = B[:, None] if B.ndim == 1 else B
+    B = B[:, None] if B.ndim == 1 else np.atleast_2d(B)
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     R = np.atleast_2d(np.asarray(R, dtype=float))
     n = A.shape[0] if A.ndim == 2 else -1
@@ -223,32 +223,63 @@ def _lqr_inputs(A, B, Q, R):
     return A, B, Q, R
 
 
-def lqr(A, B, Q, R):
-    """Continuous-time LQR, returned as python-control does: ``(K, S, E)``.
+def _lqr_args(args):
+    """``(A, B, Q, R, N)`` of python-control's call forms ``lqr(A, B, Q, R[, N])`` and
+    ``lqr(sys, Q, R[, N])`` (``sys`` anything with ``A`` and ``B``, e.g. a `control.StateSpace`)."""
+    if args and hasattr(args[0], "A") and hasattr(args[0], "B"):
+        sys = args[0]
+        if getattr(sys, "dt", None) not in (None, 0, False):
+            raise LqrError(f"lqr: the system is discrete-time (dt = {sys.dt}); lqr is the continuous-time "
+                           f"regulator (python-control's dlqr solves the discrete one)")
+        args = (sys.A, sys.B, *args[1:])
+    if len(args) not in (4, 5):
+        raise LqrError(f"lqr: not enough input arguments ({len(args)}): lqr(A, B, Q, R[, N]) or "
+                       f"lqr(sys, Q, R[, N])" if len(args) < 4 else f"lqr: too many input arguments ({len(args)})")
+    return (*args[:4], args[4] if len(args) == 5 else None)
 
-    ``K = R⁻¹ Bᵀ S`` minimises ``∫ xᵀQx + uᵀRu dt`` under ``u = −Kx``; ``S`` solves the CARE;
-    ``E`` are the closed-loop eigenvalues of ``A − BK``.
+
+def _without_cross_weight(A, B, Q, R, N):
+    """The equivalent problem without ``N``: ``A − BR⁻¹Nᵀ`` and ``Q − NR⁻¹Nᵀ`` (xp: NumPy or jnp)."""
+    xp = jnp if any(isinstance(v, jax.Array) for v in (A, B, Q, R, N)) else np
+    RiNt = xp.linalg.solve(R, N.T)
+    return A - B @ RiNt, Q - N @ RiNt
+
+
+def lqr(*args):
+    """Continuous-time LQR, called and returned as python-control does: ``lqr(A, B, Q, R[, N])``
+    or ``lqr(sys, Q, R[, N])`` → ``(K, S, E)``.
+
+    ``K = R⁻¹(BᵀS + Nᵀ)`` minimises ``∫ xᵀQx + uᵀRu + 2xᵀNu dt`` under ``u = −Kx``; ``S`` solves
+    the CARE; ``E`` are the closed-loop eigenvalues of ``A − BK``.
 
     Called on arrays (not under ``jit``/``grad``), the inputs are checked and so is the result:
-the Riccati residual (`RESIDUAL_TOL`, relative) and the stability of ``A − BK``. The
+    the Riccati residual (`RESIDUAL_TOL`, relative) and the stability of ``A − BK``. The
     sign-function solution, SciPy's Schur solution and a Newton polish of each are checked and
     the passing one of smallest residual is returned; if none passes, `LqrError` says so. Under a
     transformation the result is `lqr_gain`'s, unchecked (check it after, with `riccati_check`).
     """
-    if any(isinstance(v, jax.core.Tracer) for v in (A, B, Q, R)):
-        K, S = lqr_gain(A, B, Q, R)
+    A, B, Q, R, N = _lqr_args(args)
+    if any(isinstance(v, jax.core.Tracer) for v in (A, B, Q, R, N)):
+        K, S = lqr_gain(A, B, Q, R, N)
         return K, S, jnp.linalg.eigvals(jnp.asarray(A, dtype=float) - jnp.asarray(B, dtype=float) @ K)
     A, B, Q, R = _lqr_inputs(A, B, Q, R)
+    if N is not None:
+        N = np.asarray(N, dtype=float).reshape(B.shape) if np.size(N) == B.size else np.asarray(N, dtype=float)
+        if N.shape != B.shape or not np.all(np.isfinite(N)):
+            raise LqrError(f"lqr: N has shape {N.shape}, expected {B.shape} (states × inputs), finite")
+        if np.linalg.eigvalsh(np.block([[Q, N], [N.T, R]])).min() < -1e-10 * max(1.0, np.abs(Q).max()):
+            raise LqrError("lqr: [[Q, N], [Nᵀ, R]] is not positive semi-definite: the cost is unbounded below")
     try:
         check_stabilisable(A, B, "lqr: (A, B)")
     except ValueError as e:
         raise LqrError(str(e)) from None
-    S = _checked_care(A, B, Q, R)
-    K = np.linalg.solve(R, B.T @ S)
+    Ab, Qb = (A, Q) if N is None else _without_cross_weight(A, B, Q, R, N)
+    S = _checked_care(Ab, B, 0.5 * (Qb + Qb.T), R)
+    K = np.linalg.solve(R, B.T @ S + (0 if N is None else N.T))
     return jnp.asarray(K), jnp.asarray(S), jnp.asarray(np.linalg.eigvals(A - B @ K))
 
 
-def lqr_gain(A, B, Q, R):
+def lqr_gain(A, B, Q, R, N=None):
     """``(K, S)`` of `lqr` without the eigenvalues and without the checks: jit-, vmap- and
     grad-friendly on any device (the design chain's solver; see `riccati_check`)."""
     A = jnp.asarray(A, dtype=float)
@@ -256,9 +287,13 @@ def lqr_gain(A, B, Q, R):
     B = B[:, None] if B.ndim == 1 else B
     R = jnp.atleast_2d(jnp.asarray(R, dtype=float))
     Q = jnp.asarray(Q, dtype=float)
-    S = care(A, B, Q, R)
-    K = jnp.linalg.solve(R, B.T @ S)
-    return K, S
+    if N is None:
+        S = care(A, B, Q, R)
+        return jnp.linalg.solve(R, B.T @ S), S
+    N = jnp.asarray(N, dtype=float).reshape(B.shape)
+    Ab, Qb = _without_cross_weight(A, B, Q, R, N)
+    S = care(Ab, B, 0.5 * (Qb + Qb.T), R)
+    return jnp.linalg.solve(R, B.T @ S + N.T), S
 
 
 _lqr_gain_jit = jax.jit(lqr_gain)
