@@ -53,6 +53,10 @@ from ._linear import matrix_rank as matrix_rank
 from ._linear import obsv as obsv
 from ._linear import oscillatory_modes as oscillatory_modes
 from ._linear import to_statespace as to_statespace
+from ._dlqr import dare as dare
+from ._dlqr import dare_check as dare_check
+from ._dlqr import dlqr as dlqr
+from ._dlqr import dlqr_gain as dlqr_gain
 from ._lqr import LqrError as LqrError
 from ._lqr import care as care
 from ._lqr import lqr as lqr
