@@ -54,6 +54,23 @@ def metric_names(n_links: int) -> list[str]:
     return [*table4_names(n_links), "t_s", *[f"residual{i}_deg" for i in range(1, n_links + 1)], *FLAGS]
 
 
+_LABELS = (("theta", "_max_deg", "peak |θ{i}| (deg)"), ("dtheta", "_max", "peak |dθ{i}/dt| (rad/s)"),
+           ("residual", "_deg", "residual vibration of θ{i} (deg)"))
+_FIXED_LABELS = {"x_max": "peak x (m)", "dx_max": "peak |dx/dt| (m/s)", "u_max": "peak |u| (N)",
+                 "t_s": "settling time t_s (s)", "t_s_soft": "smooth settling time (s)"}
+
+
+def metric_label(name: str) -> str:
+    """An axis label with the unit for a metric of `metric_names` (the name itself if unknown)."""
+    if name in _FIXED_LABELS:
+        return _FIXED_LABELS[name]
+    for head, tail, label in _LABELS:
+        core = name[len(head):len(name) - len(tail)] if name.startswith(head) and name.endswith(tail) else ""
+        if core.isdigit():
+            return label.format(i=core)
+    return name
+
+
 def metric_arrays(m: Metrics) -> dict:
     """The metrics under the names of `metric_names` (one rollout, or a batch: leading axes kept)."""
     n_links = m.q_max.shape[-1] - 1

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._metrics import metric_label
+
 
 def _plt():
     import matplotlib
@@ -130,10 +132,12 @@ def sweep_figure(varies, values, metrics, summary, metric: str, title: str, path
         z = np.asarray(metrics[metric], dtype=float).reshape(grid, grid)
         im = ax.pcolormesh(values[:, 1].reshape(grid, grid)[0], values[:, 0].reshape(grid, grid)[:, 0], z,
                            shading="nearest", cmap="viridis")
-        fig.colorbar(im, ax=ax, label=metric)
-        ax.set(xlabel=varies[1].key, ylabel=varies[0].key, title=f"{title}: {metric} over the grid")
+        fig.colorbar(im, ax=ax, label=metric_label(metric))
+        ax.set(xlabel=_key_label(varies[1].key), ylabel=_key_label(varies[0].key),
+               title=f"{title}: {metric} over the grid")
     else:
-        fig, axes = plt.subplots(2, 3, figsize=(13, 7))
+        # histograms, and the worst sample's trajectory when there is one: no empty panels
+        fig, axes = plt.subplots(2, 3 if worst is not None else 2, figsize=(13 if worst is not None else 9, 7))
         _histograms(axes.ravel()[:4], metrics, summary, metric)
         if worst is not None:
             _worst_trajectory(axes.ravel()[4:], worst, summary["worst"][metric], metric)
@@ -149,7 +153,7 @@ def _all_diverged(plt, varies, values, title: str):
     fig, ax = plt.subplots(figsize=(6, 4.8))
     y = values[:, 1] if len(varies) > 1 else np.zeros(values.shape[0])
     ax.scatter(values[:, 0], y, marker="x", color="C3", label="diverged")
-    ax.set(xlabel=varies[0].key, ylabel=varies[1].key if len(varies) > 1 else "",
+    ax.set(xlabel=_key_label(varies[0].key), ylabel=_key_label(varies[1].key) if len(varies) > 1 else "",
            title=f"{title}: all {values.shape[0]} samples diverged")
     if len(varies) == 1:
         ax.set_yticks([])
@@ -157,26 +161,42 @@ def _all_diverged(plt, varies, values, title: str):
     return fig
 
 
+_PLANT_UNITS = {"cart_mass": "kg", "link_masses": "kg", "link_lengths": "m", "joint_stiffness": "N·m/rad",
+                "gravity": "m/s²"}
+
+
+def _key_label(key: str) -> str:
+    """``plant.joint_stiffness[1]`` → ``plant.joint_stiffness[1] (N·m/rad)``."""
+    field = key.split(".", 1)[-1].split("[", 1)[0]
+    return f"{key} ({_PLANT_UNITS[field]})" if field in _PLANT_UNITS else key
+
+
 def _histograms(axes, metrics, summary, metric) -> None:
-    names = [k for k in dict.fromkeys([metric, "theta1_max_deg", "t_s", "u_max"]) if k in metrics]
+    # four histograms: the metric asked for first, then the usual ones (no panel left empty)
+    names = [k for k in dict.fromkeys([metric, "theta1_max_deg", "t_s", "u_max", "x_max", "dx_max"])
+             if k in metrics][:4]
     ok = ~np.asarray(metrics["diverged"], dtype=bool)
     for ax, k in zip(axes, names):
         ax.hist(np.asarray(metrics[k])[ok], bins=50, color="C0", alpha=0.8)
         ax.axvline(summary["metrics"][k]["p95"], color="k", ls=":", label="95th percentile")
-        ax.set(xlabel=k, ylabel="samples")
+        ax.set(xlabel=metric_label(k), ylabel="samples")
+        ax.yaxis.get_major_locator().set_params(integer=True)
         ax.legend(fontsize=8)
     for a in axes[len(names):]:
-        a.axis("off")
+        a.remove()
 
 
 def _worst_trajectory(axes, tr, worst: dict, metric: str) -> None:
     t = np.asarray(tr.t)
     ax = axes[0]
-    ax.plot(t, np.degrees(np.asarray(tr.q)[:, 1:]))
+    q = np.degrees(np.asarray(tr.q)[:, 1:])
+    for i in range(q.shape[1]):
+        ax.plot(t, q[:, i], label=f"θ{i + 1}")
     ax.set(xlabel="t (s)", ylabel="θ_i (deg)", title=f"worst {metric}: sample {worst['sample']}")
+    ax.legend(fontsize=8)
     ax = axes[1]
-    ax.plot(t, np.asarray(tr.q)[:, 0], label="x")
-    ax.plot(t, np.asarray(tr.u) / 10.0, label="u / 10 N")
-    ax.set_xlabel("t (s)")
+    ax.plot(t, np.asarray(tr.q)[:, 0], label="x (m)")
+    ax.plot(t, np.asarray(tr.u) / 10.0, label="u / 10 (N)")
+    ax.set(xlabel="t (s)", ylabel="x (m), u / 10 (N)")
     ax.set_title("\n".join(f"{k} = {v:.4g}" for k, v in worst["params"].items()), fontsize=7)
     ax.legend(fontsize=8)
