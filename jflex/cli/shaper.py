@@ -23,6 +23,7 @@ def add_arguments(sh) -> None:
     sh.add_argument("--vtol", type=float, default=0.05, metavar="V", help="vibration limit (default 0.05)")
     sh.add_argument("--json", metavar="FILE")
     sh.add_argument("--plot", metavar="FILE.png", help="sensitivity curve against ZVD and EI")
+    sh.add_argument("--no-progress", action="store_true", help="robust: no progress bar (drawn on a terminal only)")
 
 
 def _pair(text: str, sep: str, what: str) -> tuple[float, float]:
@@ -50,7 +51,8 @@ def robust(args) -> int:
         raise ValueError(f"{len(modes)} --mode but {len(bands)} --band: give one --band LOW:HIGH per --mode")
     if args.starts < 1:
         raise ValueError(f"--starts {args.starts} is invalid: expected a positive integer")
-    res = shortest_shaper(modes, bands, args.vtol, starts=args.starts, seed=args.seed)
+    res = shortest_shaper(modes, bands, args.vtol, starts=args.starts, seed=args.seed,
+                          progress=not args.no_progress)
     s = res.shaper
     A, t = np.asarray(s.amplitudes), np.asarray(s.times)
     zvd_conv = convolve(*[zvd(w, z) for w, z in res.modes])

@@ -176,13 +176,31 @@ def _tidy(A, t):
 
 
 def shortest_shaper(modes, bands, vtol: float = 0.05, *, n_impulses: int | None = None,
-                    starts: int = 64, iters: int = 800, seed: int = 0, grid_points: int = 81) -> RobustShaper:
+                    starts: int = 64, iters: int = 800, seed: int = 0, grid_points: int = 81,
+                    progress: bool = False) -> RobustShaper:
     """The shortest non-negative shaper with ``V ≤ vtol`` over every band.
 
     **Arguments:** ``modes`` ``[(ω_n rad/s, ζ)]``; ``bands`` ``[(low, high)]`` ratios of each ω_n;
     ``vtol``; ``n_impulses`` (default 3 + 2 per mode); random ``starts`` and Adam ``iters`` of
-    the global search; ``grid_points`` per band for the constraints (the dense check uses 4001).
+    the global search; ``grid_points`` per band for the constraints (the dense check uses 4001);
+    ``progress`` a bar over the stages (11 searches on the duration, 4 polishes).
     """
+    from .._progress import progress as progress_bar
+
+    bar = progress_bar(SEARCHES + POLISHED, "shaper robust", "stage", progress)
+    try:
+        return _shortest(modes, bands, vtol, n_impulses, starts, iters, seed, grid_points,
+                         (lambda: bar.update(1)) if bar is not None else (lambda: None))
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+# the stages of `shortest_shaper`: the searches of the bisection on T, and the starts polished
+SEARCHES, POLISHED = 11, 4
+
+
+def _shortest(modes, bands, vtol, n_impulses, starts, iters, seed, grid_points, tick) -> RobustShaper:
     vtol = validate_vtol(vtol)
     modes, bands = validate_bands(modes, bands)
     n_impulses = n_impulses or (3 + 2 * len(modes) + (2 if max(hi - lo for lo, hi in bands) > 0.7 else 0))
@@ -193,13 +211,15 @@ def shortest_shaper(modes, bands, vtol: float = 0.05, *, n_impulses: int | None 
     period = 2 * np.pi / wd_min
     lo_T, hi_T = 0.25 * period, 4.0 * period * len(modes)
     peaks, thetas = _search_jit(hi_T, w, z, n_impulses=n_impulses, starts=starts, iters=iters, key=key)
+    tick()
     if float(jnp.min(peaks)) > vtol:
         raise ValueError(f"the band is infeasible at vtol = {vtol:g}: no shaper up to {hi_T:.3g} s "
                          f"({hi_T / period:.1f} periods) keeps V ≤ vtol over it (narrow the band or raise vtol)")
     best = (hi_T, peaks, thetas)
-    for _ in range(10):
+    for _ in range(SEARCHES - 1):
         mid = 0.5 * (lo_T + hi_T)
         peaks, thetas = _search_jit(mid, w, z, n_impulses=n_impulses, starts=starts, iters=iters, key=key)
+        tick()
         if float(jnp.min(peaks)) <= vtol * 1.02:
             hi_T, best = mid, (mid, peaks, thetas)
         else:
@@ -208,7 +228,7 @@ def shortest_shaper(modes, bands, vtol: float = 0.05, *, n_impulses: int | None 
     # polish the best few starts: minimise the duration under the grid constraints, verify densely
     result = None
     wd_all, zd_all = _grid(modes, bands, DENSE)
-    for i in np.argsort(np.asarray(peaks))[:4]:
+    for i in np.argsort(np.asarray(peaks))[:POLISHED]:
         A, t = (np.asarray(v) for v in _unpack(thetas[i], T))
         wg, zg = w.copy(), z.copy()
         for _ in range(6):
@@ -220,6 +240,7 @@ def shortest_shaper(modes, bands, vtol: float = 0.05, *, n_impulses: int | None 
             wg, zg = np.concatenate([wg, wd_all[bad]]), np.concatenate([zg, zd_all[bad]])
         if vmax <= vtol * (1 + 1e-6) and (result is None or t.max() < result[1].max()):
             result = (A, t, vmax)
+        tick()
     if result is None:
         raise ValueError("the robust design did not verify on the dense grid (try more starts)")
     s = _tidy(result[0], result[1])
