@@ -63,6 +63,10 @@ from ._lqr import lqr as lqr
 from ._lqr import lqr_gain as lqr_gain
 from ._lqr import riccati_check as riccati_check
 from ._lqr import solve_continuous_lyapunov as solve_continuous_lyapunov
+from ._margins import controller_statespace as controller_statespace
+from ._margins import loop_transfer as loop_transfer
+from ._margins import margins as margins
+from ._margins import stability_margins as stability_margins
 from ._metrics import Metrics as Metrics
 from ._metrics import metric_arrays as metric_arrays
 from ._metrics import metric_names as metric_names

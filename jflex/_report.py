@@ -7,6 +7,7 @@ import numpy as np
 from . import _paper
 from ._design import Design, closed_loop_matrix, closed_loop_modes, mode_shapers
 from ._linear import ctrb, linearize_jit, matrix_rank, obsv
+from ._margins import margins
 
 
 def fixed(x: float, digits: int = 4, width: int = 0) -> str:
@@ -123,4 +124,17 @@ def design_report(cfg: dict, d: Design) -> dict:
             "lqr_gain": np.asarray(d.K).tolist(),
             "observer_gain": np.asarray(d.observer.L).tolist(),
             "observer_error_eigs": _pairs(_eigs(d.observer.F)),
-            "shapers": shapers, "n_states": int(model.A.shape[0])}
+            "shapers": shapers, "n_states": int(model.A.shape[0]),
+            "margins": margins(d, model)}
+
+
+def margins_block(m: dict) -> str:
+    """The stability margins of both loops (broken at the plant input), one line each."""
+    out = ["STABILITY MARGINS — loop broken at the plant input"]
+    for name, k in (("observer-based", "observer"), ("full-state LQR", "state_feedback")):
+        r = m[k]
+        gm = "∞" if r["gain_margin_db"] == float("inf") else f"{fixed(r['gain_margin_db'], 2)} dB"
+        out.append(f"  {name:<16} gain {gm:>9}, phase {fixed(r['phase_margin_deg'], 2):>6}° at "
+                   f"{fixed(r['crossover_rad_s'], 3)} rad/s, delay {1e3 * r['delay_margin_s']:.3f} ms, "
+                   f"disk {fixed(r['disk_margin'], 4)}")
+    return "\n".join(out)

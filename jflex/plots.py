@@ -200,3 +200,33 @@ def _worst_trajectory(axes, tr, worst: dict, metric: str) -> None:
     ax.set(xlabel="t (s)", ylabel="x (m), u / 10 (N)")
     ax.set_title("\n".join(f"{k} = {v:.4g}" for k, v in worst["params"].items()), fontsize=7)
     ax.legend(fontsize=8)
+
+
+def margins_figure(design, model, margins: dict, path) -> None:
+    """Bode plot of both loops broken at the plant input, crossovers marked."""
+    from ._margins import _response, loop_transfer
+
+    plt = _plt()
+    w = np.logspace(-1, 3.5, 4000)
+    fig, (mag, ph) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for k, name, color in (("observer", "observer-based", "C0"), ("state_feedback", "full-state LQR", "C1")):
+        L = _response(loop_transfer(design, model, observer=k == "observer"), w)
+        mag.semilogx(w, 20 * np.log10(np.abs(L)), color=color, lw=0.9, label=name)
+        ph.semilogx(w, np.degrees(np.unwrap(np.angle(L))), color=color, lw=0.9)
+        m = margins[k]
+        if m["crossover_rad_s"]:
+            mag.plot(m["crossover_rad_s"], 0.0, "o", color=color, ms=4)
+            ph.plot(m["crossover_rad_s"], m["phase_margin_deg"] - 180.0, "o", color=color, ms=4,
+                    label=f"PM {m['phase_margin_deg']:.1f}° ({name})")
+    mag.axhline(0.0, color="k", lw=0.6, ls=":")
+    ph.axhline(-180.0, color="k", lw=0.6, ls=":")
+    mag.set(ylabel="|L(jω)| (dB)", title="Loop broken at the plant input")
+    ph.set(xlabel="ω (rad/s)", ylabel="phase of L(jω) (deg)")
+    mag.legend(fontsize=8)
+    ph.legend(fontsize=8)
+    for ax in (mag, ph):
+        ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -74,8 +74,10 @@ def test_reproduce_writes_the_json_schema(tmp_path, capsys):
     assert "-0.000" not in printed and "−0.000" not in printed
     res = json.loads(out.read_text())
     for key in ("config", "open_loop_eigs", "closed_loop_eigs", "ctrb_rank", "obsv_rank", "lqr_gain",
-                "observer_gain", "shapers", "table4"):
+                "observer_gain", "shapers", "table4", "margins", "accuracy"):
         assert key in res
+    for loop in ("observer", "state_feedback"):
+        assert {"gain_margin_db", "phase_margin_deg", "delay_margin_s", "disk_margin"} <= set(res["margins"][loop])
     assert res["ctrb_rank"] == 6 and res["obsv_rank"] == 6
     assert len(res["shapers"]) == 3 and res["shapers"][0]["omega_n"] < res["shapers"][1]["omega_n"]
     assert set(res["table4"]) == {"unshaped", "one_mode", "two_mode", "three_mode"}

@@ -35,6 +35,7 @@ def _print_design(cfg: dict, res: dict, d) -> None:
                               [complex(*z) for z in res["closed_loop_eigs"]],
                               res["ctrb_rank"], res["obsv_rank"], res["n_states"]), "\n")
     print(_report.table3(res["shapers"]), "\n")
+    print(_report.margins_block(res["margins"]), "\n")
 
 
 def _run_cases(cfg: dict, d, cases: list[str], save_every: int):
@@ -92,9 +93,12 @@ def run(args) -> int:
             print(f"jflex: warning: {est.message()}", file=sys.stderr)
     res["paper_table4"] = {c: dict(zip(_paper.TABLE4_KEYS, v)) for c, v in _paper.TABLE4.items()}
     if plots and all(c in trajs for c in CASES):
-        from ..plots import paper_figures
+        from .._linear import linearize_jit
+        from ..plots import margins_figure, paper_figures
 
         paths = paper_figures({c: trajs[c] for c in CASES}, Path(args.out))
+        paths.append(Path(args.out) / "margins.png")
+        margins_figure(d, linearize_jit(d.plant), res["margins"], paths[-1])
         res["figures"] = [str(p) for p in paths]
         print(f"  figures: {', '.join(str(p) for p in paths)}")
     if args.json:
