@@ -167,6 +167,8 @@ FLAGS = [
     (["shaper", "robust", "--mode", "-5,0", "--band", "0.9:1.1"], "--mode"), (["shaper", "robust", "--mode", "5,1.5", "--band", "0.9:1.1"], "--mode"),
     (["shaper", "robust", "--mode", "5,0", "--band", "nan:1.1"], "--band"),
     (["modes", "--count", "0"], "--count"), (["modes", "--count", "x"], "--count"), (["bogus"], "bogus"),
+    (["animate", "--exaggerate", "nan"], "--exaggerate"), (["animate", "--fps", "0"], "--fps"),
+    (["animate", "--case", "bogus"], "bogus"),
 ]
 
 INPUT_FILES = [
@@ -195,6 +197,7 @@ OUTPUT_PATHS = [
     (["tune", "--checkpoint", "{d}/file.txt"], "--checkpoint"), (["tune", "--plot", "{d}/file.txt/p.png"], "--plot"),
     (["shaper", "zv", "--omega-n", "5", "--json", "{d}/folder"], "--json"), (["shaper", "zv", "--omega-n", "5", "--plot", "{d}/folder"], "--plot"),
     (["modes", "--plot", "{d}/folder"], "--plot"), (["modes", "--json", "{d}/file.txt/m.json"], "--json"),
+    (["animate", "--out", "{d}/folder"], "--out"), (["animate", "--out", "{d}/move.mp4"], "--out"),
 ]
 
 CASES = CONFIG + SET_SYNTAX + VARY + FLAGS + INPUT_FILES + OUTPUT_PATHS

@@ -21,12 +21,12 @@ ARGS = ["--samples", "24", "--chunk", "2", "--seed", "5", "--vary", "plant.cart_
 def _jflex(*argv, **kw):
     """``jflex ARGV`` as a user runs it (the console script's devices: one per core)."""
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env["JFLEX_CACHE_DIR"] = CACHE[0]          # this test's own compilation cache
+    env["JFLEX_CACHE_DIR"] = CACHE["dir"]      # this test's own compilation cache
     return subprocess.Popen([sys.executable, "-m", "jflex.cli", *argv], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
 
 
-CACHE = ["off"]
+CACHE = {"dir": "off"}
 
 
 def _metrics(path):
@@ -47,7 +47,7 @@ def test_two_processes_equal_one_and_a_killed_worker_resumes(tmp_path, monkeypat
     """One process (two single-threaded devices, as ``jflex sweep`` runs on two cores) and two
     processes of one device each: the same per-device batch, so the same compiled step. (With
     another per-device batch XLA vectorises differently: x_max then differs by up to 3e-12.)"""
-    monkeypatch.setitem(CACHE, 0, str(tmp_path / "xla"))   # the resumed workers load what the killed ones compiled
+    monkeypatch.setitem(CACHE, "dir", str(tmp_path / "xla"))   # the resumed workers load what the killed ones compiled
     p = _jflex("sweep", *ARGS, "--json", str(tmp_path / "one.json"))
     assert p.communicate(timeout=300) and p.returncode == 0
     one = _metrics(tmp_path / "one.json")

@@ -7,7 +7,8 @@ import os
 from pathlib import Path
 
 # the flags that name files and folders written by some command (argparse's attribute names)
-OUTPUT_FILES = {"json": "--json", "plot": "--plot", "npz": "--npz", "write_config": "--write-config"}
+OUTPUT_FILES = {"json": "--json", "plot": "--plot", "npz": "--npz", "write_config": "--write-config",
+                "out_file": "--out"}
 OUTPUT_DIRS = {"out": "--out", "checkpoint": "--checkpoint"}
 
 
