@@ -15,6 +15,7 @@ from ._budget import check_budget as check_budget
 from ._budget import estimate as estimate_budget  # noqa: F401  (public: jflex.estimate_budget)
 from ._cases import CASES as CASES
 from ._checkpoint_files import folder_lock as folder_lock
+from ._checkpoint_files import interrupted as interrupted
 from ._checkpoint_files import load_checked as load_checked
 from ._checkpoint_files import run_identity as run_identity
 from ._checkpoint_files import save_checked as save_checked

@@ -61,6 +61,14 @@ def folder_lock(directory, what: str = "run"):
         os.close(fd)
 
 
+def interrupted(unit: str, k: int, total: int, checkpoint, run: str) -> KeyboardInterrupt:
+    """The ``KeyboardInterrupt`` of a run stopped in ``unit`` ``k`` (0-based) of ``total``: where it
+    stopped and what is kept (``chunks 1–k are saved in 'DIR'; --resume continues``)."""
+    kept = (f"{unit}s 1–{k} are saved in '{checkpoint}'; --resume continues" if checkpoint and k
+            else "nothing saved" + ("" if checkpoint else f" (--checkpoint DIR makes a {run} resumable)"))
+    return KeyboardInterrupt(f"at {unit} {k + 1} of {total}: {kept}")
+
+
 def _digest(arrays: dict) -> str:
     h = hashlib.sha256()
     for k in sorted(arrays):

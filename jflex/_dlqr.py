@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from ._lqr import RESIDUAL_TOL, LqrError, _lqr_inputs
+from ._lqr import RESIDUAL_TOL, LqrError, _lqr_inputs, as_problem
 
 _MAX_DOUBLINGS = 64
 
@@ -100,11 +100,7 @@ dare.defvjp(_dare_fwd, _dare_bwd)
 
 def dlqr_gain(A, B, Q, R, N=None):
     """``(K, S)`` of `dlqr` without the eigenvalues and the checks: jit-, vmap- and grad-friendly."""
-    A = jnp.asarray(A, dtype=float)
-    B = jnp.asarray(B, dtype=float)
-    B = B[:, None] if B.ndim == 1 else B
-    R = jnp.atleast_2d(jnp.asarray(R, dtype=float))
-    Q = jnp.asarray(Q, dtype=float)
+    A, B, Q, R = as_problem(A, B, Q, R)
     if N is None:
         S = dare(A, B, Q, R)
         return jnp.linalg.solve(R + B.T @ S @ B, B.T @ S @ A), S

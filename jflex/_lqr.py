@@ -279,14 +279,19 @@ def lqr(*args):
     return jnp.asarray(K), jnp.asarray(S), jnp.asarray(np.linalg.eigvals(A - B @ K))
 
 
+def as_problem(A, B, Q, R):
+    """The four matrices as float jax arrays, B a column when given as a vector, R at least 2-D
+    (for the traced solvers; no checks)."""
+    B = jnp.asarray(B, dtype=float)
+    B = B[:, None] if B.ndim == 1 else B
+    return (jnp.asarray(A, dtype=float), B, jnp.asarray(Q, dtype=float),
+            jnp.atleast_2d(jnp.asarray(R, dtype=float)))
+
+
 def lqr_gain(A, B, Q, R, N=None):
     """``(K, S)`` of `lqr` without the eigenvalues and without the checks: jit-, vmap- and
     grad-friendly on any device (the design chain's solver; see `riccati_check`)."""
-    A = jnp.asarray(A, dtype=float)
-    B = jnp.asarray(B, dtype=float)
-    B = B[:, None] if B.ndim == 1 else B
-    R = jnp.atleast_2d(jnp.asarray(R, dtype=float))
-    Q = jnp.asarray(Q, dtype=float)
+    A, B, Q, R = as_problem(A, B, Q, R)
     if N is None:
         S = care(A, B, Q, R)
         return jnp.linalg.solve(R, B.T @ S), S

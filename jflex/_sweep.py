@@ -24,7 +24,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._cases import Case, padded, parse_case
-from ._checkpoint_files import folder_lock, load_checked, run_identity, save_checked
+from ._checkpoint_files import folder_lock, interrupted, load_checked, run_identity, save_checked
 from ._config import observer_poles
 from ._design import design, mode_shaper
 from ._experiment import Experiment, experiment, simulate, simulate_jit
@@ -302,9 +302,7 @@ def _run_chunks(s: SweepSetup, values, checkpoint, resume, progress, on_chunk, k
             if bar is not None:
                 bar.update(size)
     except KeyboardInterrupt:
-        kept = (f"chunks 1–{i} are saved in '{checkpoint}'; --resume continues" if checkpoint and i
-                else "nothing saved" + ("" if checkpoint else " (--checkpoint DIR makes a sweep resumable)"))
-        raise KeyboardInterrupt(f"at chunk {i + 1} of {n_chunks}: {kept}") from None
+        raise interrupted("chunk", i, n_chunks, checkpoint, "sweep") from None
     finally:
         if bar is not None:
             bar.close()

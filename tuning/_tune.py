@@ -202,9 +202,7 @@ class Tuner:
                 if callback is not None:
                     callback(k, rec)
         except KeyboardInterrupt:
-            kept = (f"steps 1–{k} are saved in '{checkpoint}'; --resume continues" if checkpoint and k
-                    else "nothing saved" + ("" if checkpoint else " (--checkpoint DIR makes a run resumable)"))
-            raise KeyboardInterrupt(f"at step {k + 1} of {self.steps}: {kept}") from None
+            raise jflex.interrupted("step", k, self.steps, checkpoint, "run") from None
         finally:
             if bar is not None:
                 bar.close()
