@@ -41,7 +41,7 @@ def write_text_atomic(path, text: str) -> None:
 def write_json(path, obj) -> None:
     """Write ``obj`` as strict JSON atomically: NumPy arrays and scalars as lists and numbers,
     NaN and ±inf as ``null`` (strict parsers reject the ``NaN`` literal)."""
-    write_text_atomic(path, json.dumps(_finite(obj), indent=2, default=_plain, allow_nan=False))
+    write_text_atomic(path, json.dumps(_finite(obj), indent=2, allow_nan=False))
 
 
 def _finite(o):
@@ -57,11 +57,3 @@ def _finite(o):
     if isinstance(o, (np.integer, np.bool_)):
         return o.item()
     return o
-
-
-def _plain(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    raise TypeError(f"not JSON serialisable: {type(o)}")

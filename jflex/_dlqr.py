@@ -15,7 +15,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from ._lqr import RESIDUAL_TOL, LqrError, _lqr_inputs, as_problem
+from ._linear import check_stabilisable
+from ._lqr import RESIDUAL_TOL, LqrError, _lqr_inputs, _without_cross_weight, as_problem, call_args
 
 _MAX_DOUBLINGS = 64
 
@@ -105,10 +106,9 @@ def dlqr_gain(A, B, Q, R, N=None):
         S = dare(A, B, Q, R)
         return jnp.linalg.solve(R + B.T @ S @ B, B.T @ S @ A), S
     N = jnp.asarray(N, dtype=float).reshape(B.shape)
-    RiNt = jnp.linalg.solve(R, N.T)
-    Ab, Qb = A - B @ RiNt, Q - N @ RiNt                  # the equivalent problem without N
+    Ab, Qb = _without_cross_weight(A, B, Q, R, N)
     S = dare(Ab, B, 0.5 * (Qb + Qb.T), R)
-    return jnp.linalg.solve(R + B.T @ S @ B, B.T @ S @ Ab) + RiNt, S
+    return jnp.linalg.solve(R + B.T @ S @ B, B.T @ S @ Ab) + jnp.linalg.solve(R, N.T), S
 
 
 _dlqr_gain_jit = jax.jit(dlqr_gain)
@@ -127,18 +127,6 @@ def dare_check(A, B, Q, R, S) -> tuple[float, float]:
     return res, float(np.max(np.abs(np.linalg.eigvals(A - B @ K))))
 
 
-def _dlqr_args(args):
-    if args and hasattr(args[0], "A") and hasattr(args[0], "B"):
-        sys = args[0]
-        if getattr(sys, "dt", None) in (0, False):
-            raise LqrError("dlqr: the system is continuous-time (dt = 0); dlqr needs a discrete one (or use lqr)")
-        args = (sys.A, sys.B, *args[1:])
-    if len(args) not in (4, 5):
-        raise LqrError(f"dlqr: not enough input arguments ({len(args)}): dlqr(A, B, Q, R[, N]) or "
-                       f"dlqr(sys, Q, R[, N])" if len(args) < 4 else f"dlqr: too many input arguments ({len(args)})")
-    return (*args[:4], args[4] if len(args) == 5 else None)
-
-
 def dlqr(*args):
     """Discrete-time LQR as python-control's ``dlqr``: ``dlqr(A, B, Q, R[, N])`` or
     ``dlqr(sys, Q, R[, N])`` → ``(K, S, E)``; ``u[k] = −K x[k]`` minimises
@@ -148,17 +136,17 @@ def dlqr(*args):
     with SciPy's ``solve_discrete_are`` as the fallback; `LqrError` when neither passes. Under
     ``jit``/``grad`` it is `dlqr_gain`'s, unchecked.
     """
-    A, B, Q, R, N = _dlqr_args(args)
+    A, B, Q, R, N = call_args(args, "dlqr", discrete=True)
     if any(isinstance(v, jax.core.Tracer) for v in (A, B, Q, R, N)):
         K, S = dlqr_gain(A, B, Q, R, N)
         return K, S, jnp.linalg.eigvals(jnp.asarray(A, dtype=float) - jnp.asarray(B, dtype=float) @ K)
     A, B, Q, R = _lqr_inputs(A, B, Q, R)
     N = None if N is None else np.asarray(N, dtype=float).reshape(B.shape)
     try:
-        _check_discrete_stabilisable(A, B)
+        check_stabilisable(A, B, "dlqr: (A, B)", discrete=True)
     except ValueError as e:
-        raise LqrError(str(e).replace("lqr", "dlqr")) from None
-    Ab, Qb = (A, Q) if N is None else (A - B @ np.linalg.solve(R, N.T), Q - N @ np.linalg.solve(R, N.T))
+        raise LqrError(str(e)) from None
+    Ab, Qb = (A, Q) if N is None else _without_cross_weight(A, B, Q, R, N)
     cands = [np.asarray(_dlqr_gain_jit(Ab, B, Qb, R)[1]), _scipy_dare(Ab, B, Qb, R)]
     checked = [(dare_check(Ab, B, Qb, R, S), i) for i, S in enumerate(cands)]
     good = [(res, i) for (res, rho), i in checked if res <= RESIDUAL_TOL and rho < 1]
@@ -178,15 +166,3 @@ def _scipy_dare(A, B, Q, R):
         return scipy.linalg.solve_discrete_are(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError):
         return np.full(A.shape, np.nan)
-
-
-def _check_discrete_stabilisable(A, B) -> None:
-    """PBH on every eigenvalue with |λ| ≥ 1 (the continuous test on the shifted spectrum)."""
-    n = A.shape[0]
-    for lam in np.linalg.eigvals(A):
-        if abs(lam) >= 1 - 1e-9:
-            M = np.hstack([lam * np.eye(n) - A, B])
-            s = np.linalg.svd(M / np.maximum(np.linalg.norm(M, axis=0), 1e-300), compute_uv=False)
-            if s[-1] < 1e-10 * s[0] * np.sqrt(n):
-                raise ValueError(f"dlqr: (A, B) is not stabilisable: the mode at λ = {lam:.6g} (|λ| ≥ 1) "
-                                 f"cannot be moved by the input")

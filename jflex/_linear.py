@@ -128,13 +128,14 @@ its modes and its report see the same bits (the compiled and op-by-op forms diff
 digit)."""
 
 
-def check_stabilisable(A, B, what: str = "(A, B)") -> None:
-    """PBH test on every eigenvalue with Re λ ≥ 0; raises ``ValueError`` if one is uncontrollable."""
+def check_stabilisable(A, B, what: str = "(A, B)", discrete: bool = False) -> None:
+    """PBH test on every eigenvalue with Re λ ≥ 0 (with ``discrete``: |λ| ≥ 1); raises
+    ``ValueError`` if one is uncontrollable."""
     A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float).reshape(A.shape[0], -1)
     n = A.shape[0]
     scale = max(1.0, np.linalg.norm(A, 2))
     for lam in np.linalg.eigvals(A):
-        if lam.real >= -1e-9 * scale:
+        if (abs(lam) >= 1 - 1e-9) if discrete else (lam.real >= -1e-9 * scale):
             M = np.hstack([lam * np.eye(n) - A, B])
             s = np.linalg.svd(M / np.maximum(np.linalg.norm(M, axis=0), 1e-300), compute_uv=False)
             if s[-1] < 1e-10 * s[0] * np.sqrt(n):

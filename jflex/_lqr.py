@@ -223,18 +223,22 @@ def _lqr_inputs(A, B, Q, R):
     return A, B, Q, R
 
 
-def _lqr_args(args):
-    """``(A, B, Q, R, N)`` of python-control's call forms ``lqr(A, B, Q, R[, N])`` and
-    ``lqr(sys, Q, R[, N])`` (``sys`` anything with ``A`` and ``B``, e.g. a `control.StateSpace`)."""
+def call_args(args, name: str = "lqr", discrete: bool = False):
+    """``(A, B, Q, R, N)`` of python-control's call forms ``name(A, B, Q, R[, N])`` and
+    ``name(sys, Q, R[, N])`` (``sys`` anything with ``A`` and ``B``, e.g. a `control.StateSpace`;
+    its time base must suit: continuous for lqr, discrete or unspecified for dlqr)."""
     if args and hasattr(args[0], "A") and hasattr(args[0], "B"):
         sys = args[0]
-        if getattr(sys, "dt", None) not in (None, 0, False):
+        dt = getattr(sys, "dt", None)
+        if not discrete and dt not in (None, 0, False):
             raise LqrError(f"lqr: the system is discrete-time (dt = {sys.dt}); lqr is the continuous-time "
                            f"regulator (python-control's dlqr solves the discrete one)")
+        if discrete and dt in (0, False):
+            raise LqrError("dlqr: the system is continuous-time (dt = 0); dlqr needs a discrete one (or use lqr)")
         args = (sys.A, sys.B, *args[1:])
     if len(args) not in (4, 5):
-        raise LqrError(f"lqr: not enough input arguments ({len(args)}): lqr(A, B, Q, R[, N]) or "
-                       f"lqr(sys, Q, R[, N])" if len(args) < 4 else f"lqr: too many input arguments ({len(args)})")
+        raise LqrError(f"{name}: not enough input arguments ({len(args)}): {name}(A, B, Q, R[, N]) or "
+                       f"{name}(sys, Q, R[, N])" if len(args) < 4 else f"{name}: too many input arguments ({len(args)})")
     return (*args[:4], args[4] if len(args) == 5 else None)
 
 
@@ -258,7 +262,7 @@ def lqr(*args):
     the passing one of smallest residual is returned; if none passes, `LqrError` says so. Under a
     transformation the result is `lqr_gain`'s, unchecked (check it after, with `riccati_check`).
     """
-    A, B, Q, R, N = _lqr_args(args)
+    A, B, Q, R, N = call_args(args)
     if any(isinstance(v, jax.core.Tracer) for v in (A, B, Q, R, N)):
         K, S = lqr_gain(A, B, Q, R, N)
         return K, S, jnp.linalg.eigvals(jnp.asarray(A, dtype=float) - jnp.asarray(B, dtype=float) @ K)

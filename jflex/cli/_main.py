@@ -7,7 +7,7 @@ import sys
 from importlib.metadata import entry_points
 
 from ._io import Command, Parser
-from ._paths import check_input_file, check_outputs
+from ._paths import check_outputs
 
 
 def commands() -> list[Command]:
@@ -41,9 +41,7 @@ def main(argv=None) -> int:
         parser.print_help()
         return 2
     try:
-        check_outputs(args)
-        if getattr(args, "config", None) is not None:
-            check_input_file(args.config, "--config")
+        check_outputs(args)        # (--config is read, and refused naming it, by jflex.resolve_config)
         return next(c for c in cmds if c.name == args.command).run(args)
     except BrokenPipeError:
         raise                           # the reader went away: `entry` ends quietly

@@ -54,14 +54,3 @@ def check_outputs(args) -> None:
             continue        # no figures, so the folder is not written
         if getattr(args, attr, None) is not None:
             check_output_dir(getattr(args, attr), flag)
-
-
-def check_input_file(path, flag: str) -> None:
-    """An input file exists, is a file and is readable; a one-line ``ValueError`` naming it."""
-    p = Path(path)
-    if not p.exists():
-        raise ValueError(f"{flag} '{path}' does not exist")
-    if p.is_dir():
-        raise ValueError(f"{flag} '{path}' is a folder, not a file")
-    if not os.access(p, os.R_OK):
-        raise ValueError(f"{flag} '{path}' is not readable")

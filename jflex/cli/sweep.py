@@ -85,6 +85,8 @@ def _distributed(args) -> int | None:
     if args.processes is not None and any(given):
         raise ValueError("--processes starts the workers itself: leave out --coordinator, --num-processes, --process-id")
     if args.processes is not None and args.processes > 1:
+        # bad input is refused here, once, not by each worker (whose first refusal would race)
+        _sweep.parse_varies(args.vary, plant_from_config(resolve_config(args.config, args.set)))
         return _distributed_mod.launch(args.argv, args.processes, args.checkpoint)
     if all(given):
         _distributed_mod.initialize(args.coordinator, args.num_processes, args.process_id)
