@@ -97,6 +97,11 @@ from ._reference import min_jerk_reference as min_jerk_reference
 from ._reference import step_reference as step_reference
 from ._report import design_report as design_report
 from ._rollout import Trajectory as Trajectory
+from ._sampling import Sampling as Sampling
+from ._sampling import sampled_closed_loop as sampled_closed_loop
+from ._sampling import sampled_radius as sampled_radius
+from ._sampling import sampling as sampling
+from ._sampling import sampling_from_config as sampling_from_config
 from ._rollout import rollout as rollout
 from ._rollout import rollout_jit as rollout_jit
 from .shaping import Shaper as Shaper

@@ -160,12 +160,38 @@ def divergence(h: float) -> Accumulator:
                        lambda t_div, last: {"diverged": last.diverged, "t_diverged": t_div})
 
 
-def default_metrics(loop: ClosedLoop, imp: Impulses, reference, options, h: float, t_end: float) -> dict:
-    """The accumulators of every `jflex.Metrics` field, by name."""
+def held_peaks(n: int, h: float) -> Accumulator:
+    """``q_max``, ``dq_max``, ``u_max`` of a loop whose force is held over each step (the
+    sampled controller acts on the grid only): the quintic Hermite peaks of q and q̇ on every
+    step, from the accelerations and jerks just after the step's start and just before its
+    end, and the largest held force."""
+    nx = 2 * n
+
+    def update(state, d: Dense):
+        q_max, dq_max, u_max = state
+        y0, y1 = d.y0, d.y1
+        qp = quintic_absmax(y0.z[:n], y1.z[:n], y0.z[n:nx], y1.z[n:nx], y0.ddq, y1.ddq, h)
+        dqp = quintic_absmax(y0.z[n:nx], y1.z[n:nx], y0.ddq, y1.ddq, y0.dddq, y1.dddq, h)
+        ok = ~y1.diverged
+        return (jnp.where(ok, jnp.maximum(q_max, qp), q_max), jnp.where(ok, jnp.maximum(dq_max, dqp), dq_max),
+                jnp.where(ok, jnp.maximum(u_max, jnp.abs(y0.u)), u_max))
+
+    return Accumulator(lambda y0, zero: (jnp.abs(y0.z[:n]), jnp.zeros(n) + zero, jnp.zeros(()) + zero), update,
+                       lambda state, last: dict(zip(("q_max", "dq_max", "u_max"), state)))
+
+
+def shared_metrics(n: int, reference, options, h: float, t_end: float) -> dict:
+    """The accumulators of every `jflex.Metrics` field but the peaks, by name (they read only
+    the states, their step counts and divergence: any rollout feeds them)."""
     errors = band_errors(reference.move, options.settle_x_tol, options.settle_theta_tol)
-    return {"peaks": peaks(loop, imp, h, reference.kind == STEP),
-            "settling": settling(errors, h),
+    return {"settling": settling(errors, h),
             "soft_settling": soft_settling(reference.move, options.settle_x_tol, options.settle_theta_tol,
                                            options.soft_rate, options.soft_width, h, t_end),
-            "residual": residual(loop.n, options.residual_start, h),
+            "residual": residual(n, options.residual_start, h),
             "divergence": divergence(h)}
+
+
+def default_metrics(loop: ClosedLoop, imp: Impulses, reference, options, h: float, t_end: float) -> dict:
+    """The accumulators of every `jflex.Metrics` field of the continuous loop, by name."""
+    return {"peaks": peaks(loop, imp, h, reference.kind == STEP),
+            **shared_metrics(loop.n, reference, options, h, t_end)}

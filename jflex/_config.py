@@ -18,6 +18,7 @@ import numpy as np
 
 from ._plant import Plant, make_plant
 from ._budget import steps_of
+from ._sampling import check_controller
 from .schema import Section, integer, number, number_list
 from .shaping import Shaper, checked_shaper
 
@@ -47,6 +48,12 @@ DEFAULTS: dict = {
     },
     # the shaper of case "tuned" (jflex tune --write-config writes it); empty = none
     "shaper": {"amplitudes": [], "times": []},
+    # the digital controller (jflex._sampling); sample_period = 0: the continuous one
+    "controller": {
+        "sample_period": 0.0,       # s
+        "delay": 0.0,               # s, from a sample to its force (0 … sample_period)
+        "encoder_resolution": 0.0,  # m, quantum of the measured cart position; 0 = none
+    },
 }
 
 
@@ -294,6 +301,7 @@ def validate_config(cfg: dict) -> None:
     if ang and len(ang) != plant.n_links:
         raise ValueError(f"simulation.initial_angles has {len(ang)} values, expected {plant.n_links} (one per link) or []")
     shaper_from_config(cfg)
+    check_controller(cfg["controller"], float(sim["dt"]))
     for section in plugin_sections():
         section.validate(cfg)
 

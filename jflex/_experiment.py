@@ -20,6 +20,7 @@ from ._place import check_placement
 from ._plant import Plant
 from ._reference import Reference
 from ._rollout import rollout, rollout_jit
+from ._sampling import Sampling, sampling_from_config
 
 _design_jit = jax.jit(design)
 
@@ -32,7 +33,8 @@ class Experiment:
     ``plant`` the true plant, ``design`` the controller (designed on ``design.plant``),
     ``reference`` the shaped command, ``options`` the real-world options, ``observer`` whether
     the reduced-order observer runs (an array, so both kinds of feedback share a compilation);
-    ``t_final`` and ``dt`` (s, static) the horizon and the step.
+    ``t_final`` and ``dt`` (s, static) the horizon and the step; ``sampling`` the digital
+    controller (`jflex.Sampling`), None for the continuous one.
     """
 
     plant: Plant
@@ -42,6 +44,7 @@ class Experiment:
     observer: jnp.ndarray
     t_final: float = dataclasses.field(metadata=dict(static=True))
     dt: float = dataclasses.field(metadata=dict(static=True))
+    sampling: Sampling | None = None
 
     def replace(self, **changes) -> "Experiment":
         return dataclasses.replace(self, **changes)
@@ -82,20 +85,23 @@ def experiment(cfg: dict, case: str | Case, design: Design | None = None, *,
     if not observer and d.K.shape[0] != 2 * plant.n_dof:
         raise ValueError("the unshaped case is full-state feedback and needs a design of the plant's own size")
     return Experiment(plant, d, ref, options_from_config(sim, plant.n_links), jnp.asarray(observer),
-                      float(sim["t_final"] if t_final is None else t_final), float(sim["dt"]))
+                      float(sim["t_final"] if t_final is None else t_final), float(sim["dt"]),
+                      sampling_from_config(cfg))
 
 
 def simulate(exp: Experiment, save_every: int = 0):
     """`jflex.rollout` of an `Experiment`: ``(Metrics, Trajectory | None)``."""
     return rollout(exp.plant, exp.design, exp.reference, exp.options, t_final=exp.t_final, dt=exp.dt,
-                   observer=exp.observer, save_every=save_every)
+                   observer=exp.observer, save_every=save_every, sampling=exp.sampling)
 
 
 def simulate_jit(exp: Experiment, save_every: int = 0):
     """`simulate` compiled: `jflex.rollout_jit` of the experiment (one compilation cache for
     both; ``t_final``, ``dt`` and ``save_every`` static, everything else traced)."""
-    # save_every only when saving: jit keys its cache on the keywords given, so a call that
-    # leaves it out and one through here then share one compilation
-    saving = {"save_every": save_every} if save_every else {}
+    # save_every only when saving, sampling only when sampled: jit keys its cache on the keywords
+    # given, so a call that leaves them out and one through here then share one compilation
+    extra = {"save_every": save_every} if save_every else {}
+    if exp.sampling is not None:
+        extra["sampling"] = exp.sampling
     return rollout_jit(exp.plant, exp.design, exp.reference, exp.options, t_final=exp.t_final, dt=exp.dt,
-                       observer=exp.observer, **saving)
+                       observer=exp.observer, **extra)

@@ -16,6 +16,7 @@ the balanced one, ``1 / max |S − ½|`` with ``S = 1/(1 + L)``.
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 import scipy.optimize
 
 from ._linear import linearize
@@ -30,16 +31,26 @@ def _matrices(design, model=None):
     return A, B, K, L, F, G.reshape(-1, 1), H.reshape(-1, 1)
 
 
-def controller_statespace(design, model=None):
-    """The hybrid controller as a ``control.StateSpace`` from ``(r, y)`` to ``u`` (observer state w)."""
+def controller_statespace(design, model=None, sample_period: float | None = None):
+    """The hybrid controller as a ``control.StateSpace`` from ``(r, y)`` to ``u`` (observer state
+    w): continuous, or with ``sample_period`` (s) the digital one, its observer discretised by a
+    zero-order hold (``w⁺ = Φ w + Γ_y y + Γ_u u``, as `jflex._sampling.zoh_observer`)."""
     import control
 
     A, B, K, L, F, G, H = _matrices(design, model)
     K0, Ku = K[0], K[1:].reshape(1, -1)
     ky = K0 + float(Ku[0] @ L)
-    Ac = F - H @ Ku
-    Bc = np.hstack([H * K0, G - H * ky])
-    return control.ss(Ac, Bc, -Ku, np.array([[K0, -ky]]), inputs=["r", "y"], outputs=["u"])
+    D = np.array([[K0, -ky]])
+    if sample_period is None:
+        Bc = np.hstack([H * K0, G - H * ky])
+        return control.ss(F - H @ Ku, Bc, -Ku, D, inputs=["r", "y"], outputs=["u"])
+    T = float(sample_period)
+    if not (np.isfinite(T) and T > 0):
+        raise ValueError(f"sample_period = {sample_period!r} is invalid: a positive number of seconds")
+    m = F.shape[0]
+    X = scipy.linalg.expm(np.block([[F, G, H], [np.zeros((2, m + 2))]]) * T)
+    Phi, Gy, Gu = X[:m, :m], X[:m, m:m + 1], X[:m, m + 1:]
+    return control.ss(Phi - Gu @ Ku, np.hstack([Gu * K0, Gy - Gu * ky]), -Ku, D, T, inputs=["r", "y"], outputs=["u"])
 
 
 def loop_transfer(design, model=None, observer: bool = True):

@@ -14,7 +14,6 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jax import lax
 
 from . import _integrator as integrator
@@ -27,18 +26,9 @@ from ._metrics import Metrics
 from ._options import SimOptions
 from ._plant import Plant
 from ._reference import Reference, command
-
-
-class Trajectory(NamedTuple):
-    """Saved samples: ``t`` (T,), ``q`` (T, n), ``dq`` (T, n), ``u`` (T,), ``x_hat`` (T, 2n),
-    ``r`` (T,) the shaped cart reference."""
-
-    t: jnp.ndarray
-    q: jnp.ndarray
-    dq: jnp.ndarray
-    u: jnp.ndarray
-    x_hat: jnp.ndarray
-    r: jnp.ndarray
+from ._sampled_rollout import sampled_rollout
+from ._sampling import Sampling
+from ._scan_parts import Trajectory, batch_zero, checkpoint_block, noise, spread
 
 
 class Carry(NamedTuple):
@@ -48,62 +38,6 @@ class Carry(NamedTuple):
     metrics: dict
 
 
-def checkpoint_block(n_steps: int) -> int:
-    """The largest divisor of n_steps not above ~√n_steps (memory ∝ n/b + b for the gradient)."""
-    target = max(1, int(n_steps**0.5))
-    for b in range(target, 0, -1):
-        if n_steps % b == 0:
-            return b
-    return 1
-
-
-@jax.custom_jvp
-def _per_member_tangent(x, one):
-    """``x`` itself (no work in the forward program); its tangent is multiplied by ``one``, a 1
-    for every member of a vmapped batch, so the tangent — and, in reverse mode, the cotangent
-    inside a loop — is per member even where ``x`` is shared by the batch. Under vmap of a jvp
-    the value comes out batched as well (a custom rule's primal and tangent share their
-    batching), so nothing that must stay shared — a branch's predicate — may be derived from it."""
-    return x
-
-
-@_per_member_tangent.defjvp
-def _per_member_tangent_jvp(primals, tangents):
-    (x, one), (dx, _) = primals, tangents
-    return x, dx * one
-
-
-def _is_float(a) -> bool:
-    return jnp.issubdtype(jnp.result_type(a), jnp.floating)
-
-
-def _batch_zero(inputs, nu0):
-    """A zero that depends on every input. Starting each carry entry from it makes the carry
-    batched (under vmap) and differentiated (under jvp) from the first iteration, so the
-    fixpoints of scan's and cond's vmap and jvp rules converge on the first pass instead of
-    re-tracing the nested loops once per newly batched entry (halves the trace). The step
-    counter stays unbatched: it keeps the impulse cond a branch."""
-    floats = [a for a in jax.tree.leaves(inputs) if _is_float(a) and jnp.size(a)]
-    anchor = nu0 + sum(jnp.ravel(a)[0] for a in floats)
-    return 0.0 * jnp.where(jnp.isfinite(anchor), anchor, 0.0)
-
-
-def _spread(shared, one):
-    """The design, the reference and the options are shared by every member of a vmapped batch,
-    so in the reverse pass the cotangents of the loop's constants derived from them would be
-    summed over the batch at every step — a cross-device all-reduce a step when the batch is
-    sharded. `_per_member_tangent` leaves the values as they are and makes their tangents per
-    member: the loop then accumulates per member and the batch sum happens once, after it."""
-    return jax.tree.map(lambda a: _per_member_tangent(a, one) if _is_float(a) else a, shared)
-
-
-def _noise(options: SimOptions, n_steps: int):
-    """The measurement noise at every step (none drawn when it is known to be zero)."""
-    if isinstance(options.noise_std, jax.core.Tracer) or bool(np.any(np.asarray(options.noise_std) != 0)):
-        return options.noise_std * jax.random.normal(options.noise_key, (n_steps + 1,))
-    return jnp.zeros(n_steps + 1)
-
-
 def _check(plant: Plant, design: Design, observer) -> None:
     if design.K.shape[0] != 2 * plant.n_dof and isinstance(observer, bool) and not observer:
         raise ValueError(f"full-state feedback needs a design of the plant's own size: the gain has "
@@ -111,14 +45,16 @@ def _check(plant: Plant, design: Design, observer) -> None:
 
 
 def rollout(plant: Plant, design: Design, reference: Reference, options: SimOptions, *,
-            t_final: float, dt: float, observer=True, save_every: int = 0):
+            t_final: float, dt: float, observer=True, save_every: int = 0, sampling: Sampling | None = None):
     """Simulate the hybrid controller (eq. (18)) on the nonlinear plant from rest.
 
     **Arguments:** the true ``plant``; the ``design`` (gain, observer and the nominal plant of
     the feedforward); the ``reference``; ``options``; static ``t_final`` and ``dt`` (s);
     ``observer`` — reduced-order observer (True) or full-state feedback (False), a bool or a
     traced boolean, so both kinds of feedback share one compilation;
-    ``save_every`` — keep every k-th step in a `Trajectory` (0: metrics only).
+    ``save_every`` — keep every k-th step in a `Trajectory` (0: metrics only); ``sampling`` —
+    a digital controller (`jflex.Sampling`; its period and delay whole numbers of ``dt``), None
+    for the continuous one.
 
     The design may come from a different model than ``plant`` (say a two-link design on a
     twenty-link pole): the hybrid controller sees the plant only through the measured cart
@@ -128,11 +64,14 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     **Returns:** ``(Metrics, Trajectory | None)``. Pure: ``jit``, ``vmap`` and ``grad`` apply.
     """
     _check(plant, design, observer)
+    if sampling is not None:
+        return sampled_rollout(plant, design, reference, options, sampling, t_final=t_final, dt=dt,
+                               observer=observer, save_every=save_every)
     n_steps, h = int(round(t_final / dt)), float(dt)
-    nus = _noise(options, n_steps)
-    zero = _batch_zero((plant, design, reference, options), nus[0])
+    nus = noise(options, n_steps)
+    zero = batch_zero((plant, design, reference, options), nus[0])
     grid_times = lax.stop_gradient(reference.shaper.times)
-    design, reference, options = _spread((design, reference, options), 1.0 + zero)
+    design, reference, options = spread((design, reference, options), 1.0 + zero)
     loop = closed_loop(plant, design, reference, options, observer)
     solver = integrator.init(loop, h, options.bound)
     imp = shaped_step_impulses(reference, design.K[0], loop.L, loop.b, h, grid_times)
@@ -189,4 +128,5 @@ def _trajectory(loop, reference: Reference, y0: StepState, saved, every: int) ->
 
 
 rollout_jit = jax.jit(rollout, static_argnames=("t_final", "dt", "save_every"))
-"""`rollout` under ``jit`` (``t_final``, ``dt`` and ``save_every`` static; ``observer`` traced)."""
+"""`rollout` under ``jit`` (``t_final``, ``dt`` and ``save_every`` static; ``observer`` and
+``sampling`` traced)."""

@@ -32,16 +32,21 @@ from ._metrics import metric_arrays, metric_names
 from ._plant import Plant, make_plant
 from ._progress import fingerprint
 from ._progress import progress as progress_bar
+from ._sampling import CONTROLLER_KEYS, Sampling, check_controller
 
 ARRAY_KEYS = ("link_masses", "link_lengths", "joint_stiffness")
 SCALAR_KEYS = ("cart_mass", "gravity")
 _POSITIVE = ("cart_mass", "link_masses", "link_lengths")
 _VARY = re.compile(r"^plant\.([a-z_]+)(?:\[(-?\d+)\])?=([^:]+):([^:]+)$")
+_VARY_CONTROLLER = re.compile(r"^controller\.([a-z_]+)=([^:]+):([^:]+)$")
+# the controller's instants, drawn on the integration grid (whole steps of simulation.dt)
+ON_GRID = ("controller.sample_period", "controller.delay")
 
 
 class Vary(NamedTuple):
-    """One varied plant value: ``key`` as given (``plant.joint_stiffness[1]``), the `Plant`
-    ``field`` and element ``index`` (None for a scalar), and the range ``[low, high]``."""
+    """One varied value: ``key`` as given (``plant.joint_stiffness[1]``), the `Plant` ``field``
+    and element ``index`` (None for a scalar) — or the controller's key (``field`` as
+    ``controller.sample_period``, a `jflex.Sampling` value) — and the range ``[low, high]``."""
 
     key: str
     field: str
@@ -60,12 +65,15 @@ def _bound(text: str, nominal: float, item: str) -> float:
         raise ValueError(f"vary '{item}': '{text}' is not a number (or a percentage like -20%)") from None
 
 
-def parse_vary(item: str, plant: Plant) -> Vary:
-    """Parse ``plant.KEY[i]=LOW:HIGH`` (absolute values, or ``-20%:+20%`` of the nominal value)."""
+def parse_vary(item: str, plant: Plant, cfg: dict | None = None) -> Vary:
+    """Parse ``plant.KEY[i]=LOW:HIGH`` (absolute values, or ``-20%:+20%`` of the nominal value)
+    or ``controller.KEY=LOW:HIGH`` (``cfg``, the resolved config, gives its nominal values)."""
+    if item.replace(" ", "").startswith("controller."):
+        return _parse_controller_vary(item, cfg)
     m = _VARY.match(item.replace(" ", ""))
     if not m:
-        raise ValueError(f"vary '{item}' is malformed: expected plant.KEY=LOW:HIGH or "
-                         f"plant.KEY[i]=LOW:HIGH, e.g. plant.joint_stiffness[1]=400:600")
+        raise ValueError(f"vary '{item}' is malformed: expected plant.KEY=LOW:HIGH, "
+                         f"plant.KEY[i]=LOW:HIGH or controller.KEY=LOW:HIGH, e.g. plant.joint_stiffness[1]=400:600")
     field, idx, lo, hi = m.group(1), m.group(2), m.group(3), m.group(4)
     known = SCALAR_KEYS + ARRAY_KEYS
     if field not in known:
@@ -95,6 +103,64 @@ def parse_vary(item: str, plant: Plant) -> Vary:
     return Vary(item.split("=", 1)[0].strip(), field, index, low, high)
 
 
+def _parse_controller_vary(item: str, cfg: dict | None) -> Vary:
+    """``controller.KEY=LOW:HIGH``: each end held to the rules of ``[controller]``."""
+    m = _VARY_CONTROLLER.match(item.replace(" ", ""))
+    if not m or cfg is None:
+        raise ValueError(f"vary '{item}' is malformed: expected controller.KEY=LOW:HIGH, "
+                         f"e.g. controller.sample_period=0.001:0.01")
+    field = m.group(1)
+    if field not in CONTROLLER_KEYS:
+        raise ValueError(f"vary '{item}': unknown controller key '{field}' (one of {', '.join(CONTROLLER_KEYS)})")
+    nominal = float(cfg["controller"][field])
+    low, high = _bound(m.group(2), nominal, item), _bound(m.group(3), nominal, item)
+    if not (np.isfinite(low) and np.isfinite(high)):
+        raise ValueError(f"vary '{item}': the range must be finite")
+    if low > high:
+        raise ValueError(f"vary '{item}': LOW = {low:g} is above HIGH = {high:g}")
+    if field == "sample_period" and low <= 0:
+        raise ValueError(f"vary '{item}': the range reaches {low:g}, but a swept sample period must be positive "
+                         f"(the continuous controller is controller.sample_period = 0, a separate sweep)")
+    return Vary(item.split("=", 1)[0].strip(), f"controller.{field}", None, low, high)
+
+
+def _check_controller_ranges(varies: list[Vary], cfg: dict) -> None:
+    """Each end of every controller range, rounded to the grid as the draws are, passes
+    `check_controller` with the shortest period: a delay within it, a resolution ≥ 0, a period of
+    at least one step; a delay or resolution swept needs a sampled controller."""
+    ranges = {v.field.split(".", 1)[1]: v for v in varies if v.field.startswith("controller.")}
+    if not ranges:
+        return
+    dt = float(cfg["simulation"]["dt"])
+    base = {k: float(cfg["controller"][k]) for k in CONTROLLER_KEYS}
+    period = ranges["sample_period"].low if "sample_period" in ranges else base["sample_period"]
+    period = round(period / dt) * dt
+    for key, v in ranges.items():
+        if key != "sample_period" and period == 0:
+            raise ValueError(f"vary '{v.key}' needs a sampled controller: set controller.sample_period > 0 "
+                             f"or vary it as well")
+        if key == "sample_period" and v.low < dt * (1 - 1e-9):
+            raise ValueError(f"vary '{v.key}={v.low:g}:{v.high:g}': the range reaches {v.low:g} s, below "
+                             f"simulation.dt = {dt:g} s (a period needs at least one integration step)")
+        for end in (v.low, v.high):
+            c = {**base, "sample_period": period}
+            c[key] = round(end / dt) * dt if f"controller.{key}" in ON_GRID else end
+            try:
+                check_controller(c, dt)
+            except ValueError as e:
+                raise ValueError(f"vary '{v.key}={v.low:g}:{v.high:g}': the range reaches {end:g}, but {e}") from None
+
+
+def on_grid(varies: list[Vary], values: np.ndarray, dt: float) -> np.ndarray:
+    """The values with each controller instant (period, delay) rounded to whole steps of ``dt``,
+    as the rollout runs them (the others unchanged)."""
+    out = np.array(values, dtype=float)
+    for j, v in enumerate(varies):
+        if v.field in ON_GRID:
+            out[:, j] = np.round(out[:, j] / dt) * dt
+    return out
+
+
 def _check_plant_value(plant: Plant, field: str, index: int | None, value: float, item: str) -> None:
     vals = {f: np.array(getattr(plant, f), dtype=float) for f in SCALAR_KEYS + ARRAY_KEYS}
     if index is None:
@@ -107,14 +173,17 @@ def _check_plant_value(plant: Plant, field: str, index: int | None, value: float
         raise ValueError(f"vary '{item}': the range reaches {value:g}, but {e}") from None
 
 
-def parse_varies(items, plant: Plant) -> list[Vary]:
+def parse_varies(items, plant: Plant, cfg: dict | None = None) -> list[Vary]:
+    """The ``--vary`` items, each parsed and checked (controller keys need the resolved ``cfg``)."""
     if not items:
         raise ValueError("a sweep needs at least one --vary plant.KEY=LOW:HIGH (the plant values it ranges over)")
-    varies = [parse_vary(it, plant) for it in items]
+    varies = [parse_vary(it, plant, cfg) for it in items]
     seen = [v.key for v in varies]
     dup = next((k for k in seen if seen.count(k) > 1), None)
     if dup:
         raise ValueError(f"vary {dup} is given twice")
+    if cfg is not None:
+        _check_controller_ranges(varies, cfg)
     return varies
 
 
@@ -146,8 +215,27 @@ def _plants_at(plant: Plant, keys, values) -> Plant:
     leaves = {f: jnp.broadcast_to(jnp.asarray(getattr(plant, f)), (B,) + jnp.shape(getattr(plant, f)))
               for f in SCALAR_KEYS + ARRAY_KEYS}
     for j, (field, index) in enumerate(keys):
+        if field.startswith("controller."):
+            continue
         leaves[field] = leaves[field].at[:, index].set(values[:, j]) if index is not None else values[:, j]
     return plant._replace(**leaves)
+
+
+_SAMPLING_FIELDS = {"controller.sample_period": "period", "controller.delay": "delay",
+                    "controller.encoder_resolution": "resolution"}
+
+
+def _samplings_at(sampling: Sampling | None, keys, values) -> Sampling | None:
+    """The batched `jflex.Sampling` of ``values`` (None: the continuous controller, nothing varied)."""
+    if sampling is None:
+        return None
+    values = jnp.asarray(values)
+    B = values.shape[0]
+    leaves = {f: jnp.broadcast_to(getattr(sampling, f), (B,)) for f in ("period", "delay", "resolution")}
+    for j, (field, _) in enumerate(keys):
+        if field in _SAMPLING_FIELDS:
+            leaves[_SAMPLING_FIELDS[field]] = values[:, j]
+    return Sampling(**leaves)
 
 
 @functools.partial(jax.jit, static_argnames=("keys", "n_modes", "redesign", "observer"))
@@ -156,10 +244,11 @@ def _run_values(exp: Experiment, poles, values, *, keys, n_modes, redesign: bool
     pairs; ``observer`` a python bool, so the program holds one kind of feedback."""
     exp = exp.replace(observer=observer)
 
-    def one(p):
-        return simulate(_redesigned(exp, p, poles, n_modes) if redesign else exp.replace(plant=p))[0]
+    def one(p, s):
+        e = exp.replace(sampling=s)
+        return simulate(_redesigned(e, p, poles, n_modes) if redesign else e.replace(plant=p))[0]
 
-    return metric_arrays(jax.vmap(one)(_plants_at(exp.plant, keys, values)))
+    return metric_arrays(jax.vmap(one)(_plants_at(exp.plant, keys, values), _samplings_at(exp.sampling, keys, values)))
 
 
 class SweepSetup(NamedTuple):
@@ -189,6 +278,18 @@ def _redesigned(exp: Experiment, p: Plant, poles, n_modes: int) -> Experiment:
     return exp.replace(plant=p, design=dp, reference=ref)
 
 
+def _swept_sampling(base: Sampling | None, varies: list[Vary]) -> Sampling | None:
+    """The nominal sampling of a sweep: the config's, or — a continuous config whose sample period
+    is swept — one at the range's low end (every sample sets its own)."""
+    swept = {v.field: v for v in varies if v.field.startswith("controller.")}
+    if base is not None or not swept:
+        return base
+    if "controller.sample_period" not in swept:
+        raise ValueError(f"vary '{next(iter(swept.values())).key}' needs a sampled controller: set "
+                         f"controller.sample_period > 0 or vary it as well")
+    return Sampling(jnp.asarray(swept["controller.sample_period"].low), jnp.asarray(0.0), jnp.asarray(0.0))
+
+
 def setup(cfg: dict, varies: list[Vary], case: str | Case, *, redesign: bool = False, chunk: int = 1024) -> SweepSetup:
     """Design on the nominal config and a compile-ready chunk function (sharded over devices)."""
     case = parse_case(case, cfg)
@@ -197,6 +298,7 @@ def setup(cfg: dict, varies: list[Vary], case: str | Case, *, redesign: bool = F
     if chunk < 1:
         raise ValueError(f"chunk = {chunk} is invalid: expected a positive integer")
     exp = experiment(cfg, case)
+    exp = exp.replace(sampling=_swept_sampling(exp.sampling, varies))
     poles = jnp.asarray(observer_poles(cfg, 2 * exp.plant.n_dof - 1))
     n_dev = jax.device_count()
     chunk = int(-(-chunk // n_dev) * n_dev)
@@ -333,8 +435,13 @@ def summarise(varies: list[Vary], values: np.ndarray, metrics: dict) -> dict:
 def trajectory(s: SweepSetup, row, redesign: bool = False, cfg: dict | None = None, save_every: int = 10):
     """The saved `Trajectory` of one sample ``row`` of the sweep ``s`` (for the worst-case plot);
     ``cfg`` gives the observer poles when ``redesign``."""
-    p = jax.tree_util.tree_map(lambda a: a[0], plants_of(s.experiment.plant, s.varies, np.asarray(row)[None, :]))
-    exp = s.experiment.replace(plant=p, observer=jnp.asarray(s.experiment.observer))
+    keys = tuple((v.field, v.index) for v in s.varies)
+    values = np.asarray(row)[None, :]
+    first = functools.partial(jax.tree_util.tree_map, lambda a: a[0])
+    p = first(_plants_at(s.experiment.plant, keys, values))
+    samp = _samplings_at(s.experiment.sampling, keys, values)
+    exp = s.experiment.replace(plant=p, observer=jnp.asarray(s.experiment.observer),
+                               sampling=None if samp is None else first(samp))
     if redesign:
         poles = jnp.asarray(observer_poles(cfg, 2 * p.n_dof - 1))
         exp = _redesigned(exp, p, poles, s.case.n_modes)

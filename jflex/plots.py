@@ -162,7 +162,7 @@ def _all_diverged(plt, varies, values, title: str):
 
 
 _PLANT_UNITS = {"cart_mass": "kg", "link_masses": "kg", "link_lengths": "m", "joint_stiffness": "N·m/rad",
-                "gravity": "m/s²"}
+                "gravity": "m/s²", "sample_period": "s", "delay": "s", "encoder_resolution": "m"}
 
 
 def _key_label(key: str) -> str:

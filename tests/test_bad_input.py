@@ -122,6 +122,18 @@ CONFIG = [
     (["tune", "--set", 'tuning.robust.mode="best"'], "tuning.robust.mode"),
     (["tune", "--set", "tuning.shaper.impulses=1"], "tuning.shaper.impulses"),
     (["tune", "--set", 'tuning.shaper.init="{d}/missing.json"', "--set", 'tuning.tune=["shaper"]'], "missing.json"),
+    # the digital controller
+    (S("controller.sample_period=-0.001"), "controller.sample_period"), (S("controller.sample_period=nan"), "controller.sample_period"),
+    (S("controller.sample_period=inf"), "controller.sample_period"), (S('controller.sample_period="5ms"'), "controller.sample_period"),
+    (S("controller.sample_period=0.0005"), "controller.sample_period"), (S("controller.sample_period=0.0025"), "controller.sample_period"),
+    (S("controller.sample_period=0.005", "controller.delay=0.006"), "controller.delay"),
+    (S("controller.sample_period=0.005", "controller.delay=-0.001"), "controller.delay"),
+    (S("controller.sample_period=0.005", "controller.delay=nan"), "controller.delay"),
+    (S("controller.sample_period=0.005", "controller.delay=0.0015"), "controller.delay"),
+    (S("controller.delay=0.001"), "controller.delay"),
+    (S("controller.sample_period=0.005", "controller.encoder_resolution=-1e-5"), "controller.encoder_resolution"),
+    (S("controller.sample_period=0.005", "controller.encoder_resolution=inf"), "controller.encoder_resolution"),
+    (S("controller.encoder_resolution=1e-5"), "controller.encoder_resolution"), (S("controller.rate=100"), "controller.rate"),
 ]
 
 SET_SYNTAX = [
@@ -138,6 +150,12 @@ VARY = [
     (V("plant.cart_mass[0]=1:2"), "plant.cart_mass[0]"), (V("plant.colour=1:2"), "plant.colour"), (V("plant.cart_mass=nan:1"), "plant.cart_mass"),
     (V("plant.cart_mass=1:inf"), "plant.cart_mass"), (V("plant.joint_stiffness[0]=-5:5"), "plant.joint_stiffness[0]"),
     (V("plant.cart_mass=-200%:+20%"), "plant.cart_mass"), (V("lqr.R=1:2"), "lqr.R"),
+    (V("controller.sample_period=0:0.01"), "controller.sample_period"), (V("controller.sample_period=0.0001:0.01"), "controller.sample_period"),
+    (V("controller.sample_period=0.01:nan"), "controller.sample_period"), (V("controller.delay=0:0.001"), "controller.delay"),
+    (V("controller.colour=1:2"), "controller.colour"), (V("controller.sample_period[0]=0.001:0.01"), "controller.sample_period"),
+    (["sweep", "--samples", "4", "--set", "controller.sample_period=0.005", "--vary", "controller.delay=0:0.01"], "controller.delay"),
+    (["sweep", "--samples", "4", "--vary", "controller.sample_period=0.002:0.01", "--vary", "controller.delay=0:0.005"], "controller.delay"),
+    (["sweep", "--samples", "4", "--set", "controller.sample_period=0.005", "--vary", "controller.encoder_resolution=-1:1"], "controller.encoder_resolution"),
     (["sweep", "--samples", "4", "--vary", "plant.cart_mass=1:2", "--vary", "plant.cart_mass=1:3"], "plant.cart_mass"),
     (["sweep", "--samples", "4"], "vary"),
 ]

@@ -13,6 +13,7 @@ from .._cases import CASES, TUNED
 from .._config import plant_from_config, resolve_config, shaper_from_config
 from .._experiment import design_from_config, experiment, simulate_jit
 from .._metrics import summary, table4_names
+from .._sampling import CONTROLLER_KEYS, sampled_radius, sampling_from_config
 from ._io import Command, add_common_arguments, compile_note, save_json
 
 # plots take every other step (Figures 5–9 need no finer time grid)
@@ -38,20 +39,54 @@ def _print_design(cfg: dict, res: dict, d) -> None:
     print(_report.margins_block(res["margins"]), "\n")
 
 
-def _run_cases(cfg: dict, d, cases: list[str], save_every: int):
+def _run_cases(cfg: dict, d, cases: list[str], save_every: int, radius: dict | None):
     """``(summaries, trajectories, status)`` of the cases' rollouts; a divergence is one line on
-    stderr and exit status 1."""
+    stderr and exit status 1. With a sampled controller, ``radius`` holds the sampled loop's
+    largest eigenvalue modulus by kind of feedback: a case whose loop has one ≥ 1 is diverged
+    (unstable), whether or not its rollout left the bound within the horizon."""
     full, trajs, status = {}, {}, 0
     for case in cases:
-        m, traj = simulate_jit(experiment(cfg, case, d), save_every=save_every)
+        exp = experiment(cfg, case, d)
+        m, traj = simulate_jit(exp, save_every=save_every)
         s = full[case] = summary(m)
-        if s["diverged"]:
+        worst = None if radius is None else radius["observer" if bool(exp.observer) else "state_feedback"]
+        if worst is not None and worst["radius"] >= 1:
+            s["diverged"] = True
+            when = f"; it left the bound at t = {s['t_diverged']:.4f} s" if s["t_diverged"] is not None else ""
+            print(f"jflex: the {case} rollout diverged: the sampled loop is unstable at controller.sample_period = "
+                  f"{cfg['controller']['sample_period']:g} s (largest closed-loop eigenvalue modulus "
+                  f"{worst['radius']:.6f} > 1: a mode at {worst['frequency']:.1f} rad/s as sampled grows e-fold "
+                  f"every {worst['e_fold_s']:.3g} s{when})", file=sys.stderr)
+            status = 1
+        elif s["diverged"]:
             print(f"jflex: the {case} rollout diverged at t = {s['t_diverged']:.4f} s "
                   f"(a state left ±{cfg['simulation']['bound']:g} or became non-finite)", file=sys.stderr)
             status = 1
         elif traj is not None:
             trajs[case] = traj
     return full, trajs, status
+
+
+def _controller_block(cfg: dict, d, res: dict) -> dict | None:
+    """Print and record the controller's implementation (JSON ``controller``); for a sampled
+    one, the sampled loop's largest eigenvalue modulus with and without the observer."""
+    c = cfg["controller"]
+    res["controller"] = {k: float(c[k]) for k in CONTROLLER_KEYS}
+    if sampling_from_config(cfg) is None:
+        print("CONTROLLER — continuous (controller.sample_period = 0)\n")
+        return None
+    from .._linear import linearize_jit
+
+    model = linearize_jit(d.plant)
+    radius = {kind: sampled_radius(model.A, model.B, d, c["sample_period"], c["delay"], observer=obs)
+              for kind, obs in (("observer", True), ("state_feedback", False))}
+    res["controller"]["sampled_loop"] = {k: {**r, "stable": r["radius"] < 1} for k, r in radius.items()}
+    enc = f"{c['encoder_resolution']:g} m" if c["encoder_resolution"] else "none"
+    print(f"CONTROLLER — sampled every {1e3 * c['sample_period']:g} ms, force {1e3 * c['delay']:g} ms after its "
+          f"sample, encoder resolution {enc}\n  largest eigenvalue modulus of the sampled loop (< 1: stable): "
+          f"observer-based {radius['observer']['radius']:.6f}, full-state {radius['state_feedback']['radius']:.6f}"
+          f"\n  (the margins above are the continuous controller's)\n")
+    return radius
 
 
 def _check_budget(cfg: dict, args) -> None:
@@ -75,8 +110,9 @@ def run(args) -> int:
         cases.append(TUNED)             # the config's own shaper, from jflex tune --write-config
     plots = not args.no_plots
     t0 = time.perf_counter()
+    radius = _controller_block(cfg, d, res)
     compile_note("the rollouts")
-    full, trajs, status = _run_cases(cfg, d, cases, PLOT_EVERY if plots else 0)
+    full, trajs, status = _run_cases(cfg, d, cases, PLOT_EVERY if plots else 0, radius)
     names = table4_names(d.plant.n_links)
     rows = {c: (None if s["diverged"] else {k: s[k] for k in names}) for c, s in full.items()}
     print(_report.table4(rows, names))

@@ -86,11 +86,24 @@ def _distributed(args) -> int | None:
         raise ValueError("--processes starts the workers itself: leave out --coordinator, --num-processes, --process-id")
     if args.processes is not None and args.processes > 1:
         # bad input is refused here, once, not by each worker (whose first refusal would race)
-        _sweep.parse_varies(args.vary, plant_from_config(resolve_config(args.config, args.set)))
+        cfg = resolve_config(args.config, args.set)
+        _sweep.parse_varies(args.vary, plant_from_config(cfg), cfg)
         return _distributed_mod.launch(args.argv, args.processes, args.checkpoint)
     if all(given):
         _distributed_mod.initialize(args.coordinator, args.num_processes, args.process_id)
     return None
+
+
+def _on_grid(varies, values, cfg):
+    """The draws with the controller's instants on the integration grid, saying so when that
+    moved any."""
+    dt = cfg["simulation"]["dt"]
+    snapped = _sweep.on_grid(varies, values, dt)
+    moved = [v.key for j, v in enumerate(varies) if not np.array_equal(snapped[:, j], values[:, j])]
+    if moved:
+        print(f"sweep: {', '.join(moved)} drawn on whole steps of simulation.dt = {dt:g} s (the controller acts "
+              f"on the integration grid); the values reported are those run")
+    return snapped
 
 
 def run(args) -> int:
@@ -99,7 +112,7 @@ def run(args) -> int:
         return launched
     cfg = resolve_config(args.config, args.set)
     plant = plant_from_config(cfg)
-    varies = _sweep.parse_varies(args.vary, plant)
+    varies = _sweep.parse_varies(args.vary, plant, cfg)
     S = args.samples if args.samples is not None else args.grid ** len(varies)
     # per sample: the drawn values, about 20 metrics, and (batched) the chunk's states
     b = estimate(cfg, 2 * plant.n_dof, rollouts=S, batched=True, per_sample_floats=len(varies) + 20)
@@ -107,7 +120,7 @@ def run(args) -> int:
     if b.wall_s > LONG_RUN_S:
         print(f"jflex: a long run: {b.describe()} (Ctrl-C stops it; --checkpoint DIR makes it resumable)",
               file=sys.stderr)
-    values = _sweep.draw(varies, args.samples, args.grid, args.seed)
+    values = _on_grid(varies, _sweep.draw(varies, args.samples, args.grid, args.seed), cfg)
     names = [k for k in metric_names(plant_from_config(cfg).n_links) if k not in FLAGS]
     if args.metric not in names:
         raise ValueError(f"--metric '{args.metric}' is unknown: one of {', '.join(names)}")

@@ -1,0 +1,148 @@
+"""The digital controller's settings, its discrete observer and its sampled closed loop.
+
+A controller sampled every ``period`` s measures the cart position (quantised to the encoder's
+``resolution``), updates the reduced-order observer discretised exactly by a zero-order hold,
+and applies its force ``delay`` s later, held until the next one (`jflex._sampled_rollout`).
+Both instants lie on the integration grid: the period and the delay are whole numbers of
+``simulation.dt``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import scipy.linalg
+
+from ._impulses import ROLLOUT_SQUARINGS
+from ._linalg import expm_balanced
+from .schema import number
+
+CONTROLLER_KEYS = ("sample_period", "delay", "encoder_resolution")
+
+# a period or delay is a whole number of integration steps to this relative tolerance
+GRID_TOL = 1e-9
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Sampling:
+    """A digital controller: ``period`` (s), ``delay`` (s, 0 … period) from a sample to the
+    force it computes, ``resolution`` (m, the encoder's quantum; 0 = none). Arrays, so a sweep
+    can vary them; the rollout runs them on its grid of ``dt``."""
+
+    period: jnp.ndarray
+    delay: jnp.ndarray
+    resolution: jnp.ndarray
+
+
+def sampling(period: float, delay: float = 0.0, resolution: float = 0.0) -> Sampling:
+    """A `Sampling` of plain numbers (validated by `check_controller` when from a config)."""
+    return Sampling(*(jnp.asarray(float(v)) for v in (period, delay, resolution)))
+
+
+def _steps(value: float, dt: float, key: str) -> None:
+    k = value / dt
+    if abs(k - round(k)) > GRID_TOL * max(1.0, k):
+        raise ValueError(f"controller.{key} = {value!r} is not a whole number of steps of simulation.dt = {dt!r}: "
+                         f"the controller acts on the integration grid; choose a dt that divides it")
+
+
+def check_controller(ctrl: dict, dt: float) -> None:
+    """Refuse a negative or non-finite period, a delay outside [0, period] or off the grid of
+    ``dt``, a negative resolution, and a delay or resolution without a sampled controller."""
+    T = number(ctrl["sample_period"], "controller.sample_period", "a non-negative number (s; 0 = continuous)")
+    tau = number(ctrl["delay"], "controller.delay", "a number of seconds from 0 to one sample period")
+    res = number(ctrl["encoder_resolution"], "controller.encoder_resolution", "a non-negative number (m)")
+    if T < 0:
+        raise ValueError(f"controller.sample_period = {T!r} is invalid: it must be ≥ 0 (s; 0 = continuous)")
+    if res < 0:
+        raise ValueError(f"controller.encoder_resolution = {res!r} is invalid: it must be ≥ 0 (m; 0 = none)")
+    if T == 0:
+        for key, v in (("delay", tau), ("encoder_resolution", res)):
+            if v != 0:
+                raise ValueError(f"controller.{key} = {v!r} needs a sampled controller: set "
+                                 f"controller.sample_period > 0 (s)")
+        return
+    if T < dt * (1 - GRID_TOL):
+        raise ValueError(f"controller.sample_period = {T!r} is shorter than simulation.dt = {dt!r}: "
+                         f"the period needs at least one integration step")
+    if not 0 <= tau <= T:
+        raise ValueError(f"controller.delay = {tau!r} is invalid: a computation delay lies between 0 and one "
+                         f"sample period (controller.sample_period = {T!r})")
+    _steps(T, dt, "sample_period")
+    _steps(tau, dt, "delay")
+
+
+def sampling_from_config(cfg: dict) -> Sampling | None:
+    """The config's digital controller, None for the continuous one (``sample_period = 0``)."""
+    c = cfg["controller"]
+    if float(c["sample_period"]) == 0:
+        return None
+    return sampling(c["sample_period"], c["delay"], c["encoder_resolution"])
+
+
+def zoh_observer(obs, period):
+    """``(Φ, Γ_y, Γ_u)`` of the reduced-order observer ``ẇ = F w + G y + H u`` held over
+    ``period`` (zero-order hold, exact): ``w⁺ = Φ w + Γ_y y + Γ_u u``. Traceable."""
+    m = obs.F.shape[0]
+    aug = jnp.block([[obs.F, obs.G[:, None], obs.H[:, None]], [jnp.zeros((2, m + 2))]]) * period
+    X = expm_balanced(aug, max_squarings=ROLLOUT_SQUARINGS)
+    return X[:m, :m], X[:m, m], X[:m, m + 1]
+
+
+def quantise(y, resolution):
+    """``y`` on the encoder's grid (nearest multiple of ``resolution``; none at 0). The gradient
+    passes straight through (the staircase's own derivative is zero almost everywhere)."""
+    safe = jnp.where(resolution > 0, resolution, 1.0)
+    q = jnp.where(resolution > 0, safe * jnp.round(y / safe), y)
+    return y + jax.lax.stop_gradient(q - y)
+
+
+def sampled_closed_loop(A, B, design, period: float, delay: float = 0.0, observer: bool = True) -> np.ndarray:
+    """The linearised sampled loop from one sample to the next (NumPy), on the state
+    ``(x, w, u₋)``: the plant, the observer and the force still applied from the previous
+    sample (the delay). Its spectral radius below 1 is the sampled loop's stability."""
+    A, B = np.asarray(A, float), np.asarray(B, float).reshape(-1, 1)
+    nx, T, tau = A.shape[0], float(period), float(delay)
+    K = np.asarray(design.K, float).reshape(1, -1)
+    o = design.observer
+    L, F, G, H = (np.asarray(v, float) for v in (o.L, o.F, o.G, o.H))
+    m = F.shape[0]
+
+    def held(t):         # (e^{At}, ∫₀ᵗ e^{As} ds B)
+        X = scipy.linalg.expm(np.block([[A, B], [np.zeros((1, nx + 1))]]) * t)
+        return X[:nx, :nx], X[:nx, nx:]
+
+    Phi, _ = held(T)
+    E_late, G_late = held(T - tau)       # the new force acts over the last T − τ
+    E_early, G_early = held(tau)         # the previous one over the first τ
+    G_prev = E_late @ G_early
+    Xo = scipy.linalg.expm(np.block([[F, G[:, None], H[:, None]], [np.zeros((2, m + 2))]]) * T)
+    Po, Gy, Gu = Xo[:m, :m], Xo[:m, m:m + 1], Xo[:m, m + 1:]
+    C = np.zeros((1, nx))
+    C[0, 0] = 1.0
+    if observer:     # u = −K x̂, x̂ = (y, L y + w)
+        Ux = -(K[:, :1] + K[:, 1:] @ L[:, None]) @ C
+        Uw = -K[:, 1:]
+    else:
+        Ux, Uw = -K, np.zeros((1, m))
+    top = np.hstack([Phi + G_late @ Ux, G_late @ Uw, G_prev])
+    mid = np.hstack([Gy @ C + Gu @ Ux, Po + Gu @ Uw, np.zeros((m, 1))])
+    bot = np.hstack([Ux, Uw, np.zeros((1, 1))])
+    return np.vstack([top, mid, bot])
+
+
+def sampled_radius(A, B, design, period: float, delay: float = 0.0, observer: bool = True) -> dict:
+    """The sampled loop's least stable eigenvalue (`sampled_closed_loop`): ``radius`` its
+    modulus (< 1: the sampled loop is stable), ``frequency`` (rad/s) its angle over the period
+    (the mode as the samples see it, aliased), ``e_fold_s`` the time in which it grows (> 0) or
+    decays (< 0) by a factor e."""
+    T = float(period)
+    e = np.linalg.eigvals(sampled_closed_loop(A, B, design, period, delay, observer))
+    lam = e[np.argmax(np.abs(e))]
+    rho = float(np.abs(lam))
+    return {"radius": rho, "frequency": float(abs(np.angle(lam)) / T),
+            "e_fold_s": float(T / np.log(rho)) if rho not in (0.0, 1.0) else float("inf")}
