@@ -138,7 +138,10 @@ def sweep_figure(varies, values, metrics, summary, metric: str, title: str, path
     else:
         # histograms, and the worst sample's trajectory when there is one: no empty panels
         fig, axes = plt.subplots(2, 3 if worst is not None else 2, figsize=(13 if worst is not None else 9, 7))
-        _histograms(axes.ravel()[:4], metrics, summary, metric)
+        if len(varies) == 1:        # one key: each metric against it says more than its histogram
+            _against_key(axes.ravel()[:4], varies[0], values[:, 0], metrics, metric)
+        else:
+            _histograms(axes.ravel()[:4], metrics, summary, metric)
         if worst is not None:
             _worst_trajectory(axes.ravel()[4:], worst, summary["worst"][metric], metric)
         fig.suptitle(f"jflex sweep: {values.shape[0]} samples, {title}")
@@ -171,10 +174,31 @@ def _key_label(key: str) -> str:
     return f"{key} ({_PLANT_UNITS[field]})" if field in _PLANT_UNITS else key
 
 
+def _main_metrics(metrics, metric) -> list[str]:
+    """The metric asked for first, then the usual ones: four panels, none empty."""
+    return [k for k in dict.fromkeys([metric, "theta1_max_deg", "t_s", "u_max", "x_max", "dx_max"])
+            if k in metrics][:4]
+
+
+def _against_key(axes, vary, x, metrics, metric) -> None:
+    ok = ~np.asarray(metrics["diverged"], dtype=bool)
+    order = np.argsort(x)
+    names = _main_metrics(metrics, metric)
+    for ax, k in zip(axes, names):
+        y = np.asarray(metrics[k], dtype=float)
+        keep = order[ok[order]]
+        ax.plot(x[keep], y[keep], ".-", color="C0", ms=4, lw=0.8)
+        if (~ok).any():
+            ax.plot(x[~ok], np.full((~ok).sum(), np.nanmin(y[ok]) if ok.any() else 0.0), "x", color="C3",
+                    label="diverged")
+            ax.legend(fontsize=8)
+        ax.set(xlabel=_key_label(vary.key), ylabel=metric_label(k))
+    for a in axes[len(names):]:
+        a.remove()
+
+
 def _histograms(axes, metrics, summary, metric) -> None:
-    # four histograms: the metric asked for first, then the usual ones (no panel left empty)
-    names = [k for k in dict.fromkeys([metric, "theta1_max_deg", "t_s", "u_max", "x_max", "dx_max"])
-             if k in metrics][:4]
+    names = _main_metrics(metrics, metric)
     ok = ~np.asarray(metrics["diverged"], dtype=bool)
     for ax, k in zip(axes, names):
         ax.hist(np.asarray(metrics[k])[ok], bins=50, color="C0", alpha=0.8)

@@ -60,6 +60,29 @@ def _report_divergence(res, case: str) -> None:
                   f"diverged", file=sys.stderr)
 
 
+def _sampled_loop(cfg: dict, res) -> dict | None:
+    """With a digital controller: the sampled loop's least stable eigenvalue of the start and of
+    the tuned design (observer-based unless the case is unshaped), printed; None otherwise. A
+    tuned design whose sampled loop is unstable is said in one line on stderr."""
+    c = cfg["controller"]
+    if float(c["sample_period"]) == 0 or res.design is None:
+        return None
+    observer = cfg["tuning"]["case"] != "unshaped"
+    out = {}
+    for when, d in (("before", jflex.design_from_config(cfg)), ("after", res.design)):
+        model = jflex.linearize(d.plant)
+        r = jflex.sampled_radius(model.A, model.B, d, c["sample_period"], c["delay"], observer)
+        out[when] = {**r, "stable": r["radius"] < 1}
+    print(f"sampled loop (controller.sample_period = {c['sample_period']:g} s): largest eigenvalue modulus "
+          f"{out['before']['radius']:.6f} before, {out['after']['radius']:.6f} tuned (< 1: stable)")
+    a = out["after"]
+    if not a["stable"]:
+        print(f"jflex: the tuned design's sampled loop is unstable at controller.sample_period = {c['sample_period']:g} s "
+              f"(largest closed-loop eigenvalue modulus {a['radius']:.6f} > 1: a mode at {a['frequency']:.1f} rad/s "
+              f"as sampled grows e-fold every {a['e_fold_s']:.3g} s)", file=sys.stderr)
+    return out
+
+
 def run(args) -> int:
     cfg = jflex.resolve_config(args.config, args.set)
     _check_budget(cfg, args)
@@ -80,6 +103,7 @@ def run(args) -> int:
     if res.robust_after is not None:
         print(f"robust batch ({res.robust_after['samples']} plants), worst case:")
         print(_table(res.robust_before["worst"], res.robust_after["worst"], n_links))
+    sampled = _sampled_loop(cfg, res)
     report = jflex.design_report(res.config, res.design)
     out = {
         "Q": res.config["lqr"]["Q"], "R": res.config["lqr"]["R"], "K": report["lqr_gain"],
@@ -91,6 +115,8 @@ def run(args) -> int:
         "robust_before": res.robust_before, "robust_after": res.robust_after,
         "traces": res.traces, "wall_s": res.wall_s, "config": res.config,
     }
+    if sampled is not None:
+        out["sampled_loop"] = sampled
     if args.write_config:
         path = Path(args.write_config)
         jflex.write_text_atomic(path, jflex.to_toml(res.config))
@@ -101,7 +127,8 @@ def run(args) -> int:
     if plot:
         convergence_plot(res.history, cfg["tuning"]["u_max"], plot)
         print(f"wrote {plot}")
-    return 0 if res.after["settled"] and not res.after["diverged"] else 1
+    unstable = sampled is not None and not sampled["after"]["stable"]
+    return 0 if res.after["settled"] and not res.after["diverged"] and not unstable else 1
 
 
 def convergence_plot(history: dict, u_bound: float, path) -> None:
