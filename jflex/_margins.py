@@ -15,6 +15,8 @@ the balanced one, ``1 / max |S − ½|`` with ``S = 1/(1 + L)``.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import scipy.linalg
 import scipy.optimize
@@ -31,26 +33,54 @@ def _matrices(design, model=None):
     return A, B, K, L, F, G.reshape(-1, 1), H.reshape(-1, 1)
 
 
-def controller_statespace(design, model=None, sample_period: float | None = None):
-    """The hybrid controller as a ``control.StateSpace`` from ``(r, y)`` to ``u`` (observer state
-    w): continuous, or with ``sample_period`` (s) the digital one, its observer discretised by a
-    zero-order hold (``w⁺ = Φ w + Γ_y y + Γ_u u``, as `jflex._sampling.zoh_observer`)."""
-    import control
+class StateMatrices(NamedTuple):
+    """``(A, B, C, D)`` of a linear system (NumPy), what python-control's ``ss`` is made of."""
 
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+
+def _controller_matrices(design, model=None, sample_period: float | None = None) -> StateMatrices:
+    """The controller from ``(r, y)`` to ``u`` (see `controller_statespace`)."""
     A, B, K, L, F, G, H = _matrices(design, model)
     K0, Ku = K[0], K[1:].reshape(1, -1)
     ky = K0 + float(Ku[0] @ L)
     D = np.array([[K0, -ky]])
     if sample_period is None:
-        Bc = np.hstack([H * K0, G - H * ky])
-        return control.ss(F - H @ Ku, Bc, -Ku, D, inputs=["r", "y"], outputs=["u"])
+        return StateMatrices(F - H @ Ku, np.hstack([H * K0, G - H * ky]), -Ku, D)
     T = float(sample_period)
     if not (np.isfinite(T) and T > 0):
         raise ValueError(f"sample_period = {sample_period!r} is invalid: a positive number of seconds")
     m = F.shape[0]
     X = scipy.linalg.expm(np.block([[F, G, H], [np.zeros((2, m + 2))]]) * T)
     Phi, Gy, Gu = X[:m, :m], X[:m, m:m + 1], X[:m, m + 1:]
-    return control.ss(Phi - Gu @ Ku, np.hstack([Gu * K0, Gy - Gu * ky]), -Ku, D, T, inputs=["r", "y"], outputs=["u"])
+    return StateMatrices(Phi - Gu @ Ku, np.hstack([Gu * K0, Gy - Gu * ky]), -Ku, D)
+
+
+def controller_statespace(design, model=None, sample_period: float | None = None):
+    """The hybrid controller as a ``control.StateSpace`` from ``(r, y)`` to ``u`` (observer state
+    w): continuous, or with ``sample_period`` (s) the digital one, its observer discretised by a
+    zero-order hold (``w⁺ = Φ w + Γ_y y + Γ_u u``, as `jflex._sampling.zoh_observer`)."""
+    import control
+
+    dt = [] if sample_period is None else [float(sample_period)]
+    return control.ss(*_controller_matrices(design, model, sample_period), *dt, inputs=["r", "y"], outputs=["u"])
+
+
+def _loop_matrices(design, model=None, observer: bool = True) -> StateMatrices:
+    """The loop broken at the plant input (see `loop_transfer`)."""
+    A, B, K, L, F, G, H = _matrices(design, model)
+    if not observer:
+        return StateMatrices(A, B, K.reshape(1, -1), np.zeros((1, 1)))
+    Ac, Bc, Cc, Dc = _controller_matrices(design, model)
+    By, Dy = Bc[:, 1:2], Dc[:, 1:2]
+    Cp = np.zeros((1, A.shape[0]))
+    Cp[0, 0] = 1.0
+    AL = np.block([[A, np.zeros((A.shape[0], Ac.shape[0]))], [By @ Cp, Ac]])
+    BL = np.vstack([B, np.zeros((Ac.shape[0], 1))])
+    return StateMatrices(AL, BL, -np.hstack([Dy @ Cp, Cc]), np.zeros((1, 1)))
 
 
 def loop_transfer(design, model=None, observer: bool = True):
@@ -58,17 +88,7 @@ def loop_transfer(design, model=None, observer: bool = True):
     difference): through the observer, or (``observer=False``) with full-state feedback."""
     import control
 
-    A, B, K, L, F, G, H = _matrices(design, model)
-    if not observer:
-        return control.ss(A, B, K.reshape(1, -1), 0.0)
-    ctrl = controller_statespace(design, model)
-    Ac, By, Cc, Dy = ctrl.A, ctrl.B[:, 1:2], ctrl.C, ctrl.D[:, 1:2]
-    Cp = np.zeros((1, A.shape[0]))
-    Cp[0, 0] = 1.0
-    AL = np.block([[A, np.zeros((A.shape[0], Ac.shape[0]))], [By @ Cp, Ac]])
-    BL = np.vstack([B, np.zeros((Ac.shape[0], 1))])
-    CL = -np.hstack([Dy @ Cp, Cc])
-    return control.ss(AL, BL, CL, 0.0)
+    return control.ss(*_loop_matrices(design, model, observer))
 
 
 def _grid(A) -> np.ndarray:
@@ -155,5 +175,6 @@ def _disk_margin(sys, w, Lw) -> float:
 
 def margins(design, model=None) -> dict:
     """``{"observer": …, "state_feedback": …}``, each `stability_margins` of its loop."""
-    return {"observer": stability_margins(loop_transfer(design, model, observer=True)),
-            "state_feedback": stability_margins(loop_transfer(design, model, observer=False))}
+    # on the matrices themselves: python-control's import alone costs about 1.4 s of a CLI run
+    return {"observer": stability_margins(_loop_matrices(design, model, observer=True)),
+            "state_feedback": stability_margins(_loop_matrices(design, model, observer=False))}

@@ -228,13 +228,13 @@ def _worst_trajectory(axes, tr, worst: dict, metric: str) -> None:
 
 def margins_figure(design, model, margins: dict, path) -> None:
     """Bode plot of both loops broken at the plant input, crossovers marked."""
-    from ._margins import _response, loop_transfer
+    from ._margins import _loop_matrices, _response
 
     plt = _plt()
     w = np.logspace(-1, 3.5, 4000)
     fig, (mag, ph) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for k, name, color in (("observer", "observer-based", "C0"), ("state_feedback", "full-state LQR", "C1")):
-        L = _response(loop_transfer(design, model, observer=k == "observer"), w)
+        L = _response(_loop_matrices(design, model, observer=k == "observer"), w)
         mag.semilogx(w, 20 * np.log10(np.abs(L)), color=color, lw=0.9, label=name)
         ph.semilogx(w, np.degrees(np.unwrap(np.angle(L))), color=color, lw=0.9)
         m = margins[k]

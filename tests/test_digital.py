@@ -248,3 +248,24 @@ def test_reproduce_reports_an_unstable_period_as_diverged(tmp_path, capsys):
     assert ctrl["sampled_loop"]["state_feedback"]["stable"] is True
     assert all(data["table4"][c]["diverged"] for c in ("one_mode", "two_mode", "three_mode"))
     assert not data["table4"]["unshaped"]["diverged"]
+
+
+def test_tune_for_a_given_rate(tmp_path, capsys):
+    """``jflex tune`` with a sampled controller tunes through the sampled rollout: its JSON
+    ``after`` is the digital loop's (a 5 ms rollout of the tuned config equals it) and holds the
+    sampled loop's modulus before and after."""
+    from jflex.cli import main
+
+    out, cfg_out = tmp_path / "t.json", tmp_path / "t.toml"
+    rc = main(["tune", "--steps", "2", "--no-progress", "--set", "controller.sample_period=0.005",
+               "--set", "tuning.t_final=2", "--set", "simulation.t_final=3", "--json", str(out),
+               "--write-config", str(cfg_out)])
+    text = capsys.readouterr().out
+    assert "sampled loop (controller.sample_period = 0.005 s)" in text
+    data = json.loads(out.read_text())
+    assert set(data["sampled_loop"]) == {"before", "after"}
+    tuned = jflex.resolve_config(cfg_out)
+    assert tuned["controller"]["sample_period"] == 0.005
+    replay = jflex.summary(jflex.simulate_jit(jflex.experiment(tuned, "two_mode"))[0])
+    assert replay["t_s"] == pytest.approx(data["after"]["t_s"], rel=1e-9)
+    assert rc == (0 if data["after"]["settled"] and data["sampled_loop"]["after"]["stable"] else 1)
