@@ -27,7 +27,7 @@ from ._options import SimOptions
 from ._plant import Plant
 from ._reference import Reference, command
 from ._sampled_rollout import sampled_rollout
-from ._sampling import Sampling
+from ._sampling import Sampling, check_sampling
 from ._scan_parts import Trajectory, batch_zero, checkpoint_block, noise, spread
 
 
@@ -65,6 +65,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     """
     _check(plant, design, observer)
     if sampling is not None:
+        check_sampling(sampling, dt)
         return sampled_rollout(plant, design, reference, options, sampling, t_final=t_final, dt=dt,
                                observer=observer, save_every=save_every)
     n_steps, h = int(round(t_final / dt)), float(dt)

@@ -76,6 +76,19 @@ def check_controller(ctrl: dict, dt: float) -> None:
     _steps(tau, dt, "delay")
 
 
+def check_sampling(s: Sampling, dt: float) -> None:
+    """`check_controller` for a `Sampling` given to the rollout directly, every entry of a
+    batched one; traced values (under ``jit`` or ``vmap``) are the caller's to check."""
+    leaves = (s.period, s.delay, s.resolution)
+    if any(isinstance(v, jax.core.Tracer) for v in leaves):
+        return
+    for T, tau, res in zip(*(np.ravel(np.asarray(v, dtype=float)) for v in np.broadcast_arrays(*leaves))):
+        if T <= 0:
+            raise ValueError(f"sampling.period = {float(T)!r} is invalid: a sampled controller needs a positive period "
+                             f"(the continuous one is sampling=None)")
+        check_controller({"sample_period": T, "delay": tau, "encoder_resolution": res}, dt)
+
+
 def sampling_from_config(cfg: dict) -> Sampling | None:
     """The config's digital controller, None for the continuous one (``sample_period = 0``)."""
     c = cfg["controller"]

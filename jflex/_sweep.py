@@ -365,6 +365,10 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
     """
     if resume and checkpoint is None:
         raise ValueError("resume needs a checkpoint folder (the folder of the interrupted sweep)")
+    snapped = on_grid(s.varies, values, s.experiment.dt)
+    if not np.allclose(snapped, values, rtol=1e-9, atol=0):
+        raise ValueError(f"a controller period or delay of the sweep is not a whole number of simulation.dt = "
+                         f"{s.experiment.dt:g} s steps: round the values with jflex._sweep.on_grid")
     if checkpoint is None:
         return _run_chunks(s, values, None, False, progress, on_chunk, s.fingerprint)
     values = np.ascontiguousarray(values, dtype=float)

@@ -269,3 +269,12 @@ def test_tune_for_a_given_rate(tmp_path, capsys):
     replay = jflex.summary(jflex.simulate_jit(jflex.experiment(tuned, "two_mode"))[0])
     assert replay["t_s"] == pytest.approx(data["after"]["t_s"], rel=1e-9)
     assert rc == (0 if data["after"]["settled"] and data["sampled_loop"]["after"]["stable"] else 1)
+
+
+@pytest.mark.parametrize("given, word", [(dict(period=0.0025), "sample_period"), (dict(period=0.002, delay=0.003), "delay"),
+                                         (dict(period=0.0), "period"), (dict(period=0.002, resolution=-1.0), "resolution")])
+def test_library_refuses_a_sampling_off_the_grid(given, word):
+    """The library's rollout checks a concrete `Sampling` as the config's [controller] is checked."""
+    e = jflex.experiment(jflex.resolve_config(sets=["simulation.t_final=0.01"]), "two_mode")
+    with pytest.raises(ValueError, match=word):
+        jflex.simulate(e.replace(sampling=sampling(**given)))

@@ -84,6 +84,8 @@ def _sampled_loop(cfg: dict, res) -> dict | None:
 
 
 def run(args) -> int:
+    if args.resume and args.checkpoint is None:     # before any design or compilation
+        raise ValueError("--resume needs --checkpoint DIR (the folder of the interrupted run)")
     cfg = jflex.resolve_config(args.config, args.set)
     _check_budget(cfg, args)
     res = tune_lqr(cfg, steps=args.steps, seed=args.seed, checkpoint=args.checkpoint,

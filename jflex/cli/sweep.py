@@ -110,6 +110,8 @@ def run(args) -> int:
     launched = _distributed(args)
     if launched is not None:
         return launched
+    if args.resume and args.checkpoint is None:     # before any design or compilation
+        raise ValueError("--resume needs --checkpoint DIR (the folder of the interrupted sweep)")
     cfg = resolve_config(args.config, args.set)
     plant = plant_from_config(cfg)
     varies = _sweep.parse_varies(args.vary, plant, cfg)
