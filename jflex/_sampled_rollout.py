@@ -110,9 +110,10 @@ class SampledLoop:
 
 def on_samples(reference: Reference, period) -> Reference:
     """The reference as the controller reads it: each shaper impulse at ``t = (k + f)·period``
-    split between the samples around it, ``(1 − f)`` of it at ``k`` and ``f`` at ``k + 1``
-    (which keeps its first moment: the error is second order in the period, where rounding to
-    the nearest sample is first order, and the split is differentiable in the impulse's time)."""
+    split between the samples around it, ``(1 − f)`` of it at ``k`` and ``f`` at ``k + 1``. The
+    split keeps the impulse's first moment, so the shaping error it adds is second order in the
+    period (rounding to the nearest sample adds a first-order one, erratic in the period), and
+    it is differentiable in the impulse's time."""
     A, t = reference.shaper.amplitudes, reference.shaper.times
     k = jnp.floor(lax.stop_gradient(t) / period + 1e-9)
     f = t / period - k
@@ -156,6 +157,8 @@ def _after_action(loop: SampledLoop, y: SampledState, dq_du, k, nu) -> SampledSt
 
 
 def initial_state(loop: SampledLoop, x0, nu0, zero, nw: int) -> SampledState:
+    """The loop at t = 0 from the plant state ``x0`` (the observer at w = 0, no force yet), once
+    the controller has taken its first sample."""
     n = loop.n
     u0 = zero
     ddq, dq_du = loop.accelerations(x0, u0)
