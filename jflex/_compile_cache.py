@@ -12,8 +12,10 @@ import os
 from pathlib import Path
 
 ENV = "JFLEX_CACHE_DIR"
-# programs that compile faster than this are not worth a file
-MIN_COMPILE_S = 0.2
+# every program is kept: the dozens of small ones (eager operations, the design's jits) cost
+# about a second of every run when compiled afresh (a second reproduce: 0.39–0.48 of the first
+# with all kept, 0.45–0.57 with those under 0.2 s left out; about 1 MB in all)
+MIN_COMPILE_S = 0.0
 
 
 def cache_dir() -> Path | None:
