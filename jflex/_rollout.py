@@ -10,8 +10,6 @@ in every case (``benchmarks/accuracy.py``).
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import jax
 import jax.numpy as jnp
 from jax import lax
@@ -28,14 +26,7 @@ from ._plant import Plant
 from ._reference import Reference, command
 from ._sampled_rollout import sampled_rollout
 from ._sampling import Sampling, check_sampling
-from ._scan_parts import Trajectory, batch_zero, checkpoint_block, noise, spread
-
-
-class Carry(NamedTuple):
-    """The loop's carry: the integrator's state and each accumulator's, by name."""
-
-    state: StepState
-    metrics: dict
+from ._scan_parts import Carry, Trajectory, batch_zero, checkpoint_block, noise, spread
 
 
 def _check(plant: Plant, design: Design, observer) -> None:

@@ -31,7 +31,7 @@ from ._metrics import Metrics
 from ._plant import dynamics_constants, forward_dynamics, forward_dynamics_scalar
 from ._reference import STEP, Reference, command
 from ._sampling import Sampling, quantise, zoh_observer
-from ._scan_parts import Trajectory, batch_zero, checkpoint_block, noise, spread
+from ._scan_parts import Carry, Trajectory, batch_zero, checkpoint_block, noise, spread
 
 
 class SampledState(NamedTuple):
@@ -196,19 +196,20 @@ def sampled_rollout(plant, design, reference: Reference, options, sampling: Samp
     accs = {"peaks": held_peaks(plant.n_dof, h), **shared_metrics(plant.n_dof, reference, options, h, n_steps * h)}
     x0 = jnp.zeros(2 * plant.n_dof).at[1:plant.n_dof].set(options.initial_angles) + zero
     y0 = initial_state(loop, x0, nus[0], zero, design.K.shape[0] - 1)
-    carry0 = (y0, {k: a.init(y0, zero) for k, a in accs.items()})
+    carry0 = Carry(y0, {k: a.init(y0, zero) for k, a in accs.items()})
 
-    def one(carry, pair):
-        y1, dense = step(loop, carry[0], (pair[0], pair[1]))
-        mets = {k: a.update(carry[1][k], dense) for k, a in accs.items()}
-        return (y1, mets), ((y1.k * h, y1.z, y1.u, y1.w) if save_every else None)
+    def one(carry: Carry, pair):
+        y1, dense = step(loop, carry.state, (pair[0], pair[1]))
+        mets = {k: a.update(carry.metrics[k], dense) for k, a in accs.items()}
+        return Carry(y1, mets), ((y1.k * h, y1.z, y1.u, y1.w) if save_every else None)
 
     block = checkpoint_block(n_steps)
     pairs = jnp.stack([nus[:-1], nus[1:]], axis=1).reshape(n_steps // block, block, 2)
-    (last, mets), saved = lax.scan(jax.checkpoint(lambda c, p: lax.scan(jax.checkpoint(one), c, p)), carry0, pairs)
+    carry, saved = lax.scan(jax.checkpoint(lambda c, p: lax.scan(jax.checkpoint(one), c, p)), carry0, pairs)
+    last = carry.state
     fields = {}
     for k, a in accs.items():
-        fields.update(a.finalize(mets[k], last))
+        fields.update(a.finalize(carry.metrics[k], last))
     if not save_every:
         return Metrics(**fields), None
     return Metrics(**fields), _trajectory(loop, y0, saved, save_every)

@@ -25,6 +25,14 @@ class Trajectory(NamedTuple):
     r: jnp.ndarray
 
 
+class Carry(NamedTuple):
+    """A rollout loop's carry: the integrator's state (a `StepState`, or the sampled loop's
+    `SampledState`) and each accumulator's, by name."""
+
+    state: NamedTuple
+    metrics: dict
+
+
 def checkpoint_block(n_steps: int) -> int:
     """The largest divisor of n_steps not above ~√n_steps (memory ∝ n/b + b for the gradient)."""
     target = max(1, int(n_steps**0.5))
