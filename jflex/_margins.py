@@ -18,10 +18,10 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-import scipy.linalg
 import scipy.optimize
 
 from ._linear import linearize
+from ._sampling import zoh_observer_matrices
 
 
 def _matrices(design, model=None):
@@ -53,9 +53,7 @@ def _controller_matrices(design, model=None, sample_period: float | None = None)
     T = float(sample_period)
     if not (np.isfinite(T) and T > 0):
         raise ValueError(f"sample_period = {sample_period!r} is invalid: a positive number of seconds")
-    m = F.shape[0]
-    X = scipy.linalg.expm(np.block([[F, G, H], [np.zeros((2, m + 2))]]) * T)
-    Phi, Gy, Gu = X[:m, :m], X[:m, m:m + 1], X[:m, m + 1:]
+    Phi, Gy, Gu = zoh_observer_matrices(F, G, H, T)
     return StateMatrices(Phi - Gu @ Ku, np.hstack([Gu * K0, Gy - Gu * ky]), -Ku, D)
 
 

@@ -106,6 +106,16 @@ def zoh_observer(obs, period):
     return X[:m, :m], X[:m, m], X[:m, m + 1]
 
 
+def zoh_observer_matrices(F, G, H, period: float):
+    """`zoh_observer` in NumPy, on the observer's matrices: ``(Φ, Γ_y, Γ_u)``, the last two as
+    columns."""
+    F = np.asarray(F, float)
+    m = F.shape[0]
+    G, H = (np.asarray(v, float).reshape(m, 1) for v in (G, H))
+    X = scipy.linalg.expm(np.block([[F, G, H], [np.zeros((2, m + 2))]]) * float(period))
+    return X[:m, :m], X[:m, m:m + 1], X[:m, m + 1:]
+
+
 def quantise(y, resolution):
     """``y`` on the encoder's grid (nearest multiple of ``resolution``; none at 0). The gradient
     passes straight through (the staircase's own derivative is zero almost everywhere)."""
@@ -133,8 +143,7 @@ def sampled_closed_loop(A, B, design, period: float, delay: float = 0.0, observe
     E_late, G_late = held(T - tau)       # the new force acts over the last T − τ
     E_early, G_early = held(tau)         # the previous one over the first τ
     G_prev = E_late @ G_early
-    Xo = scipy.linalg.expm(np.block([[F, G[:, None], H[:, None]], [np.zeros((2, m + 2))]]) * T)
-    Po, Gy, Gu = Xo[:m, :m], Xo[:m, m:m + 1], Xo[:m, m + 1:]
+    Po, Gy, Gu = zoh_observer_matrices(F, G, H, T)
     C = np.zeros((1, nx))
     C[0, 0] = 1.0
     if observer:     # u = −K x̂, x̂ = (y, L y + w)
@@ -150,7 +159,7 @@ def sampled_closed_loop(A, B, design, period: float, delay: float = 0.0, observe
 
 def sampled_radius(A, B, design, period: float, delay: float = 0.0, observer: bool = True) -> dict:
     """The sampled loop's least stable eigenvalue (`sampled_closed_loop`): ``radius`` its
-    modulus (< 1: the sampled loop is stable), ``frequency`` (rad/s) its angle over the period
+    modulus, ``stable`` whether it is below 1, ``frequency`` (rad/s) its angle over the period
     (the mode as the samples see it, aliased), ``e_fold_s`` the time in which it grows (> 0) or
     decays (< 0) by a factor e."""
     T = float(period)
@@ -158,4 +167,13 @@ def sampled_radius(A, B, design, period: float, delay: float = 0.0, observer: bo
     lam = e[np.argmax(np.abs(e))]
     rho = float(np.abs(lam))
     return {"radius": rho, "frequency": float(abs(np.angle(lam)) / T),
-            "e_fold_s": float(T / np.log(rho)) if rho not in (0.0, 1.0) else float("inf")}
+            "e_fold_s": float(T / np.log(rho)) if rho not in (0.0, 1.0) else float("inf"), "stable": rho < 1}
+
+
+def instability(r: dict, period: float, tail: str = "") -> str:
+    """The words for an unstable `sampled_radius` result ``r``: "sampled loop is unstable at
+    controller.sample_period = … (largest closed-loop eigenvalue modulus … grows e-fold every …
+    s{tail})"."""
+    return (f"sampled loop is unstable at controller.sample_period = {period:g} s (largest closed-loop "
+            f"eigenvalue modulus {r['radius']:.6f} > 1: a mode at {r['frequency']:.1f} rad/s as sampled grows "
+            f"e-fold every {r['e_fold_s']:.3g} s{tail})")

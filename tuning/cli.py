@@ -71,15 +71,12 @@ def _sampled_loop(cfg: dict, res) -> dict | None:
     out = {}
     for when, d in (("before", jflex.design_from_config(cfg)), ("after", res.design)):
         model = jflex.linearize(d.plant)
-        r = jflex.sampled_radius(model.A, model.B, d, c["sample_period"], c["delay"], observer)
-        out[when] = {**r, "stable": r["radius"] < 1}
+        out[when] = jflex.sampled_radius(model.A, model.B, d, c["sample_period"], c["delay"], observer)
     print(f"sampled loop (controller.sample_period = {c['sample_period']:g} s): largest eigenvalue modulus "
           f"{out['before']['radius']:.6f} before, {out['after']['radius']:.6f} tuned (< 1: stable)")
-    a = out["after"]
-    if not a["stable"]:
-        print(f"jflex: the tuned design's sampled loop is unstable at controller.sample_period = {c['sample_period']:g} s "
-              f"(largest closed-loop eigenvalue modulus {a['radius']:.6f} > 1: a mode at {a['frequency']:.1f} rad/s "
-              f"as sampled grows e-fold every {a['e_fold_s']:.3g} s)", file=sys.stderr)
+    if not out["after"]["stable"]:
+        print(f"jflex: the tuned design's {jflex.sampling_instability(out['after'], c['sample_period'])}",
+              file=sys.stderr)
     return out
 
 

@@ -13,7 +13,7 @@ from .._cases import CASES, TUNED
 from .._config import plant_from_config, resolve_config, shaper_from_config
 from .._experiment import design_from_config, experiment, simulate_jit
 from .._metrics import summary, table4_names
-from .._sampling import CONTROLLER_KEYS, sampled_radius, sampling_from_config
+from .._sampling import CONTROLLER_KEYS, instability, sampled_radius, sampling_from_config
 from ._io import Command, add_common_arguments, compile_note, save_json
 
 # plots take every other step (Figures 5–9 need no finer time grid)
@@ -50,13 +50,11 @@ def _run_cases(cfg: dict, d, cases: list[str], save_every: int, radius: dict | N
         m, traj = simulate_jit(exp, save_every=save_every)
         s = full[case] = summary(m)
         worst = None if radius is None else radius["observer" if bool(exp.observer) else "state_feedback"]
-        if worst is not None and worst["radius"] >= 1:
+        if worst is not None and not worst["stable"]:
             s["diverged"] = True
             when = f"; it left the bound at t = {s['t_diverged']:.4f} s" if s["t_diverged"] is not None else ""
-            print(f"jflex: the {case} rollout diverged: the sampled loop is unstable at controller.sample_period = "
-                  f"{cfg['controller']['sample_period']:g} s (largest closed-loop eigenvalue modulus "
-                  f"{worst['radius']:.6f} > 1: a mode at {worst['frequency']:.1f} rad/s as sampled grows e-fold "
-                  f"every {worst['e_fold_s']:.3g} s{when})", file=sys.stderr)
+            print(f"jflex: the {case} rollout diverged: the "
+                  f"{instability(worst, cfg['controller']['sample_period'], when)}", file=sys.stderr)
             status = 1
         elif s["diverged"]:
             print(f"jflex: the {case} rollout diverged at t = {s['t_diverged']:.4f} s "
@@ -80,7 +78,7 @@ def _controller_block(cfg: dict, d, res: dict) -> dict | None:
     model = linearize_jit(d.plant)
     radius = {kind: sampled_radius(model.A, model.B, d, c["sample_period"], c["delay"], observer=obs)
               for kind, obs in (("observer", True), ("state_feedback", False))}
-    res["controller"]["sampled_loop"] = {k: {**r, "stable": r["radius"] < 1} for k, r in radius.items()}
+    res["controller"]["sampled_loop"] = radius
     enc = f"{c['encoder_resolution']:g} m" if c["encoder_resolution"] else "none"
     print(f"CONTROLLER — sampled every {1e3 * c['sample_period']:g} ms, force {1e3 * c['delay']:g} ms after its "
           f"sample, encoder resolution {enc}\n  largest eigenvalue modulus of the sampled loop (< 1: stable): "
