@@ -16,7 +16,7 @@ import numpy as np
 from jax import lax
 
 from ._linear import check_stabilisable
-from ._lqr import RESIDUAL_TOL, LqrError, _lqr_inputs, _without_cross_weight, as_problem, call_args
+from ._lqr import RESIDUAL_TOL, LqrError, _lqr_inputs, _without_cross_weight, as_problem, call_args, cross_weight
 
 _MAX_DOUBLINGS = 64
 
@@ -141,7 +141,7 @@ def dlqr(*args):
         K, S = dlqr_gain(A, B, Q, R, N)
         return K, S, jnp.linalg.eigvals(jnp.asarray(A, dtype=float) - jnp.asarray(B, dtype=float) @ K)
     A, B, Q, R = _lqr_inputs(A, B, Q, R)
-    N = None if N is None else np.asarray(N, dtype=float).reshape(B.shape)
+    N = cross_weight(N, B, Q, R, "dlqr")
     try:
         check_stabilisable(A, B, "dlqr: (A, B)", discrete=True)
     except ValueError as e:

@@ -14,7 +14,7 @@ from ._cases import Case, case_inputs, parse_case
 from ._config import lqr_Q, observer_poles, plant_from_config, weight_matrix
 from ._design import Design, design
 from ._linear import check_stabilisable, linearize_jit
-from ._lqr import RESIDUAL_TOL, lqr, riccati_check
+from ._lqr import lqr, riccati_accepted
 from ._options import SimOptions, options_from_config
 from ._place import check_placement
 from ._plant import Plant
@@ -60,8 +60,7 @@ def design_from_config(cfg: dict) -> Design:
     model = linearize_jit(plant)
     check_stabilisable(model.A, model.B, "the plant (A, B)")
     d = _design_jit(plant, Q, R, jnp.asarray(poles), model)
-    res, re_max = riccati_check(model.A, model.B, Q, R, d.S)
-    if not (res <= RESIDUAL_TOL and re_max < 0):    # the jitted solver's result failed: the checked path
+    if not riccati_accepted(model.A, model.B, Q, R, d.S):   # the jitted solver's result failed: the checked path
         K, S, _ = lqr(model.A, model.B, Q, R)       # (Newton polish, Schur) or LqrError
         d = d._replace(K=K[0], S=S)
     A = np.asarray(model.A)

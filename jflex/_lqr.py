@@ -147,7 +147,8 @@ def riccati_check(A, B, Q, R, S) -> tuple[float, float]:
     return res, float(np.max(np.linalg.eigvals(A - G @ S).real))
 
 
-def _accepted(A, B, Q, R, S) -> bool:
+def riccati_accepted(A, B, Q, R, S) -> bool:
+    """`riccati_check` passed: relative residual ≤ `RESIDUAL_TOL` and A − BK stable."""
     res, re_max = riccati_check(A, B, Q, R, S)
     return res <= RESIDUAL_TOL and re_max < 0
 
@@ -242,6 +243,19 @@ def call_args(args, name: str = "lqr", discrete: bool = False):
     return (*args[:4], args[4] if len(args) == 5 else None)
 
 
+def cross_weight(N, B, Q, R, name: str):
+    """``N`` as a (states × inputs) float array, checked: finite, of B's shape, and
+    ``[[Q, N], [Nᵀ, R]]`` positive semi-definite (else the cost is unbounded below); None stays None."""
+    if N is None:
+        return None
+    N = np.asarray(N, dtype=float).reshape(B.shape) if np.size(N) == B.size else np.asarray(N, dtype=float)
+    if N.shape != B.shape or not np.all(np.isfinite(N)):
+        raise LqrError(f"{name}: N has shape {N.shape}, expected {B.shape} (states × inputs), finite")
+    if np.linalg.eigvalsh(np.block([[Q, N], [N.T, R]])).min() < -1e-10 * max(1.0, np.abs(Q).max()):
+        raise LqrError(f"{name}: [[Q, N], [Nᵀ, R]] is not positive semi-definite: the cost is unbounded below")
+    return N
+
+
 def _without_cross_weight(A, B, Q, R, N):
     """The equivalent problem without ``N``: ``A − BR⁻¹Nᵀ`` and ``Q − NR⁻¹Nᵀ`` (xp: NumPy or jnp)."""
     xp = jnp if any(isinstance(v, jax.Array) for v in (A, B, Q, R, N)) else np
@@ -267,12 +281,7 @@ def lqr(*args):
         K, S = lqr_gain(A, B, Q, R, N)
         return K, S, jnp.linalg.eigvals(jnp.asarray(A, dtype=float) - jnp.asarray(B, dtype=float) @ K)
     A, B, Q, R = _lqr_inputs(A, B, Q, R)
-    if N is not None:
-        N = np.asarray(N, dtype=float).reshape(B.shape) if np.size(N) == B.size else np.asarray(N, dtype=float)
-        if N.shape != B.shape or not np.all(np.isfinite(N)):
-            raise LqrError(f"lqr: N has shape {N.shape}, expected {B.shape} (states × inputs), finite")
-        if np.linalg.eigvalsh(np.block([[Q, N], [N.T, R]])).min() < -1e-10 * max(1.0, np.abs(Q).max()):
-            raise LqrError("lqr: [[Q, N], [Nᵀ, R]] is not positive semi-definite: the cost is unbounded below")
+    N = cross_weight(N, B, Q, R, "lqr")
     try:
         check_stabilisable(A, B, "lqr: (A, B)")
     except ValueError as e:
