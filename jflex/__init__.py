@@ -11,6 +11,7 @@ from . import shaping as shaping
 from ._atomic import atomic_file as atomic_file
 from ._atomic import write_json as write_json
 from ._atomic import write_text_atomic as write_text_atomic
+from ._budget import MAX_STEPS as MAX_STEPS
 from ._budget import check_budget as check_budget
 from ._budget import estimate as estimate_budget  # noqa: F401  (public: jflex.estimate_budget)
 from ._cases import CASES as CASES

@@ -102,7 +102,7 @@ def tuning_spec(cfg: dict) -> TuningSpec:
     t_final = num(t, "t_final", " > 0 (s)", lo=0.0, lo_open=True)
     dt = cfg["simulation"]["dt"]
     steps = t_final / dt
-    if not steps <= 2**31 - 1:
+    if not steps <= jflex.MAX_STEPS:
         raise ValueError(f"tuning.t_final = {t_final} is {steps:.3g} steps of dt = {dt}: beyond what jflex can run")
     if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
         raise ValueError(f"tuning.t_final = {t_final} is not a whole number of steps dt = {dt}")

@@ -49,8 +49,6 @@ def robust(args) -> int:
             raise ValueError(f"--band '{text}' is invalid: 0 < LOW < HIGH, ratios of ω_n, is required")
     if len(bands) != len(modes):
         raise ValueError(f"{len(modes)} --mode but {len(bands)} --band: give one --band LOW:HIGH per --mode")
-    if args.starts < 1:
-        raise ValueError(f"--starts {args.starts} is invalid: expected a positive integer")
     res = shortest_shaper(modes, bands, args.vtol, starts=args.starts, seed=args.seed,
                           progress=not args.no_progress)
     s = res.shaper
