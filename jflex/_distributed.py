@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+from ._devices import HOST_DEVICE_FLAGS
+
 # the JAX processes of a worker give up on a silent peer after this long (s)
 HEARTBEAT_S = 10
 # the exit status of a worker whose peer went away (its collective failed): the launcher names
@@ -37,6 +39,8 @@ def initialize(coordinator: str, processes: int, process_id: int) -> None:
 
 
 def is_main_process() -> bool:
+    """Process 0 of a run over processes (the only process otherwise): it alone prints, holds
+    the checkpoint folder and writes."""
     import jax
 
     return jax.process_index() == 0
@@ -68,8 +72,7 @@ def launch(argv: list[str], processes: int, checkpoint: str | None) -> int:
     coord = f"localhost:{free_port()}"
     cores = max(1, (os.cpu_count() or 1) // processes)
     env = dict(os.environ, **{LAUNCHED: "1"})
-    env.setdefault("XLA_FLAGS", f"--xla_force_host_platform_device_count={cores} "
-                   "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
+    env.setdefault("XLA_FLAGS", HOST_DEVICE_FLAGS.format(n=cores))
     procs = []
     for i in range(processes):
         cmd = [sys.executable, "-m", "jflex.cli", *argv, "--coordinator", coord,

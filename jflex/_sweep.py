@@ -27,6 +27,7 @@ from ._cases import Case, padded, parse_case
 from ._checkpoint_files import folder_lock, interrupted, load_checked, run_identity, save_checked
 from ._config import observer_poles
 from ._design import design, mode_shaper
+from ._distributed import is_main_process
 from ._experiment import Experiment, experiment, simulate, simulate_jit
 from ._metrics import metric_arrays, metric_names
 from ._plant import Plant, make_plant
@@ -374,7 +375,7 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
     values = np.ascontiguousarray(values, dtype=float)
     key = fingerprint(s.fingerprint, values.shape, hashlib.sha256(values.tobytes()).hexdigest())   # + the sample plan
     # over several processes, process 0 alone holds the folder and writes the chunks
-    with folder_lock(checkpoint, "sweep") if jax.process_index() == 0 else contextlib.nullcontext():
+    with folder_lock(checkpoint, "sweep") if is_main_process() else contextlib.nullcontext():
         if not resume and any(Path(checkpoint).glob("chunk_*.npz")):
             raise ValueError(f"'{checkpoint}' already holds chunks of a sweep: resume it, or choose an empty folder")
         return _run_chunks(s, values, checkpoint, resume, progress, on_chunk, key)
@@ -387,7 +388,7 @@ def _run_chunks(s: SweepSetup, values, checkpoint, resume, progress, on_chunk, k
     parts: list[dict] = []
     t0 = time.perf_counter()
     compiled, compile_s = None, 0.0      # compiled at the first chunk that is not on disk
-    bar = progress_bar(S, "sweep", "sample", progress and jax.process_index() == 0)
+    bar = progress_bar(S, "sweep", "sample", progress and is_main_process())
     try:
         for i in range(n_chunks):
             v = values[i * s.chunk:(i + 1) * s.chunk]
@@ -400,7 +401,7 @@ def _run_chunks(s: SweepSetup, values, checkpoint, resume, progress, on_chunk, k
                     compiled = s.compile()
                     compile_s = time.perf_counter() - tc
                 got = {k: np.asarray(a) for k, a in compiled(full).items()}
-                if checkpoint is not None and jax.process_index() == 0:
+                if checkpoint is not None and is_main_process():
                     _save_chunk(checkpoint, i, full, got, key)
                 if on_chunk is not None:
                     on_chunk(i)

@@ -133,7 +133,7 @@ def run(args) -> int:
     print(f"sweep: {values.shape[0]} samples of {args.case}, {cfg['simulation']['t_final']} s each, "
           f"chunks of {setup.chunk} on {jax.device_count()} device(s) ({jax.devices()[0].platform})"
           + (", redesigned per sample" if args.redesign else ""))
-    if jax.process_index() == 0:
+    if _distributed_mod.is_main_process():
         compile_note(f"the sweep's chunk of {setup.chunk}")
     try:
         metrics, timing = _sweep.run(setup, values, checkpoint=args.checkpoint, resume=args.resume,
@@ -146,7 +146,7 @@ def run(args) -> int:
                   "--resume continues from the saved chunks", file=sys.stderr)
         return _distributed_mod.PEER_LOST
     summary = _sweep.summarise(varies, values, metrics)
-    if jax.process_index() == 0:        # one report and one set of files for a run over processes
+    if _distributed_mod.is_main_process():        # one report and one set of files for a run over processes
         _report(args, cfg, setup, varies, values, metrics, summary, timing)
     return 0 if summary["diverged"] == 0 else 1
 
