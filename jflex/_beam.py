@@ -25,15 +25,18 @@ from ._linear import linearize
 from ._plant import Plant, make_plant
 
 BEAM_KEYS = ("length", "EI", "rho_A", "n_links")
-BEAM_OPTIONAL = ("base_stiffness",)
+BEAM_OPTIONAL = ("base_stiffness", "damping")
 # the most links jflex designs for (2·(N+1) states; see jflex._budget.MAX_STATES)
 MAX_LINKS = 999
 CLAMPED_FREE_BETA_L = (1.875104068711961, 4.694091132974175, 7.854757438237613)
 
 
-def beam_plant(length, EI, rho_A, n_links, cart_mass=1.0, gravity=9.8, base_stiffness=None) -> Plant:
+def beam_plant(length, EI, rho_A, n_links, cart_mass=1.0, gravity=9.8, base_stiffness=None, damping=None,
+               **friction) -> Plant:
     """The N-link plant of a uniform beam (see the module docstring for the lumping rule);
-    ``base_stiffness`` (N·m/rad) replaces the clamp spring ``2EI/l`` by a compliant mount."""
+    ``base_stiffness`` (N·m/rad) replaces the clamp spring ``2EI/l`` by a compliant mount;
+    ``damping`` (s) gives each joint a damper of that many seconds times its stiffness
+    (stiffness-proportional damping); ``friction`` the cart's (`make_plant`)."""
     for name, v in (("length", length), ("EI", EI), ("rho_A", rho_A)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
             raise ValueError(f"plant.beam.{name} = {v!r} is invalid: it must be a positive number")
@@ -47,7 +50,11 @@ def beam_plant(length, EI, rho_A, n_links, cart_mass=1.0, gravity=9.8, base_stif
                 or not np.isfinite(base_stiffness) or base_stiffness <= 0:
             raise ValueError(f"plant.beam.base_stiffness = {base_stiffness!r} is invalid: it must be a positive number")
         k[0] = float(base_stiffness)
-    return make_plant(cart_mass, np.full(n_links, float(rho_A) * l), np.full(n_links, l), k, gravity)
+    if damping is not None and (isinstance(damping, bool) or not isinstance(damping, (int, float))
+                                or not np.isfinite(damping) or damping < 0):
+        raise ValueError(f"plant.beam.damping = {damping!r} is invalid: it must be a number ≥ 0 (s)")
+    c = None if damping is None else float(damping) * k
+    return make_plant(cart_mass, np.full(n_links, float(rho_A) * l), np.full(n_links, l), k, gravity, c, **friction)
 
 
 def clamped_free_frequencies(length, EI, rho_A, count: int = 3) -> np.ndarray:
@@ -61,9 +68,10 @@ def natural_modes(plant: Plant, fixed_base: bool = False, gravity: bool = True):
     Solves ``G_L v = ω² M_L v`` (eq. (6) without damping); with ``fixed_base`` the cart row and
     column are removed (the cart held still). Returns ``(omega_n, zeta, shapes, n_rigid,
     n_unstable)``: frequencies (rad/s, ascending) of the oscillatory modes, their damping ratios
-    (zero: the model has no damping), mode shapes (columns, in the plant's coordinates,
-    normalised to unit max), the number of rigid-body modes (ω = 0) and of unstable ones
-    (negative stiffness, e.g. gravity beating the springs).
+    (zero without damping), mode shapes (columns, in the plant's coordinates, normalised to unit
+    max), the number of rigid-body modes (ω = 0) and of unstable ones (negative stiffness, e.g.
+    gravity beating the springs). With viscous damping (``N_L ≠ 0``), ``omega_n`` and ``zeta``
+    are those of the damped eigenvalues (`damped_modes`), matched to the undamped shapes by order.
     """
     if not gravity:
         plant = plant._replace(gravity=plant.gravity * 0.0)
@@ -83,4 +91,22 @@ def natural_modes(plant: Plant, fixed_base: bool = False, gravity: bool = True):
     shapes = V[:, osc]
     shapes = shapes / np.max(np.abs(shapes), axis=0, keepdims=True)
     order = np.argsort(omega)
-    return omega[order], np.zeros(int(osc.sum())), shapes[:, order], int(rigid.sum()), int(unstable.sum())
+    omega, zeta = omega[order], np.zeros(int(osc.sum()))
+    N = np.asarray(model.N_L)[1:, 1:] if fixed_base else np.asarray(model.N_L)
+    if np.any(N != 0):
+        wd, zd = damped_modes(M, N, G)
+        k = min(wd.size, omega.size)
+        omega, zeta = wd[:k], zd[:k]
+        order = order[:k]
+    return omega, zeta, shapes[:, order], int(rigid.sum()), int(unstable.sum())
+
+
+def damped_modes(M, N, G):
+    """``(ω_n, ζ)`` of the oscillatory eigenvalue pairs of ``M q̈ + N q̇ + G q = 0``, ω_n ascending."""
+    n = M.shape[0]
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(M, G), -np.linalg.solve(M, N)]])
+    lam = np.linalg.eigvals(A)
+    lam = lam[lam.imag > 1e-9 * np.maximum(1.0, np.abs(lam))]
+    wn = np.abs(lam)
+    order = np.argsort(wn)
+    return wn[order], -lam.real[order] / wn[order]

@@ -31,6 +31,10 @@ DEFAULTS: dict = {
         "link_lengths": [1.0, 1.0],
         "joint_stiffness": [5.0, 500.0],
         "gravity": 9.8,
+        "joint_damping": [],       # N·m·s/rad, one per joint; [] = none
+        "cart_friction": 0.0,      # N·s/m, viscous
+        "cart_coulomb": 0.0,       # N, Coulomb friction (nonlinear plant only)
+        "coulomb_velocity": 0.01,  # m/s, the Coulomb law's smoothing: F_c·tanh(ẋ / v_s)
     },
     "lqr": {"Q": [5000.0, 500.0, 0.0, 20.0, 0.0, 0.0], "R": 50.0},
     "observer": {"poles": list(PAPER_OBSERVER_POLES)},
@@ -163,18 +167,23 @@ def resolve_config(path=None, sets=(), base: dict | None = None, validate: str =
 def plant_from_config(cfg: dict) -> Plant:
     """The `Plant` of a resolved config's ``[plant]`` section."""
     p = cfg["plant"]
+    friction = {key: number(p[key], f"plant.{key}") for key in ("cart_friction", "cart_coulomb", "coulomb_velocity")}
+    damping = number_list(p["joint_damping"], "plant.joint_damping") or None
     if "beam" in p:
         from ._beam import beam_plant
 
+        if damping is not None:
+            raise ValueError("plant.joint_damping is set beside [plant.beam]: a beam's damping is "
+                             "plant.beam.damping (s), each joint's damping that many seconds times its stiffness")
         return beam_plant(**p["beam"], cart_mass=number(p["cart_mass"], "plant.cart_mass"),
-                          gravity=number(p["gravity"], "plant.gravity"))
+                          gravity=number(p["gravity"], "plant.gravity"), **friction)
     return make_plant(
         number(p["cart_mass"], "plant.cart_mass"),
         number_list(p["link_masses"], "plant.link_masses"),
         number_list(p["link_lengths"], "plant.link_lengths"),
         number_list(p["joint_stiffness"], "plant.joint_stiffness"),
         number(p["gravity"], "plant.gravity"),
-    )
+        damping, **friction)
 
 
 def weight_matrix(value, n: int, where: str, definite: bool) -> np.ndarray:

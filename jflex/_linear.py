@@ -9,7 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._linalg import spd_solve
-from ._plant import Plant, gravity_jacobian_at_rest, inverse_dynamics, mass_matrix, stiffness_matrix
+from ._plant import (Plant, damping_matrix, gravity_jacobian_at_rest, inverse_dynamics, mass_matrix,
+                     stiffness_matrix)
 
 
 class LinearModel(NamedTuple):
@@ -33,7 +34,8 @@ def linearize(plant: Plant, q_n=None, dq_n=None, ddq_n=None) -> LinearModel:
     ``M_L = ∂τ/∂θ̈``, ``N_L = ∂τ/∂θ̇``, ``G_L = ∂τ/∂θ`` of the inverse dynamics ``τ(θ, θ̇, θ̈)``
     (eq. (7)) at the nominal point, which reduce to eqs. (11)–(13) at rest; then
     ``A = [[0, I], [-M_L⁻¹G_L, -M_L⁻¹N_L]]`` and ``B = [0; M_L⁻¹ e1]`` (eq. (14)). The nominal
-    torque ``τ_n`` is ``inverse_dynamics(plant, q_n, dq_n, ddq_n)``.
+    torque ``τ_n`` is ``inverse_dynamics(plant, q_n, dq_n, ddq_n)``. The viscous friction and
+    damping enter ``N_L``; Coulomb friction is left out (it stays in the nonlinear plant).
     """
     n = plant.n_dof
     if q_n is None and dq_n is None and ddq_n is None:
@@ -43,7 +45,8 @@ def linearize(plant: Plant, q_n=None, dq_n=None, ddq_n=None) -> LinearModel:
         q_n = zero if q_n is None else jnp.asarray(q_n, dtype=float)
         dq_n = zero if dq_n is None else jnp.asarray(dq_n, dtype=float)
         ddq_n = zero if ddq_n is None else jnp.asarray(ddq_n, dtype=float)
-        G_L, N_L, M_L = jax.jacfwd(lambda q, dq, ddq: inverse_dynamics(plant, q, dq, ddq),
+        viscous = plant._replace(cart_coulomb=None)
+        G_L, N_L, M_L = jax.jacfwd(lambda q, dq, ddq: inverse_dynamics(viscous, q, dq, ddq),
                                    argnums=(0, 1, 2))(q_n, dq_n, ddq_n)
     # one solve for all three right-hand sides
     X = spd_solve(M_L, jnp.concatenate([G_L, N_L, jnp.eye(n)[:, :1]], axis=1))
@@ -56,13 +59,13 @@ def linearize(plant: Plant, q_n=None, dq_n=None, ddq_n=None) -> LinearModel:
 
 def _rest_terms(plant: Plant):
     """``(M_L, N_L, G_L)`` at upright rest in closed form, eqs. (11)–(13): ``M_L = M(0)``;
-    ``N_L = 0`` (the Coriolis forces are quadratic in q̇); ``G_L = K + ∂g/∂q(0)``
+    ``N_L`` the viscous terms (the Coriolis forces are quadratic in q̇); ``G_L = K + ∂g/∂q(0)``
     (`jflex._plant.gravity_jacobian_at_rest`).
     The same numbers as the Jacobians of the general case, without differentiating the
     dynamics (a much smaller program inside a jitted rollout)."""
     n = plant.n_dof
     G_L = stiffness_matrix(plant) + gravity_jacobian_at_rest(plant)
-    return mass_matrix(plant, jnp.zeros(n)), jnp.zeros((n, n)), G_L
+    return mass_matrix(plant, jnp.zeros(n)), damping_matrix(plant), G_L
 
 
 def ctrb(A, B) -> jnp.ndarray:

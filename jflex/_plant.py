@@ -6,6 +6,16 @@ convention for N = 2). Each link is a massless rod of length ``l_i`` carrying a 
 ``m_i`` at its midpoint; a torsional spring ``k_1`` joins the cart and link 1, ``k_i`` joins
 links i-1 and i. The only input is the horizontal force on the cart, ``τ = (f, 0, …, 0)``.
 
+**Damping and friction.** The non-conservative generalised forces are exactly
+``[f − c_v ẋ − F_c tanh(ẋ / v_s), −c_1 θ̇_1, …, −c_N θ̇_N]``: viscous cart friction ``c_v``, a
+smoothed Coulomb friction ``F_c`` (``v_s`` the velocity over which it turns), and a viscous damper
+on each joint, acting on the same relative angle as its spring. A term that is zero is stored as
+None (`make_plant` does so): it is then absent from every program, and results are bit-identical
+to the undamped model's (zeros added inside a fused loop change how XLA contracts its products,
+and with them the last bits). `with_terms` gives a plant whose terms are all arrays, for callers
+that vary or fit them. The linear model (`jflex.linearize`) keeps the
+viscous terms only: Coulomb friction has no linearisation at rest and stays in the nonlinear plant.
+
 The closed form is written in absolute angles ``φ = cumsum(θ)``, where the kinetic energy of the
 point masses is ``T = ½ M_tot ẋ² + ẋ Σ c_j cos φ_j φ̇_j + ½ Σ D_jk cos(φ_j − φ_k) φ̇_j φ̇_k`` with
 ``a_ij`` the lever of mass ``i`` on angle ``j`` (``l_j`` below it, ``l_i/2`` on its own link),
@@ -34,6 +44,10 @@ class Plant(NamedTuple):
     - `link_lengths`: length of each link, m, shape (N,).
     - `joint_stiffness`: torsional stiffness of each joint (cart–link 1 first), N·m/rad, (N,).
     - `gravity`: gravitational acceleration, m/s² (scalar; the paper used 9.8).
+    - `joint_damping`: viscous damping of each joint, N·m·s/rad, (N,); None = none.
+    - `cart_friction`: viscous friction of the cart, N·s/m (scalar); None = none.
+    - `cart_coulomb`: Coulomb friction force of the cart, N (scalar); None = none.
+    - `coulomb_velocity`: velocity scale ``v_s`` of the smoothed Coulomb law, m/s (scalar, > 0).
     """
 
     cart_mass: jnp.ndarray
@@ -41,6 +55,10 @@ class Plant(NamedTuple):
     link_lengths: jnp.ndarray
     joint_stiffness: jnp.ndarray
     gravity: jnp.ndarray
+    joint_damping: jnp.ndarray | None = None
+    cart_friction: jnp.ndarray | None = None
+    cart_coulomb: jnp.ndarray | None = None
+    coulomb_velocity: jnp.ndarray = 0.01
 
     @property
     def n_links(self) -> int:
@@ -51,26 +69,55 @@ class Plant(NamedTuple):
         return self.n_links + 1
 
 
-def make_plant(cart_mass, link_masses, link_lengths, joint_stiffness, gravity=9.8) -> Plant:
-    """Build a validated `Plant` (float64 arrays); raises `ValueError` naming a bad value."""
+def make_plant(cart_mass, link_masses, link_lengths, joint_stiffness, gravity=9.8, joint_damping=None,
+               cart_friction=0.0, cart_coulomb=0.0, coulomb_velocity=0.01) -> Plant:
+    """Build a validated `Plant` (float64 arrays); raises `ValueError` naming a bad value.
+    ``joint_damping`` None is no damping; the friction terms default to none. A term that is zero
+    is stored as None (see the module docstring)."""
     m = np.atleast_1d(np.asarray(link_masses, dtype=float))
     l = np.atleast_1d(np.asarray(link_lengths, dtype=float))
     k = np.atleast_1d(np.asarray(joint_stiffness, dtype=float))
-    if not (m.ndim == l.ndim == k.ndim == 1 and m.shape == l.shape == k.shape and m.size >= 1):
+    c = np.zeros_like(k) if joint_damping is None else np.atleast_1d(np.asarray(joint_damping, dtype=float))
+    if not (m.ndim == l.ndim == k.ndim == c.ndim == 1 and m.shape == l.shape == k.shape and m.size >= 1):
         raise ValueError(
             f"link_masses, link_lengths and joint_stiffness must be lists of the same length ≥ 1, "
             f"got lengths {m.size}, {l.size}, {k.size}")
-    checks = [("cart_mass", np.atleast_1d(float(cart_mass)), "positive", lambda v: v > 0),
+    if c.shape != k.shape:
+        raise ValueError(f"plant.joint_damping has {c.size} values, expected {k.size} (one per joint)")
+    scalars = {name: np.atleast_1d(float(v)) for name, v in (
+        ("cart_mass", cart_mass), ("gravity", gravity), ("cart_friction", cart_friction),
+        ("cart_coulomb", cart_coulomb), ("coulomb_velocity", coulomb_velocity))}
+    checks = [("cart_mass", scalars["cart_mass"], "positive", lambda v: v > 0),
               ("link_masses", m, "positive", lambda v: v > 0),
               ("link_lengths", l, "positive", lambda v: v > 0),
               ("joint_stiffness", k, "non-negative", lambda v: v >= 0),
-              ("gravity", np.atleast_1d(float(gravity)), "non-negative", lambda v: v >= 0)]
+              ("gravity", scalars["gravity"], "non-negative", lambda v: v >= 0),
+              ("joint_damping", c, "non-negative", lambda v: v >= 0),
+              ("cart_friction", scalars["cart_friction"], "non-negative", lambda v: v >= 0),
+              ("cart_coulomb", scalars["cart_coulomb"], "non-negative", lambda v: v >= 0),
+              ("coulomb_velocity", scalars["coulomb_velocity"], "positive", lambda v: v > 0)]
     for name, v, what, ok in checks:
         if not np.all(np.isfinite(v)) or not np.all(ok(v)):
             shown = v.tolist() if v.size > 1 else float(v[0])
             raise ValueError(f"plant.{name} = {shown} is invalid: every value must be finite and {what}")
-    return Plant(jnp.asarray(float(cart_mass)), jnp.asarray(m), jnp.asarray(l), jnp.asarray(k),
-                 jnp.asarray(float(gravity)))
+    s = {name: jnp.asarray(float(v[0])) for name, v in scalars.items()}
+    nonzero = lambda name: s[name] if float(s[name]) != 0 else None
+    return Plant(s["cart_mass"], jnp.asarray(m), jnp.asarray(l), jnp.asarray(k), s["gravity"],
+                 jnp.asarray(c) if np.any(c != 0) else None, nonzero("cart_friction"), nonzero("cart_coulomb"),
+                 s["coulomb_velocity"])
+
+
+OPTIONAL_TERMS = ("joint_damping", "cart_friction", "cart_coulomb")
+
+
+def with_terms(plant: Plant) -> Plant:
+    """``plant`` with every optional term an array (zeros where it was None)."""
+    zero = jnp.zeros_like(plant.cart_mass)
+    return plant._replace(
+        joint_damping=jnp.zeros_like(plant.joint_stiffness) if plant.joint_damping is None else plant.joint_damping,
+        cart_friction=zero if plant.cart_friction is None else plant.cart_friction,
+        cart_coulomb=zero if plant.cart_coulomb is None else plant.cart_coulomb,
+        coulomb_velocity=jnp.asarray(plant.coulomb_velocity, dtype=float))
 
 
 def _levers(plant: Plant):
@@ -138,10 +185,35 @@ def stiffness_matrix(plant: Plant) -> jnp.ndarray:
     return jnp.diag(jnp.concatenate([jnp.zeros(1), plant.joint_stiffness]))
 
 
+def damping_matrix(plant: Plant) -> jnp.ndarray:
+    """The viscous terms ``diag(c_v, c_1, …, c_N)``: ``N_L`` of eq. (12) with damping."""
+    n = plant.n_dof
+    if plant.joint_damping is None and plant.cart_friction is None:
+        return jnp.zeros((n, n))
+    p = with_terms(plant)
+    return jnp.diag(jnp.concatenate([p.cart_friction[None], p.joint_damping]))
+
+
+def cart_friction_force(plant: Plant, dx):
+    """``c_v ẋ + F_c tanh(ẋ / v_s)`` (N, opposing the motion), or None without friction."""
+    terms = []
+    if plant.cart_friction is not None:
+        terms.append(plant.cart_friction * dx)
+    if plant.cart_coulomb is not None:
+        terms.append(plant.cart_coulomb * jnp.tanh(dx / plant.coulomb_velocity))
+    return sum(terms[1:], terms[0]) if terms else None
+
+
 def bias_forces(plant: Plant, q, dq) -> jnp.ndarray:
-    """``n(q, q̇) + g(q) + K q``: everything but the inertial term of eq. (1)."""
+    """``n(q, q̇) + g(q) + K q`` and the friction: everything but the inertial term of eq. (1)."""
     k_q = jnp.concatenate([jnp.zeros(1), plant.joint_stiffness * q[1:]])
-    return coriolis(plant, q, dq) + gravity_forces(plant, q) + k_q
+    out = coriolis(plant, q, dq) + gravity_forces(plant, q) + k_q
+    friction = cart_friction_force(plant, dq[0])
+    if friction is not None:
+        out = out.at[0].add(friction)
+    if plant.joint_damping is not None:
+        out = out + jnp.concatenate([jnp.zeros(1), plant.joint_damping * dq[1:]])
+    return out
 
 
 def inverse_dynamics(plant: Plant, q, dq, ddq) -> jnp.ndarray:
@@ -171,11 +243,23 @@ def energy(plant: Plant, q, dq) -> jnp.ndarray:
     return kinetic_energy(plant, q, dq) + potential_energy(plant, q)
 
 
-def dynamics_constants(plant: Plant):
-    """The position-independent parts of the dynamics, hoisted out of a time loop:
-    ``(m_tot, c, D, k, g)`` (see the module docstring)."""
+class DynamicsConstants(NamedTuple):
+    """The position-independent parts of the dynamics, hoisted out of a time loop: ``m_tot``,
+    the levers ``c`` and ``D`` (see the module docstring), the stiffnesses ``k``, gravity ``g``,
+    and the plant itself for its optional terms (`Plant.joint_damping`, `cart_friction_force`)."""
+
+    m_tot: jnp.ndarray
+    c: jnp.ndarray
+    D: jnp.ndarray
+    k: jnp.ndarray
+    g: jnp.ndarray
+    plant: Plant
+
+
+def dynamics_constants(plant: Plant) -> DynamicsConstants:
     c, D = _levers(plant)
-    return plant.cart_mass + jnp.sum(plant.link_masses), c, D, plant.joint_stiffness, plant.gravity
+    return DynamicsConstants(plant.cart_mass + jnp.sum(plant.link_masses), c, D, plant.joint_stiffness,
+                             plant.gravity, plant)
 
 
 def forward_dynamics_scalar(consts, q, dq, force):
@@ -189,7 +273,7 @@ def forward_dynamics_scalar(consts, q, dq, force):
     ~10× faster on CPU than the matrix form under ``vmap``). Tests check it against
     `forward_dynamics`.
     """
-    m_tot, c, D, k, g = consts
+    m_tot, c, D, k, g = consts.m_tot, consts.c, consts.D, consts.k, consts.g
     N = c.shape[0]
     th = [q[i + 1] for i in range(N)]
     dth = [dq[i + 1] for i in range(N)]
@@ -209,8 +293,13 @@ def forward_dynamics_scalar(consts, q, dq, force):
         for l in range(j, N):
             Mp[j + 1][l + 1] = Mp[l + 1][j + 1] = D[j, l] * (cp[j] * cp[l] + sp[j] * sp[l])
     # right-hand side: T⁻ᵀ(τ − K q) − h_φ − g_φ
-    tq = [-k[i] * th[i] for i in range(N)]                     # spring torques on θ
-    gen = [force] + [tq[j] - (tq[j + 1] if j + 1 < N else 0.0) for j in range(N)]   # T⁻ᵀ
+    # spring (and damper) torques on θ, the cart's force less its friction
+    tq = [-k[i] * th[i] for i in range(N)]
+    if consts.plant.joint_damping is not None:
+        tq = [t - consts.plant.joint_damping[i] * dth[i] for i, t in enumerate(tq)]
+    friction = cart_friction_force(consts.plant, dq[0])
+    cart = force if friction is None else force - friction
+    gen = [cart] + [tq[j] - (tq[j + 1] if j + 1 < N else 0.0) for j in range(N)]   # T⁻ᵀ
     rhs = [gen[0] + sum(c[j] * sp[j] * w2[j] for j in range(N))]
     for j in range(N):
         h = sum(D[j, l] * (sp[j] * cp[l] - cp[j] * sp[l]) * w2[l] for l in range(N))

@@ -32,8 +32,14 @@ def table1(cfg: dict) -> str:
             ("Link lengths (m)", p["link_lengths"], _paper.TABLE1["link_lengths"]),
             ("Joint stiffness (N·m/rad)", p["joint_stiffness"], _paper.TABLE1["joint_stiffness"]),
             ("Gravity (m/s²)", p["gravity"], "9.8 (not printed; docs/paper-notes.md)")]
+    extra = [("Joint damping (N·m·s/rad)", p.get("joint_damping")), ("Cart friction (N·s/m)", p.get("cart_friction")),
+             ("Cart Coulomb friction (N)", p.get("cart_coulomb"))]
+    rows += [(name, v, "0 (none)") for name, v in extra if v and any(x != 0 for x in np.atleast_1d(v))]
     out = ["TABLE I — system parameters", f"  {'parameter':<28}{'used':<26}paper"]
     out += [f"  {name:<28}{str(v):<26}{ref}" for name, v, ref in rows]
+    if p.get("cart_coulomb"):
+        out.append(f"  Coulomb friction ({p['cart_coulomb']} N, v_s = {p['coulomb_velocity']} m/s) acts in the "
+                   f"nonlinear plant only: the design is for the viscous terms")
     return "\n".join(out)
 
 

@@ -19,8 +19,11 @@ from ._reference import STEP, Reference, command
 
 def reference_rollout(plant, design, reference: Reference, *, t_final: float, observer: bool = True,
                       rtol: float = 1e-10, atol: float = 1e-12, grid: float = 2e-5, method="DOP853",
-                      initial_angles=None):
+                      initial_angles=None, accelerations=None):
     """Integrate the closed loop tightly; returns a dict of peaks (SI, radians) and ``t_s``.
+
+    ``accelerations(q, dq, u) -> q̈`` replaces the plant's dynamics (a test's own derivation);
+    by default jflex's `forward_dynamics` of ``plant``.
 
     Keys: ``q_max`` (n,), ``dq_max`` (n,), ``u_max``, ``t_settle``, ``nfev``, ``z_final`` (the
     plant's and observer's state at ``t_final``).
@@ -29,7 +32,7 @@ def reference_rollout(plant, design, reference: Reference, *, t_final: float, ob
     nx = 2 * n
     K = np.asarray(design.K)
     L, F, G, H = (np.asarray(a) for a in design.observer)
-    fd = jax.jit(lambda q, dq, u: forward_dynamics(plant, q, dq, u))
+    fd = jax.jit(lambda q, dq, u: forward_dynamics(plant, q, dq, u)) if accelerations is None else accelerations
     A_i = np.asarray(reference.shaper.amplitudes)
     t_i = np.asarray(reference.shaper.times)
     move = float(reference.move)

@@ -30,14 +30,14 @@ from ._design import design, mode_shaper
 from ._distributed import is_main_process
 from ._experiment import Experiment, experiment, simulate, simulate_jit
 from ._metrics import metric_arrays, metric_names
-from ._plant import Plant, make_plant
+from ._plant import Plant, make_plant, with_terms
 from ._progress import fingerprint
 from ._progress import progress as progress_bar
 from ._sampling import CONTROLLER_KEYS, Sampling, check_controller
 
-ARRAY_KEYS = ("link_masses", "link_lengths", "joint_stiffness")
-SCALAR_KEYS = ("cart_mass", "gravity")
-_POSITIVE = ("cart_mass", "link_masses", "link_lengths")
+ARRAY_KEYS = ("link_masses", "link_lengths", "joint_stiffness", "joint_damping")
+SCALAR_KEYS = ("cart_mass", "gravity", "cart_friction", "cart_coulomb", "coulomb_velocity")
+_POSITIVE = ("cart_mass", "link_masses", "link_lengths", "coulomb_velocity")
 _VARY = re.compile(r"^plant\.([a-z_]+)(?:\[(-?\d+)\])?=([^:]+):([^:]+)$")
 _VARY_CONTROLLER = re.compile(r"^controller\.([a-z_]+)=([^:]+):([^:]+)$")
 # the controller's instants, drawn on the integration grid (whole steps of simulation.dt)
@@ -87,11 +87,11 @@ def parse_vary(item: str, plant: Plant, cfg: dict | None = None) -> Vary:
         if not 0 <= index < n:
             raise ValueError(f"vary '{item}': index {index} is out of range for plant.{field} "
                              f"(0 … {n - 1} for {n} links)")
-        nominal = float(np.asarray(getattr(plant, field))[index])
+        nominal = float(np.asarray(getattr(with_terms(plant), field))[index])
     else:
         if idx is not None:
             raise ValueError(f"vary '{item}': plant.{field} is a scalar and takes no index")
-        index, nominal = None, float(np.asarray(getattr(plant, field)))
+        index, nominal = None, float(np.asarray(getattr(with_terms(plant), field)))
     low, high = _bound(lo, nominal, item), _bound(hi, nominal, item)
     if not (np.isfinite(low) and np.isfinite(high)):
         raise ValueError(f"vary '{item}': the range must be finite")
@@ -163,7 +163,7 @@ def on_grid(varies: list[Vary], values: np.ndarray, dt: float) -> np.ndarray:
 
 
 def _check_plant_value(plant: Plant, field: str, index: int | None, value: float, item: str) -> None:
-    vals = {f: np.array(getattr(plant, f), dtype=float) for f in SCALAR_KEYS + ARRAY_KEYS}
+    vals = {f: np.array(getattr(with_terms(plant), f), dtype=float) for f in SCALAR_KEYS + ARRAY_KEYS}
     if index is None:
         vals[field] = np.asarray(value)
     else:
@@ -213,8 +213,10 @@ def plants_of(plant: Plant, varies: list[Vary], values) -> Plant:
 def _plants_at(plant: Plant, keys, values) -> Plant:
     values = jnp.asarray(values)
     B = values.shape[0]
+    if any(getattr(plant, field, 0) is None for field, _ in keys):
+        plant = with_terms(plant)       # an absent term that is varied becomes an array
     leaves = {f: jnp.broadcast_to(jnp.asarray(getattr(plant, f)), (B,) + jnp.shape(getattr(plant, f)))
-              for f in SCALAR_KEYS + ARRAY_KEYS}
+              for f in SCALAR_KEYS + ARRAY_KEYS if getattr(plant, f) is not None}
     for j, (field, index) in enumerate(keys):
         if field.startswith("controller."):
             continue
