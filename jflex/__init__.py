@@ -80,7 +80,21 @@ from ._observer import reduced_order_observer as reduced_order_observer
 from ._options import SimOptions as SimOptions
 from ._options import default_options as default_options
 from ._options import options_from_config as options_from_config
+from ._excitation import SIGNALS as EXCITATION_SIGNALS  # noqa: F401  (public: jflex.EXCITATION_SIGNALS)
+from ._excitation import excitation as excitation
+from ._excitation import parse_band as parse_band
+from ._forced import PD as PD
+from ._forced import forced_rollout as forced_rollout
+from ._forced import forced_rollout_jit as forced_rollout_jit
+from ._forced import pd_rollout as pd_rollout
+from ._forced import pd_rollout_jit as pd_rollout_jit
 from ._place import place as place
+from ._records import Record as Record
+from ._records import check_records as check_records
+from ._records import output_names as output_names
+from ._records import parse_columns as parse_columns
+from ._records import read_record as read_record
+from ._records import write_record as write_record
 from ._plant import Plant as Plant
 from ._plant import bias_forces as bias_forces
 from ._plant import coriolis as coriolis
@@ -91,6 +105,8 @@ from ._plant import inverse_dynamics as inverse_dynamics
 from ._plant import make_plant as make_plant
 from ._plant import mass_matrix as mass_matrix
 from ._plant import stiffness_matrix as stiffness_matrix
+from ._plant import with_terms as with_terms
+from ._plant import OPTIONAL_TERMS as OPTIONAL_TERMS
 from ._progress import fingerprint as fingerprint
 from ._progress import progress as progress
 from ._reference import Reference as Reference

@@ -122,6 +122,14 @@ def expm(A, max_squarings: int = 60):
     return _expm(A, max_squarings)
 
 
+def expm_balanced_forward(A, max_squarings: int = 60):
+    """`expm_balanced` for forward-mode differentiation (``jvp``, ``jacfwd``): the scaling and
+    squaring differentiated as it runs. `expm`'s custom VJP has no forward rule, and this form
+    has no reverse one (its squarings are a ``while_loop``)."""
+    d = balance(A)
+    return _similar_back(_expm_raw(_similar(A, d), max_squarings), d)
+
+
 def balance(A, sweeps: int = 12):
     """Diagonal ``d`` (powers of two) such that ``diag(d)⁻¹ A diag(d)`` has rows and columns of
     comparable norm (Osborne's balancing, all indices per sweep). Exact in floating point, so

@@ -1,0 +1,57 @@
+"""The forced rollout (the identification's model) against the independent SciPy rig."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jflex
+
+from _rig import RigParams, simulate_forced, simulate_pd
+
+TRUE = dict(joint_damping=[0.01, 0.006], cart_friction=0.3, cart_coulomb=0.2, coulomb_velocity=0.01)
+
+
+def _pair(coulomb=0.2):
+    args = {**TRUE, "cart_coulomb": coulomb}
+    plant = jflex.make_plant(1.0, [0.05, 0.05], [1.0, 1.0], [5.5, 480.0], 9.8, **args)
+    rig = RigParams(1.0, np.array([0.05, 0.05]), np.array([1.0, 1.0]), np.array([5.5, 480.0]), 9.8,
+                    np.array(args["joint_damping"]), args["cart_friction"], coulomb, args["coulomb_velocity"])
+    return plant, rig
+
+
+@pytest.mark.parametrize("coulomb, substeps, bound", [(0.0, 1, 2e-6), (0.2, 4, 2e-4)])
+def test_forced_rollout_equals_an_independent_integration(coulomb, substeps, bound):
+    plant, rig = _pair(coulomb)
+    _, u = jflex.excitation("prbs", 0.5, 1000.0, 2.0, (0.1, 150.0), seed=1)
+    ref = simulate_forced(rig, u, 1e-3, rtol=1e-9)
+    ours = np.asarray(jflex.forced_rollout_jit(plant, u, 1e-3, substeps=substeps))
+    # measured: 5e-7 without Coulomb friction at one step a sample (the smooth plant, second
+    # order), 1.5e-4 with it at four (tanh(ẋ/v_s) turns within a few steps where the cart reverses)
+    err = np.max(np.abs(ours - ref), axis=0) / np.max(np.abs(ref), axis=0)
+    assert np.max(err) < bound, err
+
+
+def test_the_pd_loop_logs_the_force_it_applied():
+    plant, rig = _pair(0.0)
+    _, u = jflex.excitation("prbs", 0.3, 1000.0, 2.0, (0.1, 150.0), seed=2)
+    xs, us, ys = jflex.pd_rollout_jit(plant, u, 1e-3, jflex.PD(20.0, 4.0), jnp.zeros(u.size), 0.0)
+    # the same force, replayed open loop by the rig, gives the same motion
+    ref = simulate_forced(rig, np.asarray(us), 1e-3, rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(xs)[:, 0], ref[:, 0], atol=2e-6 * np.max(np.abs(ref[:, 0])))
+    y = np.asarray(ys)
+    np.testing.assert_allclose(np.asarray(us)[1:], u[1:] - 20.0 * y[1:] - 4.0 * np.diff(y) / 1e-3, atol=1e-12)
+
+
+def test_forward_mode_derivative_equals_central_differences():
+    plant, _ = _pair(0.2)
+    _, u = jflex.excitation("prbs", 0.2, 1000.0, 2.0, (0.1, 150.0), seed=3)
+    full = jflex.with_terms(plant)
+
+    def f(k2):
+        return jflex.forced_rollout(full._replace(joint_stiffness=full.joint_stiffness.at[1].set(k2)), u, 1e-3)[-1]
+
+    d = jax.jacfwd(f)(480.0)
+    h = 1e-3
+    fd = (f(480.0 + h) - f(480.0 - h)) / (2 * h)
+    np.testing.assert_allclose(d, fd, rtol=1e-5, atol=1e-9 * np.max(np.abs(d)))
