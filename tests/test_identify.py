@@ -1,0 +1,70 @@
+"""The identification's parts on records made by the independent SciPy rig (tests/_rig.py),
+never by jflex's own rollout: the forward-mode Jacobian against central differences, the
+frequency-domain start, and the output-error fit with its covariance."""
+
+import numpy as np
+import pytest
+
+import jflex
+from tuning._fit_keys import parse_fits
+from tuning._frequency_start import frequency_start
+from tuning._identify import Problem, evaluate, identify
+from tuning._segments import cut, initial_states, segment_length
+
+from _rig import RigParams, record
+
+T = 1e-3
+TRUE_K = [5.4, 440.0]            # the rig: +8 % and −12 % from the paper's 5 and 500
+
+
+@pytest.fixture(scope="module")
+def rig_record():
+    """A 2 s PD-loop record at 1 kHz of x, θ1, θ2 (noise 1e-5), lightly damped, no friction."""
+    rig = RigParams(1.0, np.array([0.05, 0.05]), np.array([1.0, 1.0]), np.array(TRUE_K), 9.8,
+                    np.array([0.004, 0.004]))
+    _, u = jflex.excitation("prbs", 2.0, 1000.0, 2.0, (0.1, 200.0), seed=4)
+    rec = record(rig, u, T, seed=5, x_noise=1e-5, theta_noise=1e-5, outputs=("x", "theta1", "theta2"),
+                 pd=(20.0, 4.0))
+    outputs = {k: rec[k] for k in ("x", "theta1", "theta2")}
+    return jflex.Record("rig.csv", rec["time"], rec["u"], outputs, T)
+
+
+def _problem(rec, keys, segment=0.5):
+    nominal = jflex.plant_from_config(jflex.resolve_config(sets=["plant.joint_damping=[0.004, 0.004]"]))
+    fits = parse_fits(keys, nominal, [rec])
+    seg = cut([rec], 2, segment_length([rec], segment))
+    X0 = initial_states(seg, 3, T)
+    rest = np.zeros_like(X0)
+    rest[:, 0] = rec.outputs["x"][0]
+    return Problem(jflex.with_terms(nominal), tuple(fits), seg, T, 1, rest, False), fits, X0
+
+
+def test_the_jacobian_equals_central_differences(rig_record):
+    prob, fits, X0 = _problem(rig_record, ["plant.joint_stiffness[0]", "plant.joint_stiffness[1]",
+                                          "plant.joint_damping[1]"])
+    theta = np.log([f.start for f in fits])
+    (y, end), (dy, dend) = evaluate(prob, theta, X0, jacobian=True)
+    for j in range(theta.size):
+        h = np.zeros_like(theta)
+        h[j] = 1e-6
+        fd = (np.asarray(evaluate(prob, theta + h, X0)[0]) - np.asarray(evaluate(prob, theta - h, X0)[0])) / 2e-6
+        np.testing.assert_allclose(np.asarray(dy[0])[..., j], fd, rtol=1e-5, atol=1e-6 * np.max(np.abs(fd)))
+
+
+def test_the_frequency_start_finds_the_structural_mode(rig_record):
+    prob, fits, _ = _problem(rig_record, ["plant.joint_stiffness[0]", "plant.joint_stiffness[1]"])
+    theta = frequency_start(prob.plant, fits, [rig_record], np.log([f.start for f in fits]))
+    # the 639 rad/s mode moves to the rig's 600 rad/s: k2 from 500 to within 1 % of 440
+    assert np.exp(theta[1]) == pytest.approx(TRUE_K[1], rel=1e-2)
+
+
+def test_output_error_recovers_the_stiffnesses_within_three_std(rig_record):
+    prob, fits, X0 = _problem(rig_record, ["plant.joint_stiffness[0]", "plant.joint_stiffness[1]"])
+    theta0 = frequency_start(prob.plant, fits, [rig_record], np.log([f.start for f in fits]))
+    fit = identify(prob, theta0, X0, noise={})
+    assert fit.converged and fit.defect < 1e-6
+    value, std = np.exp(fit.theta), np.exp(fit.theta) * np.sqrt(np.diag(fit.cov))
+    assert np.all(np.abs(value - TRUE_K) < 3 * std), (value, std)
+    assert np.all(std / value < 1e-2)
+    # the noise levels come back from the residuals (the rig's 1e-5 on every output)
+    np.testing.assert_allclose(fit.sigma, 1e-5, rtol=0.1)

@@ -1,0 +1,110 @@
+"""The plant values an identification fits: ``plant.FIELD`` or ``plant.FIELD[i]`` keys, parsed,
+checked, started, and set into a `jflex.Plant` (traced) or a config (concrete)."""
+
+from __future__ import annotations
+
+import copy
+import re
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+import jflex
+
+SCALARS = ("cart_mass", "gravity", "cart_friction", "cart_coulomb", "coulomb_velocity")
+ARRAYS = ("link_masses", "link_lengths", "joint_stiffness", "joint_damping")
+_KEY = re.compile(r"^plant\.([a-z_]+)(?:\[(\d+)\])?$")
+
+
+class FitKey(NamedTuple):
+    """One fitted value: ``key`` as written, the `Plant` ``field``, the element ``index`` (None
+    for a scalar) and the ``start`` value (> 0: the fit runs in its logarithm)."""
+
+    key: str
+    field: str
+    index: int | None
+    start: float
+
+
+def _start_heuristic(field: str, index, plant, records) -> float:
+    """Where a value that is 0 in the config starts: a joint damper of 10⁻⁴ s times its stiffness
+    (ζ ≈ 3 % for the paper's 639 rad/s mode), cart friction of 0.1 N·s/m per kg, Coulomb
+    friction of 2 % of the records' largest force."""
+    if field == "joint_damping":
+        return 1e-4 * float(np.asarray(plant.joint_stiffness)[index]) or 1e-4
+    if field == "cart_friction":
+        return 0.1 * float(plant.cart_mass + jnp.sum(plant.link_masses))
+    if field == "cart_coulomb":
+        return 0.02 * max(float(np.max(np.abs(r.u))) for r in records)
+    raise ValueError(f"--fit plant.{field} starts at 0, and a fit runs in the logarithm of a positive value: "
+                     f"give a start as --fit plant.{field}=START")
+
+
+def parse_fit(item: str, plant: jflex.Plant, records) -> FitKey:
+    """``KEY`` or ``KEY=START`` (``plant.joint_stiffness[1]=450``), checked against ``plant``."""
+    key, _, start_text = item.replace(" ", "").partition("=")
+    m = _KEY.match(key)
+    if not m:
+        raise ValueError(f"--fit {item!r} is malformed: expected plant.KEY or plant.KEY[i], optionally =START "
+                         f"(e.g. plant.joint_stiffness[1] or plant.cart_coulomb=0.1)")
+    field, idx = m.group(1), m.group(2)
+    if field not in SCALARS + ARRAYS:
+        raise ValueError(f"--fit {key}: unknown plant key '{field}' (one of {', '.join(SCALARS + ARRAYS)})")
+    full = jflex.with_terms(plant)
+    if field in ARRAYS:
+        n = plant.n_links
+        if idx is None:
+            raise ValueError(f"--fit {key}: plant.{field} has {n} elements; fit one as plant.{field}[0]")
+        if int(idx) >= n:
+            raise ValueError(f"--fit {key}: index {idx} is out of range for plant.{field} (0 … {n - 1})")
+        index, nominal = int(idx), float(np.asarray(getattr(full, field))[int(idx)])
+    else:
+        if idx is not None:
+            raise ValueError(f"--fit {key}: plant.{field} is a scalar and takes no index")
+        index, nominal = None, float(np.asarray(getattr(full, field)))
+    if start_text:
+        try:
+            start = float(start_text)
+        except ValueError:
+            raise ValueError(f"--fit {item}: START '{start_text}' is not a number") from None
+        if not np.isfinite(start) or start <= 0:
+            raise ValueError(f"--fit {item}: START must be a positive finite number (the fit runs in its logarithm)")
+    else:
+        start = nominal if nominal > 0 else _start_heuristic(field, index, plant, records)
+    return FitKey(key, field, index, start)
+
+
+def parse_fits(items, plant, records) -> list[FitKey]:
+    if not items:
+        raise ValueError("identify needs at least one --fit plant.KEY (e.g. --fit plant.joint_stiffness[0])")
+    fits = [parse_fit(it, plant, records) for it in items]
+    keys = [f.key for f in fits]
+    dup = next((k for k in keys if keys.count(k) > 1), None)
+    if dup:
+        raise ValueError(f"--fit {dup} is given twice")
+    return fits
+
+
+def plant_at(plant: jflex.Plant, fits: list[FitKey], values) -> jflex.Plant:
+    """``plant`` (with every term an array) with the fitted values set (``values`` (P,), traced)."""
+    out = jflex.with_terms(plant)
+    for j, f in enumerate(fits):
+        leaf = getattr(out, f.field)
+        out = out._replace(**{f.field: leaf.at[f.index].set(values[j]) if f.index is not None else values[j]})
+    return out
+
+
+def config_at(cfg: dict, fits: list[FitKey], values) -> dict:
+    """The config with the fitted values in place (``--write-config``)."""
+    out = copy.deepcopy(cfg)
+    p = out["plant"]
+    n = len(p["link_masses"]) if "beam" not in p else p["beam"]["n_links"]
+    for f, v in zip(fits, values):
+        if f.index is None:
+            p[f.field] = float(v)
+            continue
+        current = list(p.get(f.field) or [0.0] * n)
+        current[f.index] = float(v)
+        p[f.field] = current
+    return out

@@ -1,0 +1,249 @@
+"""Output-error identification of plant values by condensed multiple shooting and Levenberg–Marquardt.
+
+The model is `jflex.forced_rollout`: the plant driven by the recorded force, held over each
+sample. Each record is cut into segments (`tuning._segments`) that start from states of their
+own, first taken from the data; the unknowns of a step are the fitted values ``θ`` (in their
+logarithms, so they stay positive) and each record's initial state (its cart position alone
+when it starts from rest), and every later segment's state follows from them by the chain rule
+through the segments before it, with the present defects closed (`condensed`): the linearised
+continuity holds exactly at every step, and the iterates are one trajectory from the first
+accepted step on. The Jacobian of every segment's outputs and end state in ``(θ, x₀)`` comes
+from forward-mode differentiation through the rollout (``jax.jacfwd``, vmapped over the
+segments). Each output is weighted by its noise level, estimated from the residuals (or given)
+and re-estimated until it settles; the covariance of ``θ`` is the inverse Gauss–Newton matrix of
+the condensed problem.
+
+Because the steps are those of one trajectory, the fit converges from where a single-shooting
+fit would: the stiffnesses must start near enough that the modes do not slip by cycles over a
+record. `tuning._frequency_start` moves them onto the records' resonances first.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jflex
+
+from ._fit_keys import plant_at
+from ._segments import Segments
+
+
+class Problem(NamedTuple):
+    """What the fit holds fixed: the nominal ``plant``, the ``fits``, the ``segments``, the
+    ``period`` (s) and ``substeps`` of the model, ``rest`` (S, 2n) the state a record starts
+    from and ``estimate_initial`` (else the first segment of each record starts at rest, at a
+    cart position that is fitted: the plant is the same anywhere on its track)."""
+
+    plant: jflex.Plant
+    fits: tuple
+    segments: Segments
+    period: float
+    substeps: int
+    rest: np.ndarray
+    estimate_initial: bool
+
+
+class Fit(NamedTuple):
+    """The result: ``theta`` (P,) log values, ``X`` (S, 2n) segment states, ``cov`` (P, P) of
+    ``theta``, ``sigma`` (ny,) noise levels, ``cost`` (½ Σ whitened residual²), ``iterations``,
+    ``converged``, ``defect`` (the largest continuity violation, relative)."""
+
+    theta: np.ndarray
+    X: np.ndarray
+    cov: np.ndarray
+    sigma: np.ndarray
+    cost: float
+    iterations: int
+    converged: bool
+    defect: float
+
+
+@functools.partial(jax.jit, static_argnames=("fits", "period", "substeps", "jacobian"))
+def _segments_eval(plant, theta, X, u, state_index, *, fits, period, substeps, jacobian: bool):
+    """Outputs (S, L, ny) and end states (S, 2n) of every segment, and with ``jacobian`` their
+    forward-mode derivatives in ``theta`` and in the segment's own initial state."""
+
+    def one(th, x0, us):
+        p = plant_at(plant, list(fits), jnp.exp(th))
+        xs = jflex.forced_rollout(p, us, period, x0=x0, substeps=substeps)
+        return xs[:-1][:, state_index], xs[-1]
+
+    if not jacobian:
+        return jax.vmap(one, in_axes=(None, 0, 0))(theta, X, u)
+    jac = jax.jacfwd(one, argnums=(0, 1))
+    return jax.vmap(lambda x0, us: (one(theta, x0, us), jac(theta, x0, us)))(X, u)
+
+
+def evaluate(prob: Problem, theta, X, jacobian: bool = False):
+    seg = prob.segments
+    return _segments_eval(prob.plant, jnp.asarray(theta), jnp.asarray(X), jnp.asarray(seg.u),
+                          jnp.asarray(seg.state_index), fits=prob.fits, period=prob.period,
+                          substeps=prob.substeps, jacobian=jacobian)
+
+
+def _constraints(prob: Problem, X, end):
+    """Continuity ``end_s − X_next`` and, from rest, ``X_first − rest``: the (segment, next)
+    pairs, the fixed first segments, and the stacked defects."""
+    seg = prob.segments
+    rows = [(s, int(seg.nxt[s])) for s in range(X.shape[0]) if seg.nxt[s] >= 0]
+    c = [np.asarray(end[s]) - X[t] for s, t in rows]
+    fixed = [] if prob.estimate_initial else [s for s in range(X.shape[0]) if seg.first[s]]
+    c += [(X[s] - prob.rest[s])[1:] for s in fixed]      # at rest; the cart's position is free
+    return rows, fixed, np.concatenate(c) if c else np.zeros(0)
+
+
+def _tolerance(prob: Problem, X):
+    """The tolerance of each defect: 10⁻⁶ of each state's size over the record. The steps close
+    the defects to first order; the merit that accepts a step adds ``½‖c/τ‖²``."""
+    rows, fixed, _ = _constraints(prob, X, X)
+    scale = 1e-6 * _scale(X)
+    return np.concatenate([scale] * len(rows) + [scale[1:]] * len(fixed)) if rows or fixed else np.zeros(0)
+
+
+class Condensed(NamedTuple):
+    """The problem in the unknowns ``z = (θ, each record's initial state when estimated)``: the
+    whitened residuals ``e`` and their Jacobian ``J`` with every later segment's state carried
+    by the chain rule through the segments before it (``δX_s = M_s δz + m_s``: the linearised
+    continuity holds exactly), and ``M``, ``m``. ``cost`` is ½‖e‖² before the step."""
+
+    e: np.ndarray
+    J: np.ndarray
+    M: np.ndarray
+    m: np.ndarray
+    cost: float
+
+
+def condensed(prob: Problem, theta, X, sigma) -> Condensed:
+    seg = prob.segments
+    (yh, end), (dy, dend) = evaluate(prob, theta, X, jacobian=True)
+    S, L, ny = seg.y.shape
+    P, nx = theta.size, X.shape[1]
+    nz = P + int(np.sum(seg.first)) * (nx if prob.estimate_initial else 1)
+    w = seg.mask / sigma[None, None, :]
+    e0 = (w * (seg.y - np.asarray(yh))).reshape(S, L * ny)
+    Jt = -(w[..., None] * np.asarray(dy[0])).reshape(S, L * ny, P)
+    Jx = -(w[..., None] * np.asarray(dy[1])).reshape(S, L * ny, nx)
+    M, m = np.zeros((S, nx, nz)), np.zeros((S, nx))
+    k0 = 0
+    for s in range(S):
+        if seg.first[s]:
+            if prob.estimate_initial:
+                M[s, :, P + k0 * nx:P + (k0 + 1) * nx] = np.eye(nx)
+            else:                              # from rest at an unknown position on the track
+                M[s, 0, P + k0] = 1.0
+                m[s, 1:] = prob.rest[s, 1:] - X[s, 1:]
+            k0 += 1
+        t = int(seg.nxt[s])
+        if t >= 0:
+            M[t] = np.asarray(dend[1][s]) @ M[s]
+            M[t, :, :P] += np.asarray(dend[0][s])
+            m[t] = np.asarray(dend[1][s]) @ m[s] + (np.asarray(end[s]) - X[t])
+    J = np.einsum("sij,sjk->sik", Jx, M)
+    J[:, :, :P] += Jt
+    e = e0 + np.einsum("sij,sj->si", Jx, m)
+    return Condensed(e.reshape(-1), J.reshape(S * L * ny, nz), M, m, 0.5 * float(np.sum(e0**2)))
+
+
+def _step(c: Condensed, lam):
+    """The damped Gauss–Newton step in ``z`` (Marquardt's scaling by diag JᵀJ)."""
+    H, g = c.J.T @ c.J, c.J.T @ c.e
+    d = np.sqrt(np.maximum(np.diag(H), 1e-300 + 1e-15 * np.max(np.diag(H))))
+    return -np.linalg.solve(H / np.outer(d, d) + lam * np.eye(H.shape[0]), g / d) / d
+
+
+def _cost(prob, theta, X, sigma, tau):
+    """The merit ``½‖e‖² + ½‖c/τ‖²`` and the defects ``c``."""
+    seg = prob.segments
+    yh, end = evaluate(prob, theta, X)
+    e = seg.mask / sigma[None, None, :] * (seg.y - np.asarray(yh))
+    c = _constraints(prob, X, end)[2]
+    return 0.5 * float(np.sum(e**2) + np.sum((c / tau) ** 2)), c
+
+
+def _scale(X):
+    return np.maximum(np.max(np.abs(X), axis=0), 1e-9)
+
+
+MAX_LOG_STEP = 0.7   # a fitted value moves by at most a factor e^0.7 ≈ 2 per iteration
+
+
+def levenberg_marquardt(prob: Problem, theta, X, sigma, *, max_iter: int = 60, tol: float = 1e-9,
+                        callback=None):
+    """Levenberg–Marquardt on the condensed problem from ``(theta, X)`` at fixed noise levels
+    ``sigma``. Returns ``(theta, X, cost, iterations, converged)``."""
+    lam, P = 1e-4, theta.size
+    tau = _tolerance(prob, X)
+    merit, _ = _cost(prob, theta, X, sigma, tau)
+    cond = condensed(prob, theta, X, sigma)
+    converged, it = False, 0
+    for it in range(1, max_iter + 1):
+        for _ in range(16):
+            dz = _step(cond, lam)
+            dz *= min(1.0, MAX_LOG_STEP / max(np.max(np.abs(dz[:P])), 1e-300))
+            t1 = theta + dz[:P]
+            X1 = X + np.einsum("sij,j->si", cond.M, dz) + cond.m
+            merit1, _ = _cost(prob, t1, X1, sigma, tau)
+            if np.isfinite(merit1) and merit1 <= merit:
+                break
+            lam *= 10.0
+        else:
+            converged = True                  # no step lowers the merit: at a minimum
+            break
+        done = merit - merit1 <= tol * merit or np.max(np.abs(dz[:P])) < 1e-10
+        theta, X, merit, lam = t1, X1, merit1, max(lam / 10.0, 1e-12)
+        cond = condensed(prob, theta, X, sigma)
+        if callback is not None:
+            callback(it, merit)
+        if done:
+            converged = True
+            break
+    return theta, X, merit, it, converged
+
+
+def _defect(prob, c, X):
+    """The largest defect relative to its state's size."""
+    return float(np.max(np.abs(c) / (1e6 * _tolerance(prob, X)))) if c.size else 0.0
+
+
+def residual_sigma(prob: Problem, theta, X, n_params: int) -> np.ndarray:
+    """Each output's noise level from the residuals, ``√(RSS / (N − p·N/N_total))``."""
+    seg = prob.segments
+    yh, _ = evaluate(prob, theta, X)
+    r = seg.mask * (seg.y - np.asarray(yh))
+    n = np.sum(seg.mask, axis=(0, 1))
+    dof = n - n_params * n / np.sum(n)
+    return np.sqrt(np.sum(r**2, axis=(0, 1)) / np.maximum(dof, 1.0))
+
+
+def covariance(prob: Problem, theta, X, sigma) -> np.ndarray:
+    """The covariance of ``theta``: the ``θ`` block of ``(JᵀJ)⁻¹`` of the condensed problem (the
+    exactly continuous trajectory's Jacobian in ``θ`` and the estimated initial states), with
+    the residuals whitened by ``sigma``."""
+    J = condensed(prob, theta, X, sigma).J
+    return np.linalg.pinv(J.T @ J, rcond=1e-15, hermitian=True)[:theta.size, :theta.size]
+
+
+def identify(prob: Problem, theta0, X0, *, noise: dict, rounds: int = 5, callback=None) -> Fit:
+    """Fit from ``(theta0, X0)``; ``noise`` {output: σ} fixes those outputs' levels, the others
+    are estimated from the residuals and the fit repeated until they change by < 1 %."""
+    seg = prob.segments
+    fixed = np.array([noise.get(n, np.nan) for n in seg.outputs])
+    rms = np.sqrt(np.sum((seg.mask * seg.y) ** 2, axis=(0, 1)) / np.sum(seg.mask, axis=(0, 1)))
+    sigma = np.where(np.isnan(fixed), 1e-3 * np.maximum(rms, 1e-12), fixed)
+    theta, X, total, converged = np.asarray(theta0, float), np.asarray(X0, float), 0, False
+    for _ in range(rounds):
+        theta, X, cost, its, converged = levenberg_marquardt(prob, theta, X, sigma, callback=callback)
+        total += its
+        new = np.where(np.isnan(fixed), residual_sigma(prob, theta, X, theta.size), fixed)
+        settled = np.all(np.abs(new / sigma - 1) < 0.01)
+        sigma = new
+        if settled:
+            break
+    tau = _tolerance(prob, X)
+    cost, c = _cost(prob, theta, X, sigma, tau)
+    return Fit(theta, X, covariance(prob, theta, X, sigma), sigma, cost, total, bool(converged), _defect(prob, c, X))

@@ -1,0 +1,79 @@
+"""Records cut into shooting segments: the arrays the identification's model and solver read.
+
+Every record is cut into segments of ``length`` samples (the last one padded and masked). A
+segment starts from a state of its own, a parameter of the fit; the continuity of consecutive
+segments is a constraint (multiple shooting), and the first segment of a record starts from
+rest or from an estimated state.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+import jflex
+
+
+class Segments(NamedTuple):
+    """``u`` (S, L) the held force, ``y`` (S, L, ny) the measured outputs, ``mask`` (S, L, ny)
+    1 where a sample of that output exists; ``record`` (S,) the record of each segment;
+    ``first`` (S,) bool, a record's first segment; ``nxt`` (S,) the next segment's index or −1;
+    ``outputs`` the names of the ny outputs, ``state_index`` (ny,) the state each measures;
+    ``start`` (S,) the first sample of each segment in its record."""
+
+    u: np.ndarray
+    y: np.ndarray
+    mask: np.ndarray
+    record: np.ndarray
+    first: np.ndarray
+    nxt: np.ndarray
+    outputs: list
+    state_index: np.ndarray
+    start: np.ndarray
+
+
+def segment_length(records, seconds: float) -> int:
+    """Samples per segment for segments of about ``seconds`` (0: one segment per record)."""
+    longest = max(r.time.size for r in records)
+    if seconds <= 0:
+        return longest
+    return int(min(longest, max(8, round(seconds / records[0].sample_period))))
+
+
+def cut(records, n_links: int, length: int) -> Segments:
+    names = [n for n in jflex.output_names(n_links) if any(n in r.outputs for r in records)]
+    ny = len(names)
+    rows = {k: [] for k in ("u", "y", "mask", "record", "first", "nxt", "start")}
+    for i, r in enumerate(records):
+        K = r.time.size
+        count = -(-K // length)
+        for s in range(count):
+            lo, hi = s * length, min(K, (s + 1) * length)
+            u, y, mask = np.zeros(length), np.zeros((length, ny)), np.zeros((length, ny))
+            u[:hi - lo] = r.u[lo:hi]
+            for j, name in enumerate(names):
+                if name in r.outputs:
+                    y[:hi - lo, j] = r.outputs[name][lo:hi]
+                    mask[:hi - lo, j] = 1.0
+            base = len(rows["u"])
+            for key, v in (("u", u), ("y", y), ("mask", mask), ("record", i), ("first", s == 0),
+                           ("nxt", base + 1 if s + 1 < count else -1), ("start", lo)):
+                rows[key].append(v)
+    index = np.array([0 if n == "x" else int(n[5:]) for n in names])
+    return Segments(np.stack(rows["u"]), np.stack(rows["y"]), np.stack(rows["mask"]), np.array(rows["record"]),
+                    np.array(rows["first"]), np.array(rows["nxt"]), names, index, np.array(rows["start"]))
+
+
+def initial_states(seg: Segments, n_dof: int, period: float) -> np.ndarray:
+    """(S, 2n) starting states from the data: each measured coordinate at the segment's first
+    sample, its rate from a least-squares line through the first few samples; 0 elsewhere."""
+    X = np.zeros((seg.u.shape[0], 2 * n_dof))
+    w = min(9, seg.u.shape[1])
+    t = np.arange(w) * period
+    for j, idx in enumerate(seg.state_index):
+        ys = seg.y[:, :w, j]
+        slope = ((t - t.mean()) @ (ys - ys.mean(axis=1, keepdims=True)).T) / np.sum((t - t.mean()) ** 2)
+        X[:, idx] = ys.mean(axis=1) - slope * t.mean()
+        X[:, n_dof + idx] = slope
+    return X
