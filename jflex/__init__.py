@@ -31,6 +31,7 @@ from ._config import DEFAULTS as DEFAULTS
 from ._config import config_defaults as config_defaults
 from ._config import observer_poles as observer_poles
 from ._config import plant_from_config as plant_from_config
+from ._config import sensors_from_config as sensors_from_config
 from ._config import resolve_config as resolve_config
 from ._config import to_toml as to_toml
 from ._controller import closed_loop_linear as closed_loop_linear
@@ -84,6 +85,10 @@ from ._excitation import SIGNALS as EXCITATION_SIGNALS  # noqa: F401  (public: j
 from ._excitation import excitation as excitation
 from ._excitation import parse_band as parse_band
 from ._forced import PD as PD
+from ._identified import Identified as Identified
+from ._identified import check_against as check_identified  # noqa: F401  (public: jflex.check_identified)
+from ._identified import draw_identified as draw_identified
+from ._identified import identified_distribution as identified_distribution
 from ._forced import forced_rollout as forced_rollout
 from ._forced import forced_rollout_jit as forced_rollout_jit
 from ._forced import pd_rollout as pd_rollout

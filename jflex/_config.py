@@ -52,6 +52,9 @@ DEFAULTS: dict = {
     },
     # the shaper of case "tuned" (jflex tune --write-config writes it); empty = none
     "shaper": {"amplitudes": [], "times": []},
+    # what an identification experiment records beside x (jflex excite); x's noise and rounding
+    # are simulation.noise_std and controller.encoder_resolution
+    "sensors": {"theta_noise": 0.0},   # rad, white noise on each recorded angle
     # the digital controller (jflex._sampling); sample_period = 0: the continuous one
     "controller": {
         "sample_period": 0.0,       # s
@@ -283,6 +286,14 @@ def shaper_from_config(cfg: dict) -> Shaper | None:
     return checked_shaper(s["amplitudes"], s["times"], "[shaper]")
 
 
+def sensors_from_config(cfg: dict) -> dict:
+    """The recorded outputs' noise and rounding: ``x_noise`` (m), ``encoder`` (m), ``theta_noise`` (rad)."""
+    x_noise = number(cfg["simulation"]["noise_std"], "simulation.noise_std", "a number ≥ 0 (m)", lo=0)
+    enc = number(cfg["controller"]["encoder_resolution"], "controller.encoder_resolution", "a number ≥ 0 (m)", lo=0)
+    theta = number(cfg["sensors"]["theta_noise"], "sensors.theta_noise", "a number ≥ 0 (rad)", lo=0)
+    return {"x_noise": x_noise, "encoder": enc, "theta_noise": theta}
+
+
 def validate_config(cfg: dict) -> None:
     """Check every section that can be checked without designing anything."""
     plant = plant_from_config(cfg)
@@ -310,6 +321,7 @@ def validate_config(cfg: dict) -> None:
     if ang and len(ang) != plant.n_links:
         raise ValueError(f"simulation.initial_angles has {len(ang)} values, expected {plant.n_links} (one per link) or []")
     shaper_from_config(cfg)
+    sensors_from_config(cfg)
     check_controller(cfg["controller"], float(sim["dt"]))
     for section in plugin_sections():
         section.validate(cfg)

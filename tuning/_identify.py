@@ -14,8 +14,9 @@ and re-estimated until it settles; the covariance of ``θ`` is the inverse Gauss
 the condensed problem.
 
 Because the steps are those of one trajectory, the fit converges from where a single-shooting
-fit would: the stiffnesses must start near enough that the modes do not slip by cycles over a
-record. `tuning._frequency_start` moves them onto the records' resonances first.
+fit would: the modes must not slip by cycles over the data it sees. `tuning._frequency_start`
+moves the stiffnesses onto the records' resonances first, and the fit runs over growing
+horizons (`continued`): one period of the slowest mode, doubled until the whole record.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import numpy as np
 import jflex
 
 from ._fit_keys import plant_at
-from ._segments import Segments
+from ._segments import Segments, truncated
 
 
 class Problem(NamedTuple):
@@ -79,11 +80,22 @@ def _segments_eval(plant, theta, X, u, state_index, *, fits, period, substeps, j
     return jax.vmap(lambda x0, us: (one(theta, x0, us), jac(theta, x0, us)))(X, u)
 
 
+CHUNK = 8   # segments a compiled call evaluates: every horizon and record length shares its program
+
+
 def evaluate(prob: Problem, theta, X, jacobian: bool = False):
+    """`_segments_eval` over every segment, ``CHUNK`` at a time (the last chunk padded), as NumPy
+    arrays: one compilation serves problems of any number of segments."""
     seg = prob.segments
-    return _segments_eval(prob.plant, jnp.asarray(theta), jnp.asarray(X), jnp.asarray(seg.u),
-                          jnp.asarray(seg.state_index), fits=prob.fits, period=prob.period,
-                          substeps=prob.substeps, jacobian=jacobian)
+    S = seg.u.shape[0]
+    pad = -S % CHUNK
+    u = np.concatenate([seg.u, np.zeros((pad,) + seg.u.shape[1:])])
+    Xp = np.concatenate([np.asarray(X, dtype=float), np.zeros((pad, X.shape[1]))])
+    theta, index = jnp.asarray(theta, dtype=float), jnp.asarray(seg.state_index)
+    parts = [_segments_eval(prob.plant, theta, Xp[i:i + CHUNK], u[i:i + CHUNK], index, fits=prob.fits,
+                            period=prob.period, substeps=prob.substeps, jacobian=jacobian)
+             for i in range(0, S + pad, CHUNK)]
+    return jax.tree.map(lambda *a: np.concatenate([np.asarray(v) for v in a])[:S], *parts)
 
 
 def _constraints(prob: Problem, X, end):
@@ -184,7 +196,9 @@ def levenberg_marquardt(prob: Problem, theta, X, sigma, *, max_iter: int = 60, t
     for it in range(1, max_iter + 1):
         for _ in range(16):
             dz = _step(cond, lam)
-            dz *= min(1.0, MAX_LOG_STEP / max(np.max(np.abs(dz[:P])), 1e-300))
+            # each fitted value moves by at most a factor e^0.7: a value the data barely sees (a
+            # friction heading for 0) would otherwise take the whole step's length with it
+            dz[:P] = np.clip(dz[:P], -MAX_LOG_STEP, MAX_LOG_STEP)
             t1 = theta + dz[:P]
             X1 = X + np.einsum("sij,j->si", cond.M, dz) + cond.m
             merit1, _ = _cost(prob, t1, X1, sigma, tau)
@@ -228,7 +242,37 @@ def covariance(prob: Problem, theta, X, sigma) -> np.ndarray:
     return np.linalg.pinv(J.T @ J, rcond=1e-15, hermitian=True)[:theta.size, :theta.size]
 
 
-def identify(prob: Problem, theta0, X0, *, noise: dict, rounds: int = 5, callback=None) -> Fit:
+def horizons(prob: Problem, slowest_period: float) -> list[int]:
+    """The continuation's horizons (samples): one period of the slowest mode, doubled until the
+    whole record. A fit over a horizon that lets no mode slip by a cycle starts the next."""
+    longest = int(np.max(prob.segments.start)) + prob.segments.u.shape[1]
+    if slowest_period <= 0:
+        return [longest]
+    out, h = [], slowest_period / prob.period
+    while h < longest:
+        out.append(int(h))
+        h *= 2.0
+    return out + [longest]
+
+
+def continued(prob: Problem, theta, X, sigma, slowest_period: float, callback=None):
+    """LM over growing horizons (`horizons`): each fit on the segments that start within it,
+    the later segments keeping their data-based states."""
+    its = 0
+    for h in horizons(prob, slowest_period)[:-1]:
+        seg, keep = truncated(prob.segments, h)
+        sub = prob._replace(segments=seg, rest=prob.rest[keep])
+        # a stage only starts the next: it stops once an iteration gains less than 0.1 %
+        theta, Xk, _, k, _ = levenberg_marquardt(sub, theta, X[keep], sigma, max_iter=30, tol=1e-3,
+                                                 callback=callback)
+        X = X.copy()
+        X[keep] = Xk
+        its += k
+    return theta, X, its
+
+
+def identify(prob: Problem, theta0, X0, *, noise: dict, rounds: int = 5, slowest_period: float = 0.0,
+             callback=None) -> Fit:
     """Fit from ``(theta0, X0)``; ``noise`` {output: σ} fixes those outputs' levels, the others
     are estimated from the residuals and the fit repeated until they change by < 1 %."""
     seg = prob.segments
@@ -236,6 +280,7 @@ def identify(prob: Problem, theta0, X0, *, noise: dict, rounds: int = 5, callbac
     rms = np.sqrt(np.sum((seg.mask * seg.y) ** 2, axis=(0, 1)) / np.sum(seg.mask, axis=(0, 1)))
     sigma = np.where(np.isnan(fixed), 1e-3 * np.maximum(rms, 1e-12), fixed)
     theta, X, total, converged = np.asarray(theta0, float), np.asarray(X0, float), 0, False
+    theta, X, total = continued(prob, theta, X, sigma, slowest_period, callback)
     for _ in range(rounds):
         theta, X, cost, its, converged = levenberg_marquardt(prob, theta, X, sigma, callback=callback)
         total += its

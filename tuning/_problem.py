@@ -65,6 +65,22 @@ def perturbed_plants(plant: jflex.Plant, samples: int, stiffness_error: float, m
                                                 link_masses=plant.link_masses * b))(fk, fm)
 
 
+def identified_plants(plant: jflex.Plant, dist, samples: int, seed: int):
+    """``samples`` plants with the identified values drawn from their Gaussian (in their
+    logarithms, seeded; a batched `Plant`), every other value nominal."""
+    values = jnp.asarray(jflex.draw_identified(dist, samples, seed))
+    full = jflex.with_terms(plant)
+
+    def one(v):
+        p = full
+        for j, (f, i) in enumerate(zip(dist.fields, dist.indices)):
+            leaf = getattr(p, f)
+            p = p._replace(**{f: leaf.at[i].set(v[j]) if i is not None else v[j]})
+        return p
+
+    return jax.vmap(one)(values)
+
+
 def make_problem(cfg: dict, seed: int | None = None) -> Problem:
     """Validate ``cfg`` (``[tuning]`` included) and build the `Problem`; ``seed`` overrides
     ``tuning.seed`` (the robust batch's draw)."""
@@ -76,8 +92,11 @@ def make_problem(cfg: dict, seed: int | None = None) -> Problem:
     q, r = diagonal_weights(d)
     poles = jflex.observer_poles(cfg, 2 * d.plant.n_dof - 1)
     rb = spec.robust
-    plants = (perturbed_plants(exp.plant, rb.samples, rb.stiffness_error, rb.mass_error, spec.seed, rb.vertices)
-              if rb.mode != "none" else None)
+    plants = None
+    if rb.mode != "none":
+        plants = (identified_plants(exp.plant, rb.identified, rb.samples, spec.seed) if rb.distribution == "identified"
+                  else perturbed_plants(exp.plant, rb.samples, rb.stiffness_error, rb.mass_error, spec.seed,
+                                        rb.vertices))
     opts = exp.options._replace(soft_rate=jnp.asarray(spec.soft_rate), soft_width=jnp.asarray(spec.soft_width))
     # the observer as a python bool: the tuning program holds one kind of feedback
     exp = exp.replace(options=opts, observer=bool(exp.observer))

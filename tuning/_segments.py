@@ -77,3 +77,14 @@ def initial_states(seg: Segments, n_dof: int, period: float) -> np.ndarray:
         X[:, idx] = ys.mean(axis=1) - slope * t.mean()
         X[:, n_dof + idx] = slope
     return X
+
+
+def truncated(seg: Segments, samples: int) -> tuple[Segments, np.ndarray]:
+    """The segments that start within the first ``samples`` of their record, and their indices
+    in ``seg`` (a horizon of the continuation in `tuning._identify.identify`)."""
+    keep = np.nonzero(seg.start < samples)[0]
+    new_index = -np.ones(seg.u.shape[0], dtype=int)
+    new_index[keep] = np.arange(keep.size)
+    nxt = np.where(seg.nxt[keep] >= 0, new_index[np.maximum(seg.nxt[keep], 0)], -1)
+    return seg._replace(u=seg.u[keep], y=seg.y[keep], mask=seg.mask[keep], record=seg.record[keep],
+                        first=seg.first[keep], nxt=nxt, start=seg.start[keep]), keep

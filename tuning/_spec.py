@@ -34,6 +34,8 @@ DEFAULTS = {
         "mass_error": 0.2,       # ± fraction, every link mass
         "worst_temperature": 0.05,  # s, soft maximum of the batch (0 = hard max)
         "vertices": False,       # add the 2^(2·links) corners of the error box to the batch
+        "distribution": "box",   # box: the ± fractions above | identified: the Gaussian of an identification
+        "identified": "",        # with "identified": the jflex identify --json file
     },
     "shaper": {                  # the input shaper's impulses, when tune holds "shaper"
         "impulses": 7,           # number of impulses, 2 to 32
@@ -46,6 +48,7 @@ SCHEDULES = ("cosine", "constant")
 PARAMETERS = ("Q", "R", "observer", "shaper")
 IMPULSES = (2, 32)
 ROBUST_MODES = ("none", "mean", "worst")
+DISTRIBUTIONS = ("box", "identified")
 
 
 class RobustSpec(NamedTuple):
@@ -55,6 +58,8 @@ class RobustSpec(NamedTuple):
     mass_error: float
     worst_temperature: float
     vertices: bool
+    distribution: str = "box"
+    identified: object = None      # a jflex.Identified with distribution "identified"
 
 
 class ShaperSpec(NamedTuple):
@@ -116,7 +121,7 @@ def tuning_spec(cfg: dict) -> TuningSpec:
         samples=integer(r["samples"], f"{wr}.samples", 1),
         stiffness_error=float(r["stiffness_error"]), mass_error=float(r["mass_error"]),
         worst_temperature=num(r, "worst_temperature", " ≥ 0 (s)", wr, lo=0.0),
-        vertices=_vertices(r["vertices"], cfg))
+        vertices=_vertices(r["vertices"], cfg), **_distribution(r, cfg))
     return TuningSpec(
         steps=integer(t["steps"], "tuning.steps", 0),
         optimizer=choice(t["optimizer"], "tuning.optimizer", OPTIMIZERS),
@@ -136,6 +141,23 @@ def tuning_spec(cfg: dict) -> TuningSpec:
         zero_floor=num(t, "zero_floor", " in (0, 1]", lo=0.0, hi=1.0, lo_open=True),
         robust=robust,
         shaper=_shaper_spec(t, tuple(tune)))
+
+
+def _distribution(r: dict, cfg: dict) -> dict:
+    """``distribution`` and, for ``"identified"``, the distribution read from ``identified``."""
+    dist = choice(r["distribution"], "tuning.robust.distribution", DISTRIBUTIONS)
+    if dist == "box":
+        return {"distribution": dist}
+    path = r["identified"]
+    if not isinstance(path, str) or not path:
+        raise ValueError("tuning.robust.distribution = \"identified\" needs tuning.robust.identified = "
+                         "\"FILE.json\" (the JSON of jflex identify --json)")
+    if r["vertices"]:
+        raise ValueError("tuning.robust.vertices are the corners of the box: they do not go with "
+                         "distribution = \"identified\"")
+    ident = jflex.identified_distribution(path)
+    jflex.check_identified(ident, jflex.plant_from_config(cfg))
+    return {"distribution": dist, "identified": ident}
 
 
 VERTICES_MAX_LINKS = 4   # 2^8 = 256 corner plants

@@ -150,8 +150,10 @@ class Tuner:
         self.optimizer = optimizer or make_optimizer(spec, self.steps)
         # the start's values (an init file's contents, not its name) and the build and devices
         start = [np.asarray(v).tolist() for v in jax.tree_util.tree_leaves(start_params(self.problem))]
+        ident = spec.robust.identified      # the identified distribution's values, not its file's name
+        drawn = None if ident is None else [ident.keys, ident.mean.tolist(), ident.cov.tolist()]
         self.fingerprint = jflex.fingerprint(self.problem.cfg, spec.seed, spec.optimizer if optimizer is None
-                                             else "custom", self.steps, start, jflex.run_identity())
+                                             else "custom", self.steps, start, drawn, jflex.run_identity())
         self.traces = 0
         loss = make_loss(self.problem, objective)
         opt = self.optimizer

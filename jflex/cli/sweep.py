@@ -14,6 +14,7 @@ from .._atomic import atomic_file
 from .._budget import LONG_RUN_S, check_budget, estimate
 from .._cases import CASES
 from .._config import plant_from_config, resolve_config
+from .._identified import check_against, draw_identified, identified_distribution
 from .._metrics import FLAGS, metric_names
 from ._io import Command, add_common_arguments, compile_note, count_int, positive_int, save_json, seed_int
 
@@ -30,6 +31,9 @@ def add_arguments(p) -> None:
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--samples", type=positive_int, metavar="N", help="Monte Carlo: N uniform draws")
     g.add_argument("--grid", type=positive_int, metavar="N", help="full grid of N points per --vary")
+    p.add_argument("--identified", metavar="FILE.json",
+                   help="draw the fitted values from an identification's Gaussian (jflex identify --json), "
+                        "in their logarithms, beside any --vary (with --samples)")
     p.add_argument("--seed", type=seed_int, default=0, metavar="S", help="seed of the draws (default 0)")
     p.add_argument("--case", default="two_mode", metavar="CASE",
                    help=f"{', '.join(CASES)}, tuned (the config's [shaper], from jflex tune), or a shaper "
@@ -67,7 +71,7 @@ def _json(args, cfg, varies, values, metrics, summary, timing, npz) -> dict:
     S = values.shape[0]
     big = S > JSON_SAMPLE_LIMIT
     return {"samples": S, "case": args.case, "redesign": args.redesign,
-            "vary": {v.key: [v.low, v.high] for v in varies},
+            "vary": {v.key: [v.low, v.high] for v in varies}, "identified": args.identified,
             "mode": "grid" if args.grid else "monte_carlo", "seed": args.seed,
             "params": (f"in {npz}" if big else {v.key: values[:, j] for j, v in enumerate(varies)}),
             "metrics": (f"in {npz}" if big else dict(metrics)),
@@ -87,7 +91,9 @@ def _distributed(args) -> int | None:
     if args.processes is not None and args.processes > 1:
         # bad input is refused here, once, not by each worker (whose first refusal would race)
         cfg = resolve_config(args.config, args.set)
-        _sweep.parse_varies(args.vary, plant_from_config(cfg), cfg)
+        _identified(args, plant_from_config(cfg))
+        if args.vary or args.identified is None:
+            _sweep.parse_varies(args.vary, plant_from_config(cfg), cfg)
         return _distributed_mod.launch(args.argv, args.processes, args.checkpoint)
     if all(given):
         _distributed_mod.initialize(args.coordinator, args.num_processes, args.process_id)
@@ -106,6 +112,29 @@ def _on_grid(varies, values, cfg):
     return snapped
 
 
+def _identified(args, plant):
+    """The ``--identified`` distribution, checked against the plant (None without it)."""
+    if args.identified is None:
+        return None
+    if args.grid is not None:
+        raise ValueError("--identified draws Monte Carlo samples from the fitted Gaussian: use --samples, not --grid")
+    dist = identified_distribution(args.identified)
+    check_against(dist, plant)
+    return dist
+
+
+def _with_identified(dist, varies, values, seed: int):
+    """The varied keys and values with the identified keys drawn beside them (another stream of
+    the seed, so the uniform draws stay those of the same sweep without --identified)."""
+    clash = next((k for k in dist.keys if k in {v.key for v in varies}), None)
+    if clash:
+        raise ValueError(f"{clash} is both in --vary and in --identified '{dist.file}': give it once")
+    drawn = draw_identified(dist, values.shape[0], seed + 1)
+    extra = [_sweep.Vary(k, f, i, float(drawn[:, j].min()), float(drawn[:, j].max()))
+             for j, (k, f, i) in enumerate(zip(dist.keys, dist.fields, dist.indices))]
+    return varies + extra, np.concatenate([values, drawn], axis=1)
+
+
 def run(args) -> int:
     launched = _distributed(args)
     if launched is not None:
@@ -114,7 +143,8 @@ def run(args) -> int:
         raise ValueError("--resume needs --checkpoint DIR (the folder of the interrupted sweep)")
     cfg = resolve_config(args.config, args.set)
     plant = plant_from_config(cfg)
-    varies = _sweep.parse_varies(args.vary, plant, cfg)
+    ident = _identified(args, plant)
+    varies = _sweep.parse_varies(args.vary, plant, cfg) if args.vary or ident is None else []
     S = args.samples if args.samples is not None else args.grid ** len(varies)
     # per sample: the drawn values, about 20 metrics, and (batched) the chunk's states
     b = estimate(cfg, 2 * plant.n_dof, rollouts=S, batched=True, per_sample_floats=len(varies) + 20)
@@ -122,7 +152,10 @@ def run(args) -> int:
     if b.wall_s > LONG_RUN_S:
         print(f"jflex: a long run: {b.describe()} (Ctrl-C stops it; --checkpoint DIR makes it resumable)",
               file=sys.stderr)
-    values = _on_grid(varies, _sweep.draw(varies, args.samples, args.grid, args.seed), cfg)
+    values = _on_grid(varies, _sweep.draw(varies, args.samples, args.grid, args.seed), cfg) if varies \
+        else np.zeros((S, 0))
+    if ident is not None:
+        varies, values = _with_identified(ident, varies, values, args.seed)
     names = [k for k in metric_names(plant_from_config(cfg).n_links) if k not in FLAGS]
     if args.metric not in names:
         raise ValueError(f"--metric '{args.metric}' is unknown: one of {', '.join(names)}")

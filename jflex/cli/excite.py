@@ -1,0 +1,113 @@
+"""``jflex excite``: an identification experiment simulated on the configured plant and written as
+a rig would record it (a CSV of time, the applied force and the measured outputs)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import jax.numpy as jnp
+import numpy as np
+
+from .._config import plant_from_config, resolve_config, sensors_from_config
+from .._excitation import SIGNALS, excitation, parse_band
+from .._forced import PD, forced_rollout_jit, pd_rollout_jit
+from .._records import output_names, write_record
+from ._io import Command, add_common_arguments, save_json, seed_int
+
+# with Coulomb friction the rollout takes steps of at most this (s): tests/test_forced.py
+COULOMB_STEP = 2.5e-4
+
+
+def add_arguments(p) -> None:
+    add_common_arguments(p)
+    p.add_argument("--signal", choices=SIGNALS, default="prbs", help="the excitation (default prbs)")
+    p.add_argument("--amplitude", type=float, default=2.0, metavar="N", help="its amplitude, N (default 2)")
+    p.add_argument("--band", default="0.1:200", metavar="LOW:HIGH", help="its band, Hz (default 0.1:200)")
+    p.add_argument("--duration", type=float, default=20.0, metavar="S", help="s (default 20)")
+    p.add_argument("--sample-rate", type=float, default=1000.0, metavar="HZ", help="Hz (default 1000)")
+    p.add_argument("--loop", choices=("open", "pd"), default="pd",
+                   help="open: the force alone; pd (default): a cart-position PD loop keeps the cart on its track")
+    p.add_argument("--pd", default="20,4", metavar="KP,KD", help="the PD gains, N/m and N·s/m (default 20,4)")
+    p.add_argument("--outputs", default="x", metavar="x[,theta1,…]", help="the recorded outputs (default x)")
+    p.add_argument("--seed", type=seed_int, default=0, help="the excitation's and the noise's seed")
+    p.add_argument("--out", dest="out_file", required=True, metavar="FILE.csv", help="the record to write")
+
+
+def _pd_gains(text: str) -> PD:
+    parts = text.replace(" ", "").split(",")
+    try:
+        kp, kd = (float(v) for v in parts)
+    except ValueError:
+        raise ValueError(f"--pd '{text}' is malformed: expected KP,KD (N/m, N·s/m), e.g. --pd 20,4") from None
+    if not (math.isfinite(kp) and math.isfinite(kd)) or kp <= 0 or kd < 0:
+        raise ValueError(f"--pd '{text}' is invalid: KP must be > 0 and KD ≥ 0 (finite)")
+    return PD(jnp.asarray(kp), jnp.asarray(kd))
+
+
+def _outputs(text: str, n_links: int) -> list[str]:
+    names = [v for v in text.replace(" ", "").split(",") if v]
+    known = output_names(n_links)
+    bad = next((v for v in names if v not in known), None)
+    if bad is not None or "x" not in names or len(set(names)) != len(names):
+        raise ValueError(f"--outputs '{text}' is invalid: x and any of {', '.join(known[1:])}, each once "
+                         f"(the cart position x is always recorded)")
+    return [n for n in known if n in names]
+
+
+def _simulate(plant, u, T, args, sensors, rng):
+    """States (K + 1, 2n), the applied force (K,) and the measured position (K,)."""
+    dt_max = COULOMB_STEP if plant.cart_coulomb is not None else args.dt
+    substeps = max(1, math.ceil(T / dt_max - 1e-9))
+    nu = rng.normal(size=u.size) * sensors["x_noise"]
+    if args.loop == "pd":
+        xs, us, ys = pd_rollout_jit(plant, u, T, _pd_gains(args.pd), jnp.asarray(nu), sensors["encoder"],
+                                    substeps=substeps)
+        return np.asarray(xs), np.asarray(us), np.asarray(ys)
+    xs = np.asarray(forced_rollout_jit(plant, u, T, substeps=substeps))
+    y = xs[:-1, 0] + nu
+    if sensors["encoder"] > 0:
+        y = np.round(y / sensors["encoder"]) * sensors["encoder"]
+    return xs, u, y
+
+
+def run(args) -> int:
+    start = time.perf_counter()
+    cfg = resolve_config(args.config, args.set, validate="plant")
+    plant, sensors = plant_from_config(cfg), sensors_from_config(cfg)
+    names = _outputs(args.outputs, plant.n_links)
+    if args.loop == "pd":
+        _pd_gains(args.pd)
+    t, u = excitation(args.signal, args.duration, args.sample_rate, args.amplitude, parse_band(args.band), args.seed)
+    T = 1.0 / args.sample_rate
+    args.dt = float(cfg["simulation"]["dt"])
+    rng = np.random.default_rng(args.seed)
+    xs, us, y = _simulate(plant, u, T, args, sensors, rng)
+    bound = float(cfg["simulation"]["bound"])
+    if not np.all(np.isfinite(xs)) or np.max(np.abs(xs)) > bound:
+        raise ValueError(f"the experiment diverged (a state beyond simulation.bound = {bound:g}): lower "
+                         f"--amplitude, or use --loop pd")
+    outputs = {"x": y}
+    for name in names[1:]:
+        outputs[name] = xs[:-1, int(name[5:])] + rng.normal(size=u.size) * sensors["theta_noise"]
+    comments = [f"jflex excite {' '.join(args.argv[1:])}",
+                f"signal {args.signal}, amplitude {args.amplitude:g} N, band {args.band} Hz, loop {args.loop}"
+                + (f" (KP,KD = {args.pd})" if args.loop == "pd" else ""),
+                f"sensors: x noise {sensors['x_noise']:g} m, encoder {sensors['encoder']:g} m, "
+                f"theta noise {sensors['theta_noise']:g} rad"]
+    write_record(args.out_file, t, us, outputs, comments)
+    print(f"excite: {t.size} samples at {args.sample_rate:g} Hz ({args.duration:g} s), {args.signal} "
+          f"±{args.amplitude:g} N in {args.band} Hz, loop {args.loop}; x spans {np.ptp(y):.4g} m, "
+          f"|u| ≤ {np.max(np.abs(us)):.4g} N")
+    print(f"  wrote {args.out_file}")
+    if args.json:
+        save_json(args.json, {"config": cfg, "file": str(args.out_file), "samples": int(t.size),
+                              "sample_period": T, "signal": args.signal, "amplitude": args.amplitude,
+                              "band": list(parse_band(args.band)), "loop": args.loop, "outputs": names,
+                              "x_span": float(np.ptp(y)), "u_max": float(np.max(np.abs(us))),
+                              "wall_s": time.perf_counter() - start})
+    return 0
+
+
+COMMAND = Command("excite", "simulate an identification experiment and write it as a rig's record (CSV)",
+                  add_arguments, run, order=6)
