@@ -3,14 +3,15 @@
 The force is a sequence of samples ``u_k``, each held over ``[k T, (k + 1) T)`` (a zero-order hold,
 as a rig's amplifier holds its command), or the output of a digital cart-position PD loop that
 keeps the cart on its track, ``u_k = u_exc,k − K_P y_k − K_D (y_k − y_{k−1}) / T`` on the measured
-position ``y``. Each sample interval is cut into ``substeps`` steps of a two-stage exponential
-integrator (ETD2RK, Cox & Matthews 2002): the plant's linearisation at rest, damping included,
-is integrated exactly (``e^{Ah}`` and the φ-functions from one matrix exponential), the
-remainder ``r = q̈(x, u) − A_acc x − B_acc u`` (the geometry's nonlinearity and the Coulomb
-friction) by an exponential Euler predictor and a trapezoidal corrector. Every step lies inside
-one hold, so the jumps of the force are exact. The 639 rad/s mode keeps its amplitude and its
-damping at any step; at 1 ms the states equal a DOP853 integration to about 10⁻⁶ relative
-(``tests/test_identify.py``).
+position ``y``. Each sample interval is cut into ``substeps`` steps of the fourth-order
+exponential Runge–Kutta scheme ETDRK4 (Cox & Matthews 2002): the plant's linearisation at rest,
+damping included, is integrated exactly (``e^{Ah}``, ``e^{Ah/2}`` and the φ-functions from two
+matrix exponentials), the rest of the accelerations (the held force, the geometry's
+nonlinearity and the Coulomb friction) by four evaluations a step. Every step lies inside one
+hold, so the jumps of the force are exact. The 639 rad/s mode keeps its amplitude and its
+damping at any step. Against a DOP853 integration of the independently derived plant
+(``tests/test_forced.py``) at one step a millisecond: 10⁻⁸ relative, and with the Coulomb
+friction's tanh, which turns within a few steps where the cart reverses, 10⁻⁶.
 
 Pure JAX: ``jit``, ``vmap`` and forward-mode derivatives (``jvp``, ``jacfwd``: what the
 identification's Jacobian uses) in every parameter of the `Plant`, the initial state and the force.
@@ -31,14 +32,17 @@ from ._plant import Plant, dynamics_constants, forward_dynamics, forward_dynamic
 
 
 class ForcedStep(NamedTuple):
-    """The integrator's constants for steps of ``h``: ``E = e^{Ah}``, ``P1 = Φ₁`` and ``P2 = Φ₂``
-    on the acceleration rows (the responses to a constant and to a ramp), ``B_acc``, ``A_acc``."""
+    """The integrator's constants for steps of ``h``: ``E = e^{Ah}``, ``E2 = e^{Ah/2}``, ``Q1 =
+    (h/2) φ₁(Ah/2) V`` and the weights ``F1``, ``F2``, ``F3`` of ETDRK4 (``V`` the acceleration
+    rows, where the remainder enters), and ``A_acc`` the acceleration rows of ``A``."""
 
     E: jnp.ndarray
-    P1: jnp.ndarray
-    P2: jnp.ndarray
+    E2: jnp.ndarray
+    Q1: jnp.ndarray
+    F1: jnp.ndarray
+    F2: jnp.ndarray
+    F3: jnp.ndarray
     A_acc: jnp.ndarray
-    B_acc: jnp.ndarray
 
 
 class PD(NamedTuple):
@@ -48,17 +52,27 @@ class PD(NamedTuple):
     kd: jnp.ndarray
 
 
+def _phi(A, V, h):
+    """``(e^{Ah}, h φ₁(Ah) V, h φ₂(Ah) V, h φ₃(Ah) V)`` from one exponential of the augmented
+    matrix ``[[Ah, Vh, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]]``."""
+    nx, m = A.shape[0], V.shape[1]
+    z, I = jnp.zeros((m, m)), jnp.eye(m)
+    aug = jnp.block([[A * h, V * h, jnp.zeros((nx, 2 * m))],
+                     [jnp.zeros((m, nx)), z, I, z],
+                     [jnp.zeros((m, nx)), z, z, I],
+                     [jnp.zeros((m, nx + 3 * m))]])
+    X = expm_balanced_forward(aug)
+    return X[:nx, :nx], X[:nx, nx:nx + m], X[:nx, nx + m:nx + 2 * m], X[:nx, nx + 2 * m:]
+
+
 def forced_step(plant: Plant, h: float) -> ForcedStep:
     """The exponentials of the plant's linear part for steps of ``h`` (s)."""
     lin = linearize(plant)
-    A = lin.A
-    nx, n = A.shape[0], plant.n_dof
-    V = jnp.concatenate([jnp.zeros((n, n)), jnp.eye(n)])          # the remainder enters the accelerations
-    aug = jnp.block([[A * h, V * h, jnp.zeros((nx, n))],
-                     [jnp.zeros((n, nx + n)), jnp.eye(n)],
-                     [jnp.zeros((n, nx + 2 * n))]])
-    X = expm_balanced_forward(aug)
-    return ForcedStep(X[:nx, :nx], X[:nx, nx:nx + n], X[:nx, nx + n:], A[n:], lin.B[n:, 0])
+    A, n = lin.A, plant.n_dof
+    V = jnp.concatenate([jnp.zeros((n, n)), jnp.eye(n)])
+    E, p1, p2, p3 = _phi(A, V, h)
+    E2, q1, _, _ = _phi(A, V, h / 2)
+    return ForcedStep(E, E2, q1, p1 - 3 * p2 + 4 * p3, p2 - 2 * p3, 4 * p3 - p2, A[n:])
 
 
 def _accelerations(plant: Plant):
@@ -71,16 +85,21 @@ def _accelerations(plant: Plant):
 
 
 def _hold(acc, s: ForcedStep, x, u, substeps: int):
-    """The state after one sample interval with the force ``u`` held (``acc`` the dynamics)."""
-    b = s.P1 @ s.B_acc
+    """The state after one sample interval with the force ``u`` held (``acc`` the dynamics): ETDRK4
+    (Cox & Matthews 2002) on ``ẋ = A x + V N(x)``, ``N = q̈(x, u) − A_acc x`` the accelerations
+    beyond the homogeneous linear part (the held force among them)."""
 
-    def rem(x):
-        return acc(x, u) - s.A_acc @ x - s.B_acc * u
+    def N(x):
+        return acc(x, u) - s.A_acc @ x
 
     def one(x, _):
-        r0 = rem(x)
-        a = s.E @ x + b * u + s.P1 @ r0
-        return a + s.P2 @ (rem(a) - r0), None
+        nx = N(x)
+        a = s.E2 @ x + s.Q1 @ nx
+        na = N(a)
+        b = s.E2 @ x + s.Q1 @ na
+        nb = N(b)
+        c = s.E2 @ a + s.Q1 @ (2.0 * nb - nx)
+        return s.E @ x + s.F1 @ nx + 2.0 * s.F2 @ (na + nb) + s.F3 @ N(c), None
 
     return lax.scan(one, x, None, length=substeps)[0] if substeps > 1 else one(x, None)[0]
 

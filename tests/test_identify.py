@@ -8,6 +8,7 @@ import pytest
 import jflex
 from tuning._fit_keys import parse_fits
 from tuning._frequency_start import frequency_start
+from tuning._identification import identify_plant
 from tuning._identify import Problem, evaluate, identify
 from tuning._segments import cut, initial_states, segment_length
 
@@ -68,3 +69,26 @@ def test_output_error_recovers_the_stiffnesses_within_three_std(rig_record):
     assert np.all(std / value < 1e-2)
     # the noise levels come back from the residuals (the rig's 1e-5 on every output)
     np.testing.assert_allclose(fit.sigma, 1e-5, rtol=0.1)
+
+
+def test_the_95_percent_intervals_cover_the_truth_over_40_noise_seeds():
+    """The issue's calibration check: one rig trajectory (1.2 s, PD loop), 40 draws of its sensor
+    noise, two fitted stiffnesses; each value's 95 % interval must hold the truth in ≥ 85 % of
+    the replicates (measured: 77 of the 80 intervals; z = (fit − truth)/std has mean +0.12 and
+    −0.24, spread 1.06 and 1.07)."""
+    rig = RigParams(1.0, np.array([0.05, 0.05]), np.array([1.0, 1.0]), np.array(TRUE_K), 9.8,
+                    np.array([0.004, 0.004]))
+    _, u = jflex.excitation("prbs", 1.2, 1000.0, 2.0, (0.1, 200.0), seed=6)
+    clean = record(rig, u, T, seed=0, x_noise=0.0, outputs=("x", "theta1", "theta2"), pd=(20.0, 4.0))
+    cfg = jflex.resolve_config(sets=["plant.joint_damping=[0.004, 0.004]"])
+    keys = ["plant.joint_stiffness[0]", "plant.joint_stiffness[1]"]
+    covered, z = np.zeros(2, dtype=int), []
+    for seed in range(40):
+        rng = np.random.default_rng(100 + seed)
+        outputs = {k: clean[k] + 1e-5 * rng.standard_normal(clean[k].size) for k in ("x", "theta1", "theta2")}
+        rec = jflex.Record("rig.csv", clean["time"], clean["u"], outputs, T)
+        res = identify_plant(cfg, [rec], keys, segment=0.3).results
+        assert res["converged"]
+        covered += [p["ci95"][0] <= k <= p["ci95"][1] for p, k in zip(res["parameters"].values(), TRUE_K)]
+        z.append([(p["value"] - k) / p["std"] for p, k in zip(res["parameters"].values(), TRUE_K)])
+    assert np.all(covered >= 34), (covered, np.round(z, 2))

@@ -17,10 +17,6 @@ from ._frequency_start import frequency_start
 from ._identify import Fit, Problem, identify
 from ._segments import cut, initial_states, segment_length
 
-# with Coulomb friction the model takes steps of at most this (s): tests/test_forced.py
-COULOMB_STEP = 2.5e-4
-
-
 class Identification(NamedTuple):
     """``results`` (the JSON's fields), ``config`` (the fitted values in place), the ``fit``,
     the ``problem``, the ``records``, the ``fits`` and the per-record model outputs ``model``."""
@@ -66,8 +62,7 @@ def prepare(cfg: dict, records, fit_items, *, initial: str, segment: float) -> t
         if abs(r.sample_period - T) > 1e-9 * T:
             raise ValueError(f"record '{r.file}' is sampled every {r.sample_period:g} s, record "
                              f"'{records[0].file}' every {T:g} s: records of one fit share a sample period")
-    coulomb = plant.cart_coulomb is not None or any(f.field == "cart_coulomb" for f in fits)
-    substeps = max(1, math.ceil(T / (COULOMB_STEP if coulomb else float(cfg["simulation"]["dt"])) - 1e-9))
+    substeps = max(1, math.ceil(T / float(cfg["simulation"]["dt"]) - 1e-9))   # steps of at most simulation.dt
     seg = cut(records, plant.n_links, segment_length(records, segment))
     rest = np.zeros((seg.u.shape[0], 2 * plant.n_dof))
     rest[:, 0] = seg.y[:, 0, seg.outputs.index("x")]

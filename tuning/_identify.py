@@ -80,7 +80,7 @@ def _segments_eval(plant, theta, X, u, state_index, *, fits, period, substeps, j
     return jax.vmap(lambda x0, us: (one(theta, x0, us), jac(theta, x0, us)))(X, u)
 
 
-CHUNK = 8   # segments a compiled call evaluates: every horizon and record length shares its program
+CHUNK = 4   # segments a compiled call evaluates: every horizon and record length shares its program
 
 
 def evaluate(prob: Problem, theta, X, jacobian: bool = False):

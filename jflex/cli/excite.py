@@ -15,10 +15,6 @@ from .._forced import PD, forced_rollout_jit, pd_rollout_jit
 from .._records import output_names, write_record
 from ._io import Command, add_common_arguments, save_json, seed_int
 
-# with Coulomb friction the rollout takes steps of at most this (s): tests/test_forced.py
-COULOMB_STEP = 2.5e-4
-
-
 def add_arguments(p) -> None:
     add_common_arguments(p)
     p.add_argument("--signal", choices=SIGNALS, default="prbs", help="the excitation (default prbs)")
@@ -57,8 +53,7 @@ def _outputs(text: str, n_links: int) -> list[str]:
 
 def _simulate(plant, u, T, args, sensors, rng):
     """States (K + 1, 2n), the applied force (K,) and the measured position (K,)."""
-    dt_max = COULOMB_STEP if plant.cart_coulomb is not None else args.dt
-    substeps = max(1, math.ceil(T / dt_max - 1e-9))
+    substeps = max(1, math.ceil(T / args.dt - 1e-9))     # steps of at most simulation.dt
     nu = rng.normal(size=u.size) * sensors["x_noise"]
     if args.loop == "pd":
         xs, us, ys = pd_rollout_jit(plant, u, T, _pd_gains(args.pd), jnp.asarray(nu), sensors["encoder"],
