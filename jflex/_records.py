@@ -118,10 +118,12 @@ def _lines(path) -> tuple[list[tuple[int, list[str]]], bool]:
     """``(line number, fields)`` of each line that is neither blank nor a comment, and whether
     the file is blank (nothing but white space)."""
     text, out = _read_text(path), []
-    for n, line in enumerate(text.split("\n"), start=1):
-        line = line.rstrip("\r")
+    for n, line in enumerate(re.split(r"\r\n|\r|\n", text), start=1):   # Unix, Windows and old Mac ends
         if line.strip() and not line.lstrip().startswith("#"):
-            out.append((n, [f.strip() for f in next(csv.reader([line]))]))
+            try:
+                out.append((n, [f.strip() for f in next(csv.reader([line]))]))
+            except csv.Error as e:
+                raise ValueError(f"record '{path}', line {n}: not a CSV line ({e})") from None
     return out, not text.strip()
 
 

@@ -14,7 +14,7 @@ import jflex
 
 SCALARS = ("cart_mass", "gravity", "cart_friction", "cart_coulomb", "coulomb_velocity")
 ARRAYS = ("link_masses", "link_lengths", "joint_stiffness", "joint_damping")
-_KEY = re.compile(r"^plant\.([a-z_]+)(?:\[(\d+)\])?$")
+_KEY = re.compile(r"^plant\.([a-z_]+)(?:\[(0|[1-9]\d*)\])?$")
 
 
 class FitKey(NamedTuple):

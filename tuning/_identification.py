@@ -43,6 +43,8 @@ def parse_noise(items, names) -> dict:
             raise ValueError(f"--noise {item!r} is malformed: expected NAME=STD, e.g. x=1e-5") from None
         if not math.isfinite(v) or v <= 0:
             raise ValueError(f"--noise {item!r}: STD must be a positive finite number")
+        if name in out:
+            raise ValueError(f"--noise {name} is given twice")
         out[name] = v
     return out
 
@@ -52,8 +54,12 @@ def _slowest_period(plant) -> float:
     return float(2 * np.pi / wn[0]) if wn.size else 0.0
 
 
-def prepare(cfg: dict, records, fit_items, *, initial: str, segment: float) -> tuple[Problem, list[FitKey]]:
-    """The `Problem` of ``records``, every check on them done first (one line each)."""
+def prepare(cfg: dict, records, fit_items, *, initial: str, segment: float, noise=()) -> tuple[Problem, list[FitKey], dict]:
+    """The `Problem` of ``records``, the fitted keys and the given noise levels, every check on
+    them done first (one line each)."""
+    if isinstance(segment, bool) or not isinstance(segment, (int, float)) or not math.isfinite(segment) or segment < 0:
+        raise ValueError(f"--segment {segment!r} is invalid: 0 (one segment a record) or a positive finite "
+                         f"number of seconds")
     plant = jflex.plant_from_config(cfg)
     fits = parse_fits(fit_items, plant, records)
     jflex.check_records(records, len(fits), _slowest_period(plant))
@@ -66,7 +72,8 @@ def prepare(cfg: dict, records, fit_items, *, initial: str, segment: float) -> t
     seg = cut(records, plant.n_links, segment_length(records, segment))
     rest = np.zeros((seg.u.shape[0], 2 * plant.n_dof))
     rest[:, 0] = seg.y[:, 0, seg.outputs.index("x")]
-    return Problem(jflex.with_terms(plant), tuple(fits), seg, T, substeps, rest, initial == "estimate"), fits
+    prob = Problem(jflex.with_terms(plant), tuple(fits), seg, T, substeps, rest, initial == "estimate")
+    return prob, fits, parse_noise(noise, seg.outputs)
 
 
 def identify_plant(cfg: dict, records, fit_items, *, initial: str = "rest", noise=(), segment: float = 0.5,
@@ -74,10 +81,10 @@ def identify_plant(cfg: dict, records, fit_items, *, initial: str = "rest", nois
     """Fit ``fit_items`` (``plant.KEY[i][=START]``) to ``records`` (`jflex.Record`) from the
     config's plant: the frequency-domain start, then the output-error fit (`tuning._identify`)."""
     start = time.perf_counter()
-    prob, fits = prepare(cfg, records, fit_items, initial=initial, segment=segment)
+    prob, fits, noise_levels = prepare(cfg, records, fit_items, initial=initial, segment=segment, noise=noise)
     theta0 = frequency_start(prob.plant, fits, records, np.log([f.start for f in fits]))
     X0 = initial_states(prob.segments, prob.plant.n_dof, prob.period)
-    fit = identify(prob, theta0, X0, noise=parse_noise(noise, prob.segments.outputs), callback=callback,
+    fit = identify(prob, theta0, X0, noise=noise_levels, callback=callback,
                    slowest_period=_slowest_period(jflex.plant_from_config(cfg)))
     model = [report.simulated(prob, fit, i, r) for i, r in enumerate(records)]
     params = report.parameters(fits, fit)

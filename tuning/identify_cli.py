@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
+
 import jflex
 from jflex.cli import Command, add_common_arguments, save_json
 
@@ -32,10 +34,12 @@ def _print(res: dict) -> None:
     print(f"identify: {len(res['records'])} record(s), {sum(r['samples'] for r in res['records'])} samples; "
           f"{res['iterations']} iterations, {'converged' if res['converged'] else 'NOT converged'}, "
           f"{res['wall_s']:.1f} s")
-    print(f"  {'key':28s}{'value':>14s}{'std':>12s}{'95 % interval':>28s}{'start':>12s}")
+    print(f"  {'key':28s}{'value':>14s}{'std':>12s}{'95 % interval':>34s}{'start':>12s}")
     for k, p in res["parameters"].items():
-        ci = f"{p['ci95'][0]:.5g} … {p['ci95'][1]:.5g}"
-        print(f"  {k:28s}{p['value']:14.6g}{p['std']:12.3g}{ci:>28s}{p['start']:12.5g}")
+        # enough digits that the interval's ends differ
+        digits = int(min(15, max(5, 2 + np.ceil(np.log10(abs(p["value"]) / max(p["std"], 1e-300))))))
+        ci = f"{p['ci95'][0]:.{digits}g} … {p['ci95'][1]:.{digits}g}"
+        print(f"  {k:28s}{p['value']:14.{max(6, digits)}g}{p['std']:12.3g}{ci:>34s}{p['start']:12.5g}")
     for f, outs in res["fit_percent"].items():
         print(f"  fit {f}: " + ", ".join(f"{n} {v:.2f} %" for n, v in outs.items()))
     print("  noise std: " + ", ".join(f"{n} {v:.3g}" for n, v in res["noise_std"].items()))

@@ -44,8 +44,26 @@ def check_output_dir(path, flag: str) -> None:
     _writable_place(p, flag)
 
 
+def _same_file(a, b) -> bool:
+    return os.path.realpath(a) == os.path.realpath(b)
+
+
+def _distinct(args) -> None:
+    """No two outputs name one file, and no output names an input (the config, a record)."""
+    outputs = [(flag, getattr(args, attr)) for attr, flag in OUTPUT_FILES.items() if getattr(args, attr, None)]
+    inputs = [("--config", getattr(args, "config", None))] + [("a record", r) for r in getattr(args, "records", None) or []]
+    for i, (flag, path) in enumerate(outputs):
+        for other, opath in outputs[i + 1:]:
+            if _same_file(path, opath):
+                raise ValueError(f"{flag} and {other} both name '{path}': one would overwrite the other")
+        for what, ipath in inputs:
+            if ipath and _same_file(path, ipath):
+                raise ValueError(f"{flag} '{path}' is {what} of this run: it would be overwritten")
+
+
 def check_outputs(args) -> None:
     """Every output flag of a parsed command line, before the command runs."""
+    _distinct(args)
     for attr, flag in OUTPUT_FILES.items():
         if getattr(args, attr, None) is not None:
             check_output_file(getattr(args, attr), flag)
