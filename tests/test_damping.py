@@ -68,13 +68,14 @@ def test_a_beam_damping_is_stiffness_proportional():
 
 @pytest.mark.parametrize("case", ["unshaped", "two_mode"])
 def test_the_damped_frictional_closed_loop_equals_an_independent_integration(case):
+    """1.2 s: past the unshaped peaks and the two-mode shaper's impulses within it."""
     cfg = jflex.resolve_config(sets=DAMPED)
     d = jflex.design_from_config(cfg)
     plant, model = d.plant, jflex.linearize_jit(d.plant)
     ref, obs = jflex.case_inputs(d, case, cfg["simulation"]["move"], model)
-    m, _ = jflex.rollout_jit(plant, d, ref, jflex.default_options(2), t_final=1.6, dt=1e-3, observer=obs)
+    m, _ = jflex.rollout_jit(plant, d, ref, jflex.default_options(2), t_final=1.2, dt=1e-3, observer=obs)
     rig = _rig(plant)
-    r = reference_rollout(plant, d, ref, t_final=1.6, observer=obs,
+    r = reference_rollout(plant, d, ref, t_final=1.2, observer=obs,
                           accelerations=lambda q, dq, u: rig_accelerations(rig, q, dq, u))
     ours = np.concatenate([np.asarray(m.q_max), np.asarray(m.dq_max), [float(m.u_max)]])
     theirs = np.concatenate([r["q_max"], r["dq_max"], [r["u_max"]]])

@@ -9,7 +9,7 @@ import jflex
 from tuning._fit_keys import parse_fits
 from tuning._frequency_start import frequency_start
 from tuning._identification import identify_plant
-from tuning._identify import Problem, evaluate, identify
+from tuning._identify import Problem, evaluate
 from tuning._segments import cut, initial_states, segment_length
 
 from _rig import RigParams, record
@@ -59,18 +59,6 @@ def test_the_frequency_start_finds_the_structural_mode(rig_record):
     assert np.exp(theta[1]) == pytest.approx(TRUE_K[1], rel=1e-2)
 
 
-def test_output_error_recovers_the_stiffnesses_within_three_std(rig_record):
-    prob, fits, X0 = _problem(rig_record, ["plant.joint_stiffness[0]", "plant.joint_stiffness[1]"])
-    theta0 = frequency_start(prob.plant, fits, [rig_record], np.log([f.start for f in fits]))
-    fit = identify(prob, theta0, X0, noise={})
-    assert fit.converged and fit.defect < 1e-6
-    value, std = np.exp(fit.theta), np.exp(fit.theta) * np.sqrt(np.diag(fit.cov))
-    assert np.all(np.abs(value - TRUE_K) < 3 * std), (value, std)
-    assert np.all(std / value < 1e-2)
-    # the noise levels come back from the residuals (the rig's 1e-5 on every output)
-    np.testing.assert_allclose(fit.sigma, 1e-5, rtol=0.1)
-
-
 def test_the_95_percent_intervals_cover_the_truth_over_40_noise_seeds():
     """The issue's calibration check: one rig trajectory (1.2 s, PD loop), 40 draws of its sensor
     noise, two fitted stiffnesses; each value's 95 % interval must hold the truth in ≥ 85 % of
@@ -92,3 +80,25 @@ def test_the_95_percent_intervals_cover_the_truth_over_40_noise_seeds():
         covered += [p["ci95"][0] <= k <= p["ci95"][1] for p, k in zip(res["parameters"].values(), TRUE_K)]
         z.append([(p["value"] - k) / p["std"] for p, k in zip(res["parameters"].values(), TRUE_K)])
     assert np.all(covered >= 34), (covered, np.round(z, 2))
+
+
+def test_six_values_of_a_damped_frictional_rig_come_back_within_three_std():
+    """Both stiffnesses (+8 %, −12 %), both joint dampers, viscous and Coulomb friction, from the
+    paper's start (no damping, no friction: the stated starts), on a 3 s PD-loop record of the
+    independent rig with a 1 µm encoder on x."""
+    truth = {"plant.joint_stiffness[0]": 5.4, "plant.joint_stiffness[1]": 440.0, "plant.joint_damping[0]": 0.01,
+             "plant.joint_damping[1]": 0.006, "plant.cart_friction": 0.3, "plant.cart_coulomb": 0.2}
+    rig = RigParams(1.0, np.array([0.05, 0.05]), np.array([1.0, 1.0]), np.array(TRUE_K), 9.8,
+                    np.array([0.01, 0.006]), 0.3, 0.2, 0.01)
+    _, u = jflex.excitation("prbs", 3.0, 1000.0, 2.0, (0.1, 200.0), seed=7)
+    rec = record(rig, u, T, seed=8, x_noise=1e-5, encoder=1e-6, theta_noise=1e-5,
+                 outputs=("x", "theta1", "theta2"), pd=(20.0, 4.0))
+    rec = jflex.Record("rig.csv", rec["time"], rec["u"], {k: rec[k] for k in ("x", "theta1", "theta2")}, T)
+    res = identify_plant(jflex.resolve_config(), [rec], list(truth)).results
+    assert res["converged"] and res["continuity_defect"] < 1e-6
+    for key, value in truth.items():
+        p = res["parameters"][key]
+        assert abs(p["value"] - value) < 3 * p["std"], (key, p, value)
+    # the noise levels come back from the residuals: 1e-5 on the angles, and on x with the
+    # encoder's rounding, √(1e-10 + 1e-12/12)
+    np.testing.assert_allclose(list(res["noise_std"].values()), 1e-5, rtol=0.1)
