@@ -246,7 +246,7 @@ COLUMNS = [
 
 NOISE = [
     Case("noise-not-recorded", base(), FIT + ["--noise", "theta1=1e-5"],
-         ("theta1=1e-5", "not a recorded output"), True),
+         ("theta1=1e-5", "not a recorded output")),
     Case("noise-malformed", base(), FIT + ["--noise", "x"], ("--noise 'x'", "malformed")),
     Case("noise-zero", base(), FIT + ["--noise", "x=0"], ("--noise 'x=0'", "positive")),
     Case("noise-negative", base(), FIT + ["--noise", "x=-1e-5"], ("--noise 'x=-1e-5'", "positive")),

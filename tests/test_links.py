@@ -1,5 +1,6 @@
 """The pipeline for N links (issue 8): automatic weights, design, rollout and sweep on beams."""
 
+import jax
 import numpy as np
 import pytest
 
@@ -62,7 +63,8 @@ def test_paper_pole_as_a_two_link_beam_is_the_papers_model(paper):
     cfg = jflex.resolve_config(sets=[PAPER_POLE % 2])
     d = jflex.design_from_config(cfg)
     plant = d.plant
-    for a, b in zip(plant, plant0):
+    assert jax.tree.structure(plant) == jax.tree.structure(plant0)    # the same terms absent (no damping)
+    for a, b in zip(jax.tree.leaves(plant), jax.tree.leaves(plant0)):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-15)
     np.testing.assert_allclose(d.K, d0.K, rtol=1e-12)
     np.testing.assert_allclose(d.observer.L, d0.observer.L, rtol=1e-12)

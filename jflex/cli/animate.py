@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 
+from .._cases import parse_case
 from .._config import resolve_config
 from .._experiment import experiment, simulate_jit
 from ._io import Command, add_common_arguments, compile_note, positive_int
@@ -39,7 +40,8 @@ def run(args) -> int:
     if not str(args.out_file).lower().endswith(".gif"):
         raise ValueError(f"--out '{args.out_file}' is invalid: the animation is written as a .gif")
     cfg = resolve_config(args.config, args.set)
-    exp = experiment(cfg, args.case)
+    case = parse_case(args.case, cfg)         # before the design: a bad case costs no compilation
+    exp = experiment(cfg, case)
     every = max(1, int(round(1.0 / (args.fps * exp.dt))))
     compile_note("the rollout")
     m, tr = simulate_jit(exp, save_every=every)
