@@ -41,6 +41,17 @@ def _start_heuristic(field: str, index, plant, records) -> float:
                      f"give a start as --fit plant.{field}=START")
 
 
+def positive_number(text: str, malformed: str, not_positive: str) -> float:
+    """``text`` as a positive finite float; else ``ValueError(malformed)`` or ``(not_positive)``."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise ValueError(malformed) from None
+    if not np.isfinite(v) or v <= 0:
+        raise ValueError(not_positive)
+    return v
+
+
 def parse_fit(item: str, plant: jflex.Plant, records) -> FitKey:
     """``KEY`` or ``KEY=START`` (``plant.joint_stiffness[1]=450``), checked against ``plant``."""
     key, _, start_text = item.replace(" ", "").partition("=")
@@ -64,12 +75,8 @@ def parse_fit(item: str, plant: jflex.Plant, records) -> FitKey:
             raise ValueError(f"--fit {key}: plant.{field} is a scalar and takes no index")
         index, nominal = None, float(np.asarray(getattr(full, field)))
     if start_text:
-        try:
-            start = float(start_text)
-        except ValueError:
-            raise ValueError(f"--fit {item}: START '{start_text}' is not a number") from None
-        if not np.isfinite(start) or start <= 0:
-            raise ValueError(f"--fit {item}: START must be a positive finite number (the fit runs in its logarithm)")
+        start = positive_number(start_text, f"--fit {item}: START '{start_text}' is not a number",
+                                f"--fit {item}: START must be a positive finite number (the fit runs in its logarithm)")
     else:
         start = nominal if nominal > 0 else _start_heuristic(field, index, plant, records)
     return FitKey(key, field, index, start)

@@ -12,7 +12,7 @@ import numpy as np
 import jflex
 
 from . import _identify_report as report
-from ._fit_keys import FitKey, config_at, parse_fits
+from ._fit_keys import FitKey, config_at, parse_fits, positive_number
 from ._frequency_start import frequency_start
 from ._identify import Fit, Problem, identify
 from ._segments import cut, initial_states, segment_length
@@ -37,12 +37,8 @@ def parse_noise(items, names) -> dict:
         name, _, text = item.replace(" ", "").partition("=")
         if name not in names:
             raise ValueError(f"--noise {item!r}: '{name}' is not a recorded output (one of {', '.join(names)})")
-        try:
-            v = float(text)
-        except ValueError:
-            raise ValueError(f"--noise {item!r} is malformed: expected NAME=STD, e.g. x=1e-5") from None
-        if not math.isfinite(v) or v <= 0:
-            raise ValueError(f"--noise {item!r}: STD must be a positive finite number")
+        v = positive_number(text, f"--noise {item!r} is malformed: expected NAME=STD, e.g. x=1e-5",
+                            f"--noise {item!r}: STD must be a positive finite number")
         if name in out:
             raise ValueError(f"--noise {name} is given twice")
         out[name] = v

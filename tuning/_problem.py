@@ -12,6 +12,7 @@ import numpy as np
 import jflex
 
 from ._chain import design_chain, initial_params
+from ._fit_keys import FitKey, plant_at
 from ._objective import aggregate, settle_objective
 from ._shaper import initial_shaper, shaper_params
 from ._spec import TuningSpec, tuning_spec
@@ -69,16 +70,8 @@ def identified_plants(plant: jflex.Plant, dist, samples: int, seed: int):
     """``samples`` plants with the identified values drawn from their Gaussian (in their
     logarithms, seeded; a batched `Plant`), every other value nominal."""
     values = jnp.asarray(jflex.draw_identified(dist, samples, seed))
-    full = jflex.with_terms(plant)
-
-    def one(v):
-        p = full
-        for j, (f, i) in enumerate(zip(dist.fields, dist.indices)):
-            leaf = getattr(p, f)
-            p = p._replace(**{f: leaf.at[i].set(v[j]) if i is not None else v[j]})
-        return p
-
-    return jax.vmap(one)(values)
+    keys = [FitKey(k, f, i, 1.0) for k, f, i in zip(dist.keys, dist.fields, dist.indices)]
+    return jax.vmap(lambda v: plant_at(plant, keys, v))(values)
 
 
 def make_problem(cfg: dict, seed: int | None = None) -> Problem:
