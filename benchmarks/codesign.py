@@ -1,4 +1,4 @@
-"""The co-design results table and the sensitivity figure (README "Co-design").
+"""The co-design results table and the sensitivity figure (docs/results.md "Co-design").
 
 For each design (paper, Q/R-tuned, co-designed, co-designed robust): the nominal settling time
 and peak |u| of a 10 s move, and the worst settling time over a Monte Carlo sweep of 1024

@@ -1,4 +1,4 @@
-"""The slowest sample rate of the digital controller (README "The digital controller").
+"""The slowest sample rate of the digital controller (docs/results.md "The digital controller").
 
 For each design — the paper's two-mode design, the Q/R-tuned one (`docs/tune/tuned.toml`) and the
 co-designed one (`docs/tune/codesign.toml`, its tuned shaper) — the 10 s move under the digital

@@ -8,7 +8,7 @@ curvature is ``κ ≈ Δθ/l``, so the energy ``½ EI κ² l`` of that stretch o
 ``k = EI/l`` at the joint between them. The clamp spring represents only the half segment from
 the clamp to the first midpoint, ``l/2``, so ``k_1 = EI/(l/2) = 2EI/l``. With these, the
 cart-held, gravity-free frequencies converge to the clamped–free beam's
-``(β_i L)² √(EI/(ρA L⁴))`` as N grows (measured order in the README and tests).
+``(β_i L)² √(EI/(ρA L⁴))`` as N grows (measured order in docs/results.md and the tests).
 
 **A compliant base.** ``base_stiffness`` (optional) replaces the clamp spring by a joint of that
 stiffness — a pole on a soft mount. The paper's pole is such a pole: ``base_stiffness = 5``,
