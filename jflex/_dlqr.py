@@ -147,16 +147,22 @@ def dlqr(*args):
     except ValueError as e:
         raise LqrError(str(e)) from None
     Ab, Qb = (A, Q) if N is None else _without_cross_weight(A, B, Q, R, N)
-    cands = [np.asarray(_dlqr_gain_jit(Ab, B, Qb, R)[1]), _scipy_dare(Ab, B, Qb, R)]
-    checked = [(dare_check(Ab, B, Qb, R, S), i) for i, S in enumerate(cands)]
+    S = checked_dare(Ab, B, Qb, R)
+    K = np.linalg.solve(R + B.T @ S @ B, B.T @ S @ Ab) + (0 if N is None else np.linalg.solve(R, N.T))
+    return jnp.asarray(K), jnp.asarray(S), jnp.asarray(np.linalg.eigvals(A - B @ K))
+
+
+def checked_dare(A, B, Q, R, name: str = "dlqr"):
+    """Of the doubling solution and SciPy's, the one of smallest residual that passes
+    `dare_check` (residual ≤ `RESIDUAL_TOL`, ρ(A − BK) < 1); `LqrError` naming the best if none."""
+    cands = [np.asarray(_dlqr_gain_jit(A, B, Q, R)[1]), _scipy_dare(A, B, Q, R)]
+    checked = [(dare_check(A, B, Q, R, S), i) for i, S in enumerate(cands)]
     good = [(res, i) for (res, rho), i in checked if res <= RESIDUAL_TOL and rho < 1]
     if not good:
         (res, rho), _ = min(checked)
-        raise LqrError(f"dlqr: no solver met the checks (best DARE residual {res:.3g} relative, needs "
+        raise LqrError(f"{name}: no solver met the checks (best DARE residual {res:.3g} relative, needs "
                        f"≤ {RESIDUAL_TOL:g}; its closed-loop spectral radius {rho:.6g}, needs < 1)")
-    S = cands[min(good)[1]]
-    K = np.linalg.solve(R + B.T @ S @ B, B.T @ S @ Ab) + (0 if N is None else np.linalg.solve(R, N.T))
-    return jnp.asarray(K), jnp.asarray(S), jnp.asarray(np.linalg.eigvals(A - B @ K))
+    return cands[min(good)[1]]
 
 
 def _scipy_dare(A, B, Q, R):

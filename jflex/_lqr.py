@@ -183,7 +183,7 @@ def _newton_refined(A, B, Q, R, S, steps: int = 6):
     return best
 
 
-def _checked_care(A, B, Q, R):
+def checked_care(A, B, Q, R):
     """Of the sign-function solution, SciPy's Schur solution and their Newton polishes, the one
     of smallest residual that passes the checks; `LqrError` (naming the best residual) if none."""
     cands = []
@@ -287,7 +287,7 @@ def lqr(*args):
     except ValueError as e:
         raise LqrError(str(e)) from None
     Ab, Qb = (A, Q) if N is None else _without_cross_weight(A, B, Q, R, N)
-    S = _checked_care(Ab, B, 0.5 * (Qb + Qb.T), R)
+    S = checked_care(Ab, B, 0.5 * (Qb + Qb.T), R)
     K = np.linalg.solve(R, B.T @ S + (0 if N is None else N.T))
     return jnp.asarray(K), jnp.asarray(S), jnp.asarray(np.linalg.eigvals(A - B @ K))
 

@@ -46,18 +46,74 @@ def _points(A, poles):
 
 
 def place(A, B, poles):
-    """State-feedback gain K (1, n) placing the eigenvalues of ``A − BK`` at ``poles``.
+    """State-feedback gain K placing the eigenvalues of ``A − BK`` at ``poles``.
 
-    **Arguments:** ``A`` (n, n), ``B`` (n, 1) single input, ``poles`` (n,) complex, closed under
-    conjugation (check with `validate_poles` before tracing); repeated poles and poles at
-    eigenvalues of A are accepted.
-    **Returns:** ``K`` of shape (1, n), as ``control.place`` returns it. Called outside a trace,
-    the placed eigenvalues are verified and a failure raises ``ValueError`` (an uncontrollable
-    pair, or a placement too ill-conditioned to trust).
+    **Arguments:** ``A`` (n, n), ``B`` (n, m), ``poles`` (n,) complex, closed under conjugation
+    (check with `validate_poles` before tracing).
+    **Returns:** ``K`` of shape (m, n), as ``control.place`` returns it.
+
+    One input (m = 1): the resolvent conditions above, differentiable and vmappable; repeated
+    poles and poles at eigenvalues of A are accepted. Several inputs: the placement is not
+    unique; K is the one of best-conditioned closed-loop eigenvectors among SciPy's Tits–Yang and
+    Kautsky–Nichols–Van Dooren solutions (``scipy.signal.place_poles``), not differentiable and
+    refused under a JAX transformation. Called outside a trace, every placement is verified
+    (`check_placement`) and one that misses raises ``ValueError``.
     """
+    if not any(isinstance(v, jax.core.Tracer) for v in (A, B, poles)):
+        A, B = checked_matrices(A, B)
+        if B.shape[1] > 1:
+            poles = validate_poles(poles, A.shape[0])
+            K = _place_mimo(A, B, poles)
+            check_placement(A, B, K, poles)
+            return jnp.asarray(K)
+    elif jnp.ndim(B) == 2 and jnp.shape(B)[1] > 1:
+        raise ValueError("place: a placement with several inputs is not unique and is not differentiable; "
+                         "call it on arrays, outside jit/grad/vmap")
     A = jnp.asarray(A, dtype=float)
     B = jnp.asarray(B, dtype=float).reshape(A.shape[0], 1)
-    poles = jnp.asarray(poles, dtype=complex)
+    K = _place_siso(A, B, jnp.asarray(poles, dtype=complex))
+    if not isinstance(K, jax.core.Tracer):
+        check_placement(A, B, K, poles)
+    return K
+
+
+def checked_matrices(A, B):
+    """``A`` (n, n) and ``B`` (n, m) as finite float arrays (a 1-D B is one input); ``ValueError``
+    naming the argument otherwise."""
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    A = np.atleast_2d(A)
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
+        raise ValueError(f"place: A has shape {A.shape}, expected a square (n, n) matrix")
+    B = B.reshape(-1, 1) if B.ndim <= 1 else B
+    if B.ndim != 2 or B.shape[0] != A.shape[0]:
+        raise ValueError(f"place: B has shape {B.shape}, expected ({A.shape[0]}, m): one row per state")
+    for name, M in (("A", A), ("B", B)):
+        if not np.all(np.isfinite(M)):
+            raise ValueError(f"place: {name} contains NaN or inf")
+    return A, B
+
+
+def _place_mimo(A, B, poles) -> np.ndarray:
+    """The gain of best-conditioned eigenvectors among SciPy's YT and KNV0 placements."""
+    import scipy.signal
+
+    best, err = None, None
+    for method in ("YT", "KNV0"):
+        try:
+            res = scipy.signal.place_poles(A, B, poles, method=method)
+        except ValueError as e:
+            err = e
+            continue
+        cond = np.linalg.cond(res.X)
+        if np.all(np.isfinite(res.gain_matrix)) and (best is None or cond < best[0]):
+            best = (cond, res.gain_matrix)
+    if best is None:
+        raise ValueError(f"pole placement failed: {err}")
+    return best[1]
+
+
+def _place_siso(A, B, poles):
+    """The single-input gain (1, n) of the resolvent conditions (traceable)."""
     n = A.shape[0]
     eye = jnp.eye(n)
     s, moved = _points(A, poles)
@@ -72,27 +128,41 @@ def place(A, B, poles):
     im = jnp.imag(s)
     rows = jnp.where((im < 0)[:, None], jnp.imag(V), jnp.real(V))
     rhs = jnp.where(im < 0, jnp.imag(c), jnp.real(c))
-    K = jnp.linalg.solve(rows, rhs)[None, :]
-    if not isinstance(K, jax.core.Tracer):
-        check_placement(A, B, K, poles)
-    return K
+    return jnp.linalg.solve(rows, rhs)[None, :]
+
+
+# a placement is accepted when each wanted pole is met to this fraction of the poles' scale
+PLACEMENT_TOL = 1e-6
 
 
 def check_placement(A, B, K, poles) -> None:
-    """Raise ``ValueError`` unless the eigenvalues of ``A − BK`` are the wanted poles: each within
-    a tolerance that grows as ε^{1/m} for a pole of multiplicity m (a Jordan block's
-    eigenvalues move so under rounding)."""
+    """Raise ``ValueError`` unless the eigenvalues of ``A − BK`` are the wanted poles, each within
+    `PLACEMENT_TOL` of the poles' scale (the largest |pole|, or ‖A‖ when every pole is 0). A pole
+    of multiplicity m is met by the centroid of the m eigenvalues nearest it: a Jordan block's
+    eigenvalues scatter as ε^{1/m} under rounding, their mean does not."""
     A, B, K = np.asarray(A), np.asarray(B), np.asarray(K)
-    p = np.asarray(poles, dtype=complex)
+    p = np.asarray(poles, dtype=complex).ravel()
     if not np.all(np.isfinite(K)):
         raise ValueError("pole placement failed: the gain is not finite (is (A, B) controllable?)")
-    got = list(np.linalg.eigvals(A - B @ K))
-    scale = 1.0 + max(np.max(np.abs(p)), np.linalg.norm(A, 2), np.linalg.norm(B @ K, 2))
-    for pole in p:
-        m = int(np.sum(np.abs(p - pole) < 1e-8 * scale))
-        tol = 1e-7 ** (1.0 / m) * scale
-        j = int(np.argmin(np.abs(np.asarray(got) - pole)))
-        if not abs(got[j] - pole) <= tol:
-            raise ValueError(f"pole placement failed: wanted {pole:.6g}, the closest eigenvalue of A − BK "
-                             f"is {got[j]:.6g} (is (A, B) controllable, or the placement ill-conditioned?)")
-        got.pop(j)
+    got = np.linalg.eigvals(A - B @ K)
+    scale = np.max(np.abs(p)) if np.any(p != 0) else max(np.linalg.norm(A, 2), 1.0)
+    tol = PLACEMENT_TOL * scale
+    left = list(got)
+    for pole in _distinct(p, tol):
+        m = int(np.sum(np.abs(p - pole) <= tol))
+        near = sorted(range(len(left)), key=lambda j: abs(left[j] - pole))[:m]
+        centre = np.mean([left[j] for j in near])
+        if not abs(centre - pole) <= tol:
+            raise ValueError(f"pole placement failed: wanted {pole:.6g} (×{m}), the eigenvalues of A − BK "
+                             f"there are {[complex(left[j]) for j in near]}, off by {abs(centre - pole):.3g} "
+                             f"(more than {PLACEMENT_TOL:g} of the poles' scale {scale:.3g}: is (A, B) "
+                             f"controllable, or the placement ill-conditioned?)")
+        left = [v for j, v in enumerate(left) if j not in near]
+
+
+def _distinct(p, tol):
+    out = []
+    for x in p:
+        if all(abs(x - y) > tol for y in out):
+            out.append(x)
+    return out
