@@ -140,7 +140,7 @@ def dlqr(*args):
     if any(isinstance(v, jax.core.Tracer) for v in (A, B, Q, R, N)):
         K, S = dlqr_gain(A, B, Q, R, N)
         return K, S, jnp.linalg.eigvals(jnp.asarray(A, dtype=float) - jnp.asarray(B, dtype=float) @ K)
-    A, B, Q, R = _lqr_inputs(A, B, Q, R)
+    A, B, Q, R = _lqr_inputs(A, B, Q, R, "dlqr")
     N = cross_weight(N, B, Q, R, "dlqr")
     try:
         check_stabilisable(A, B, "dlqr: (A, B)", discrete=True)

@@ -61,20 +61,23 @@ def as_loop(A, B, C, D, dt=0.0) -> Loop:
     return Loop(A, B, C, D, dt)
 
 
-def response(loop: Loop, w) -> np.ndarray:
+def response(loop: Loop, w, chunk: int = 4096) -> np.ndarray:
     """``L(jω)`` or ``L(e^{jωT})`` at the frequencies ``w`` (rad/s), by one solve per point."""
     w = np.atleast_1d(np.asarray(w, dtype=float))
     s = np.exp(1j * w * loop.dt) if loop.dt else 1j * w
     n = loop.A.shape[0]
     if n == 0:
         return np.full(w.shape, loop.D[0, 0], dtype=complex)
-    with np.errstate(all="ignore"):
-        M = s[:, None, None] * np.eye(n) - loop.A
-        try:
-            x = np.linalg.solve(M, np.broadcast_to(loop.B, (w.size, n, 1)))
-        except np.linalg.LinAlgError:           # a point on a pole: one at a time
-            return np.array([_point(loop, M_i) for M_i in M])
-    return (loop.C @ x)[:, 0, 0] + loop.D[0, 0]
+    out = np.empty(w.size, dtype=complex)
+    for i in range(0, w.size, chunk):          # a chunk of complex matrices stays in cache
+        with np.errstate(all="ignore"):
+            M = s[i:i + chunk, None, None] * np.eye(n) - loop.A
+            try:
+                x = np.linalg.solve(M, np.broadcast_to(loop.B, (M.shape[0], n, 1)))
+                out[i:i + chunk] = (loop.C @ x)[:, 0, 0] + loop.D[0, 0]
+            except np.linalg.LinAlgError:      # a point on a pole: one at a time
+                out[i:i + chunk] = [_point(loop, M_i) for M_i in M]
+    return out
 
 
 def _point(loop, M):

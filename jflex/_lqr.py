@@ -200,7 +200,7 @@ def checked_care(A, B, Q, R):
                    f"spanning too many decades)")
 
 
-def _lqr_inputs(A, B, Q, R):
+def _lqr_inputs(A, B, Q, R, who: str = "lqr"):
     """The four matrices as float64 NumPy arrays, shapes and values checked (`LqrError`)."""
     A = np.atleast_2d(np.asarray(A, dtype=float))       # a scalar is a 1-state system
     B = np.asarray(B, dtype=float)
@@ -211,15 +211,15 @@ def _lqr_inputs(A, B, Q, R):
     m = B.shape[1] if B.ndim == 2 else -1
     for name, M, shape in (("A", A, (n, n)), ("B", B, (n, m)), ("Q", Q, (n, n)), ("R", R, (m, m))):
         if n < 1 or M.shape != shape:
-            raise LqrError(f"lqr: {name} has shape {M.shape}, expected {shape if n >= 1 else 'a square A'}")
+            raise LqrError(f"{who}: {name} has shape {M.shape}, expected {shape if n >= 1 else 'a square A'}")
         if not np.all(np.isfinite(M)):
-            raise LqrError(f"lqr: {name} contains NaN or inf")
+            raise LqrError(f"{who}: {name} contains NaN or inf")
     for name, M, definite in (("Q", Q, False), ("R", R, True)):
         if not np.allclose(M, M.T, rtol=1e-10, atol=1e-300):
-            raise LqrError(f"lqr: {name} is not symmetric")
+            raise LqrError(f"{who}: {name} is not symmetric")
         eig = np.linalg.eigvalsh(0.5 * (M + M.T))
         if (eig.min() <= 0) if definite else (eig.min() < -1e-10 * max(1.0, abs(eig).max())):
-            raise LqrError(f"lqr: {name} is not positive {'definite' if definite else 'semi-definite'} "
+            raise LqrError(f"{who}: {name} is not positive {'definite' if definite else 'semi-definite'} "
                            f"(smallest eigenvalue {eig.min():.3g})")
     return A, B, Q, R
 

@@ -6,11 +6,12 @@ and the gain: ``ẇ = (F − H K_u) w + H K₀ r + (G − H(K₀ + K_u L)) y``, 
 plant from u to y and K_y the controller's y-to-u part (`loop_transfer`); with full-state feedback
 it is ``K (sI − A)⁻¹ B``, whose phase margin LQR guarantees to be at least 60°.
 
-`stability_margins` finds the crossovers itself (a logarithmic grid densified around every
-lightly damped pole, roots refined by Brent's method), with python-control's conventions: the
-gain margin nearest 1 over the phase crossovers, the phase margin smallest in size over the gain
-crossovers; the delay margin is the smallest PM/ω over the gain crossovers; the disk margin is
-the balanced one, ``1 / max |S − ½|`` with ``S = 1/(1 + L)``.
+`stability_margins` takes every crossover from `jflex._loop_margins` (zeros of rational functions,
+polished on the response), with python-control's conventions: the gain margin nearest 1 over the
+phase crossovers, the phase margin smallest in size over the gain crossovers; the delay margin is
+the smallest PM/ω over the gain crossovers; the disk margin is the balanced one,
+``1 / max |S − ½|`` with ``S = 1/(1 + L)``, on a grid densified around every lightly damped pole;
+and it says whether the closed loop is stable.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import numpy as np
 import scipy.optimize
 
 from ._linear import linearize
+from ._loop_margins import as_loop, closed_loop_stable, crossings, response, select
 from ._sampling import zoh_observer_matrices
 
 
@@ -89,90 +91,77 @@ def loop_transfer(design, model=None, observer: bool = True):
     return control.ss(*_loop_matrices(design, model, observer))
 
 
-def _grid(A) -> np.ndarray:
-    """A log grid, densified around every lightly damped pole, never on an undamped one (the
-    open-loop plant has poles on the imaginary axis: there the response is infinite)."""
-    w = np.logspace(-3, 5, 40001)
-    eig = np.linalg.eigvals(A)
+def _grid(A, dt: float = 0.0) -> np.ndarray:
+    """A log grid (up to π/T for a discrete loop), densified around every lightly damped pole,
+    never on an undamped one (the open-loop plant has poles on the imaginary axis: there the
+    response is infinite)."""
+    eig = np.linalg.eigvals(A) if A.size else np.array([], dtype=complex)
+    if dt:
+        with np.errstate(divide="ignore"):
+            eig = np.log(eig.astype(complex)) / dt           # the poles' continuous equivalents
+        eig = eig[np.isfinite(eig)]
+    top = np.pi / dt if dt else 1e5
+    w = np.logspace(-3, np.log10(top), 40001)
     for lam in eig:
         if lam.imag > 0 and abs(lam.real) < 0.2 * abs(lam):   # a resonance: resolve its peak
             half = max(50 * abs(lam.real), 1e-4 * abs(lam))
             w = np.concatenate([w, np.linspace(lam.imag - half, lam.imag + half, 4000)])
-    w = np.unique(w[w > 0])
+    w = np.unique(w[(w > 0) & (w <= top)])
     axis = np.abs(eig[np.abs(eig.real) <= 1e-12 * np.maximum(np.abs(eig), 1.0)].imag)
     if axis.size:
         w = w[np.min(np.abs(w[:, None] - axis[None, :]), axis=1) > 1e-9 * np.maximum(w, 1.0)]
     return w
 
 
-def _response(sys, w, chunk: int = 4096):
-    """L(jω) of a SISO state space, by solves (exact at any ω), ``chunk`` frequencies at a time
-    (the batch of complex matrices then stays in cache: 6× faster on 48,001 points than one
-    batch, the same numbers)."""
-    A, B, C, D = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
-    n = A.shape[0]
-    w = np.atleast_1d(w)
-    out = np.empty(w.size, dtype=complex)
-    for i in range(0, w.size, chunk):
-        part = w[i:i + chunk]
-        x = np.linalg.solve(1j * part[:, None, None] * np.eye(n) - A, np.broadcast_to(B, (part.size, n, 1)))
-        out[i:i + chunk] = (C @ x)[:, 0, 0] + D[0, 0]
-    return out
-
-
-def _response_on_grid(sys, w):
-    """L(jω) on many frequencies through the modal form (O(n) a point); by solves when the
-    eigenvectors are too ill-conditioned for it. Crossovers are refined with `_response`."""
-    A, B, C, D = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
+def _response_on_grid(loop, w):
+    """L on many frequencies through the modal form (O(n) a point), checked against direct solves
+    on 64 of them; by solves everywhere when the check misses by more than 1e-9 relative (the
+    eigenvectors too ill-conditioned for the modal form)."""
+    A, B, C, D = loop.A, loop.B, loop.C, loop.D
+    if A.size == 0:
+        return np.full(w.shape, D[0, 0], dtype=complex)
     lam, V = np.linalg.eig(A)
-    if np.linalg.cond(V) > 1e8:
-        return _response(sys, w)
-    r = (C @ V)[0] * np.linalg.solve(V, B)[:, 0]            # residues
-    return (r[None, :] / (1j * w[:, None] - lam[None, :])).sum(axis=1) + D[0, 0]
+    s = np.exp(1j * w * loop.dt) if loop.dt else 1j * w
+    with np.errstate(all="ignore"):
+        r = (C @ V)[0] * np.linalg.solve(V, B)[:, 0]            # residues
+        fast = (r[None, :] / (s[:, None] - lam[None, :])).sum(axis=1) + D[0, 0]
+    probe = np.unique(np.linspace(0, w.size - 1, 64).astype(int))
+    exact = response(loop, w[probe])
+    if np.all(np.isfinite(fast)) and np.all(np.abs(fast[probe] - exact) <= 1e-9 * np.maximum(np.abs(exact), 1e-300)):
+        return fast
+    return response(loop, w)
 
 
 def stability_margins(sys) -> dict:
-    """``gain_margin_db``, ``phase_margin_deg``, ``delay_margin_s``, ``disk_margin`` and the
-    frequencies (rad/s) of a SISO loop transfer ``sys`` (see the module docstring)."""
-    w = _grid(np.asarray(sys.A))
-    Lw = _response_on_grid(sys, w)
-
-    def refine(f, idx):
-        return np.array([scipy.optimize.brentq(f, w[i], w[i + 1], xtol=1e-14, rtol=1e-14) for i in idx])
-
-    def mod(x):
-        return abs(_response(sys, x)[0]) - 1.0
-
-    def arg(x):
-        return np.angle(-_response(sys, x)[0])
-
-    a = np.angle(-Lw)
-    idx = np.where((np.diff(np.sign(a)) != 0) & (np.abs(np.diff(a)) < np.pi))[0]
-    idx = idx[np.real(Lw[idx]) <= 0]
-    w180 = refine(arg, idx)
-    wc = refine(mod, np.where(np.diff(np.sign(np.abs(Lw) - 1.0)) != 0)[0])
-    gm = 1.0 / np.abs(_response(sys, w180)) if w180.size else np.array([])
-    pm = np.remainder(np.angle(_response(sys, wc), deg=True), 360.0) - 180.0 if wc.size else np.array([])
-    out = {"gain_margin_db": float("inf"), "phase_crossover_rad_s": None,
-           "phase_margin_deg": float("inf"), "crossover_rad_s": None, "delay_margin_s": float("inf")}
-    if gm.size and not np.all(np.isinf(gm)):
-        i = int(np.argmin(np.abs(np.log(gm))))
-        out.update(gain_margin_db=float(20 * np.log10(gm[i])), phase_crossover_rad_s=float(w180[i]))
-    if pm.size:
-        i = int(np.argmin(np.abs(pm)))
-        out.update(phase_margin_deg=float(pm[i]), crossover_rad_s=float(wc[i]))
-        delays = np.radians(pm) / wc
-        out["delay_margin_s"] = float(np.min(np.where(delays > 0, delays, np.inf))) if np.any(pm > 0) else 0.0
-    out["disk_margin"] = _disk_margin(sys, w, Lw)
+    """``gain_margin_db``, ``phase_margin_deg``, ``delay_margin_s``, ``disk_margin``,
+    ``stability_margin`` (min |1 + L|) and their frequencies (rad/s) of a SISO loop ``sys``
+    (anything with ``A, B, C, D``; discrete when it has a nonzero ``dt``), with
+    ``closed_loop_stable``: whether the loop is stable in negative unity feedback (when it is
+    not, no margin holds). Crossovers and stability-margin points are python-control's
+    (`jflex._loop_margins`)."""
+    loop = as_loop(sys.A, sys.B, sys.C, sys.D, getattr(sys, "dt", 0.0))
+    c = crossings(loop)
+    gm, pm, sm, wpc, wgc, wms = select(c)
+    out = {"gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) else float("inf"),
+           "phase_crossover_rad_s": None if np.isnan(wpc) else wpc,
+           "phase_margin_deg": pm, "crossover_rad_s": None if np.isnan(wgc) else wgc,
+           "delay_margin_s": float("inf"),
+           "stability_margin": sm, "stability_margin_rad_s": None if np.isnan(wms) else wms,
+           "closed_loop_stable": closed_loop_stable(loop)}
+    if c.pm.size:
+        delays = np.radians(c.pm) / c.wgc
+        out["delay_margin_s"] = float(np.min(np.where(delays > 0, delays, np.inf))) if np.any(c.pm > 0) else 0.0
+    w = _grid(loop.A, loop.dt)
+    out["disk_margin"] = _disk_margin(loop, w, _response_on_grid(loop, w))
     return out
 
 
-def _disk_margin(sys, w, Lw) -> float:
+def _disk_margin(loop, w, Lw) -> float:
     """``1 / max_ω |S − ½|``, the grid's maximum refined by a bounded search around it."""
     dev = np.abs(1.0 / (1.0 + Lw) - 0.5)
-    i = int(np.argmax(dev))
+    i = int(np.nanargmax(dev))
     lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
-    res = scipy.optimize.minimize_scalar(lambda x: -abs(1.0 / (1.0 + _response(sys, x)[0]) - 0.5),
+    res = scipy.optimize.minimize_scalar(lambda x: -abs(1.0 / (1.0 + response(loop, x)[0]) - 0.5),
                                          bounds=(lo, hi), method="bounded", options={"xatol": 1e-12 * hi})
     return float(1.0 / max(dev[i], -res.fun))
 

@@ -61,8 +61,8 @@ def place(A, B, poles):
     """
     if not any(isinstance(v, jax.core.Tracer) for v in (A, B, poles)):
         A, B = checked_matrices(A, B)
+        poles = validate_poles(poles, A.shape[0])
         if B.shape[1] > 1:
-            poles = validate_poles(poles, A.shape[0])
             K = _place_mimo(A, B, poles)
             check_placement(A, B, K, poles)
             return jnp.asarray(K)
@@ -109,7 +109,39 @@ def _place_mimo(A, B, poles) -> np.ndarray:
             best = (cond, res.gain_matrix)
     if best is None:
         raise ValueError(f"pole placement failed: {err}")
-    return best[1]
+    return _newton_polished(A, B, best[1], poles)
+
+
+def _newton_polished(A, B, K, poles, steps: int = 3) -> np.ndarray:
+    """K corrected by the smallest ``dK`` that moves each simple eigenvalue of ``A − BK`` onto its
+    pole to first order (``dλ_i = −y_i B dK x_i``, y the left eigenvectors), while that helps:
+    SciPy's iterations stop at 1e-7 of the poles on some systems, this at rounding. Left as it is
+    when poles are repeated (their eigenvalues are not differentiable)."""
+    p = np.asarray(poles, dtype=complex)
+    scale = max(np.max(np.abs(p)), 1e-300)
+    if np.min(np.abs(p[:, None] - p[None, :]) + np.eye(p.size) * scale) < 1e-6 * scale:
+        return K
+
+    def error(K):
+        lam = np.linalg.eigvals(A - B @ K)
+        return np.max([np.min(np.abs(lam - q)) for q in p]) / scale
+
+    best, best_err = K, error(K)
+    for _ in range(steps):
+        lam, X = np.linalg.eig(A - B @ best)
+        order = [int(np.argmin(np.abs(lam - q))) for q in p]
+        if len(set(order)) < p.size:
+            break
+        Y = np.linalg.inv(X)
+        rows = np.array([-np.kron(Y[j] @ B, X[:, j]) for j in order])          # over dK[a, b], a-major
+        rhs = p - lam[order]
+        dk = np.linalg.lstsq(np.vstack([rows.real, rows.imag]), np.concatenate([rhs.real, rhs.imag]), rcond=None)[0]
+        cand = best + dk.reshape(K.shape)
+        err = error(cand)
+        if not err < best_err:
+            break
+        best, best_err = cand, err
+    return best
 
 
 def _place_siso(A, B, poles):

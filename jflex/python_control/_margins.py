@@ -91,9 +91,10 @@ def _lti_grid(sys):
     return w[w < np.pi / sys.dt] if sys.isdtime(strict=True) else w
 
 
-def _above(c: Crossings, epsw: float) -> Crossings:
-    """python-control's ``epsw``: phase crossovers at ω ≥ epsw, the others at ω > epsw."""
-    p, g, s = c.wpc >= epsw, c.wgc > epsw, c.wms > epsw
+def _above(c: Crossings, epsw: float, discrete: bool) -> Crossings:
+    """python-control's ``epsw``: phase crossovers at ω ≥ epsw, the others at ω > epsw (a
+    discrete loop's stability margin, the smallest over [0, π/T], is not filtered)."""
+    p, g, s = c.wpc >= epsw, c.wgc > epsw, (c.wms > epsw) | discrete
     return Crossings(c.gm[p], c.pm[g], c.sm[s], c.wpc[p], c.wgc[g], c.wms[s])
 
 
@@ -125,7 +126,7 @@ def stability_margins(sysdata, returnall=False, epsw=0.0, method="best"):
                           "inaccuracy in 'poly' method.", stacklevel=2)
             frd = True
         c = _grid_crossings(lambda x: response(loop, x), _lti_grid(sys)) if frd else crossings(loop)
-    c = _above(c, epsw)
+    c = _above(c, epsw, bool(sys.isdtime(strict=True)))
     return tuple(c) if returnall else select(c)
 
 
