@@ -68,13 +68,22 @@ def _stein(Acl, C):
     return Y
 
 
-@jax.custom_vjp
 def dare(A, B, Q, R):
     """Stabilising solution S of ``S = AᵀSA − AᵀSB(R + BᵀSB)⁻¹BᵀSA + Q``.
 
-    **Arguments:** ``A`` (n, n), ``B`` (n, m), ``Q`` (n, n) symmetric PSD, ``R`` (m, m) SPD.
-    **Returns:** ``S`` (n, n). Differentiable in all four (implicit function theorem).
+    **Arguments:** ``A`` (n, n), ``B`` (n, m), ``Q`` (n, n) symmetric PSD, ``R`` (m, m) SPD;
+    called on arrays they are checked first (`LqrError`, a ValueError naming the argument).
+    **Returns:** ``S`` (n, n). Differentiable in all four (implicit function theorem);
+    unchecked (see `dare_check`). `dlqr` is the checked solve.
     """
+    if not any(isinstance(v, jax.core.Tracer) for v in (A, B, Q, R)):
+        A, B, Q, R = _lqr_inputs(A, B, Q, R, "dare")
+    return dare_traced(*as_problem(A, B, Q, R))
+
+
+@jax.custom_vjp
+def dare_traced(A, B, Q, R):
+    """`dare` without the checks: the differentiable solve (``custom_vjp``)."""
     return _dare_forward(A, B, Q, R)
 
 
@@ -96,18 +105,18 @@ def _dare_bwd(res, S_bar):
     return vjp(lam)
 
 
-dare.defvjp(_dare_fwd, _dare_bwd)
+dare_traced.defvjp(_dare_fwd, _dare_bwd)
 
 
 def dlqr_gain(A, B, Q, R, N=None):
     """``(K, S)`` of `dlqr` without the eigenvalues and the checks: jit-, vmap- and grad-friendly."""
     A, B, Q, R = as_problem(A, B, Q, R)
     if N is None:
-        S = dare(A, B, Q, R)
+        S = dare_traced(A, B, Q, R)
         return jnp.linalg.solve(R + B.T @ S @ B, B.T @ S @ A), S
     N = jnp.asarray(N, dtype=float).reshape(B.shape)
     Ab, Qb = _without_cross_weight(A, B, Q, R, N)
-    S = dare(Ab, B, 0.5 * (Qb + Qb.T), R)
+    S = dare_traced(Ab, B, 0.5 * (Qb + Qb.T), R)
     return jnp.linalg.solve(R + B.T @ S @ B, B.T @ S @ Ab) + jnp.linalg.solve(R, N.T), S
 
 

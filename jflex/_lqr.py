@@ -87,13 +87,22 @@ def _care_forward(A, B, Q, R):
     return S
 
 
-@jax.custom_vjp
 def care(A, B, Q, R):
     """Stabilising solution S of ``AᵀS + SA − S B R⁻¹ Bᵀ S + Q = 0``.
 
-    **Arguments:** ``A`` (n, n), ``B`` (n, m), ``Q`` (n, n) symmetric PSD, ``R`` (m, m) SPD.
-    **Returns:** ``S`` (n, n), symmetric. Differentiable in all four (implicit function theorem).
+    **Arguments:** ``A`` (n, n), ``B`` (n, m), ``Q`` (n, n) symmetric PSD, ``R`` (m, m) SPD;
+    called on arrays they are checked first (`LqrError`, a ValueError naming the argument).
+    **Returns:** ``S`` (n, n), symmetric. Differentiable in all four (implicit function theorem);
+    unchecked (see `riccati_check`). `lqr` is the checked solve.
     """
+    if not any(isinstance(v, jax.core.Tracer) for v in (A, B, Q, R)):
+        A, B, Q, R = _lqr_inputs(A, B, Q, R, "care")
+    return care_traced(*as_problem(A, B, Q, R))
+
+
+@jax.custom_vjp
+def care_traced(A, B, Q, R):
+    """`care` without the checks: the differentiable solve (``custom_vjp``)."""
     return _care_forward(A, B, Q, R)
 
 
@@ -117,7 +126,7 @@ def _care_bwd(res, S_bar):
     return A_bar, B_bar, Y, 0.5 * (R_bar + R_bar.T)
 
 
-care.defvjp(_care_fwd, _care_bwd)
+care_traced.defvjp(_care_fwd, _care_bwd)
 
 
 class LqrError(ValueError):
@@ -306,11 +315,11 @@ def lqr_gain(A, B, Q, R, N=None):
     grad-friendly on any device (the design chain's solver; see `riccati_check`)."""
     A, B, Q, R = as_problem(A, B, Q, R)
     if N is None:
-        S = care(A, B, Q, R)
+        S = care_traced(A, B, Q, R)
         return jnp.linalg.solve(R, B.T @ S), S
     N = jnp.asarray(N, dtype=float).reshape(B.shape)
     Ab, Qb = _without_cross_weight(A, B, Q, R, N)
-    S = care(Ab, B, 0.5 * (Qb + Qb.T), R)
+    S = care_traced(Ab, B, 0.5 * (Qb + Qb.T), R)
     return jnp.linalg.solve(R, B.T @ S + N.T), S
 
 

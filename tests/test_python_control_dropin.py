@@ -246,3 +246,12 @@ def test_place_several_inputs_eigenvalues():
         warnings.simplefilter("ignore")
         Kc = control.place(a, b, poles)
     close(got, np.sort_complex(np.linalg.eigvals(a - b @ Kc)))
+
+
+@pytest.mark.parametrize("fn", [jflex.care, jflex.dare], ids=["care", "dare"])
+@pytest.mark.parametrize("name, q, r", [("Q", np.array([[1.0, 2.0], [0.0, 1.0]]), I1), ("R", I2, np.array([[-1.0]])),
+                                        ("Q", np.ones((3, 3)), I1), ("Q", np.array([[np.nan, 0.0], [0.0, 1.0]]), I1)],
+                         ids=["Q-asymmetric", "R-not-definite", "Q-shape", "Q-nan"])
+def test_top_level_care_dare_name_the_argument(fn, name, q, r):
+    with pytest.raises(ValueError, match=f"{fn.__name__}: {name}"):
+        fn(AD, BD, q, r)
