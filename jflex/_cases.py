@@ -19,7 +19,7 @@ from ._config import shaper_from_config
 from ._design import Design, mode_shapers
 from ._linear import LinearModel
 from ._reference import Reference, step_reference
-from .shaping import Shaper, checked_shaper, convolve, pad_shaper
+from .shaping import Shaper, checked_shaper, convolve, pad_shaper, zvd
 
 CASES = {"unshaped": 0, "one_mode": 1, "two_mode": 2, "three_mode": 3}
 """The named cases and how many closed-loop modes each shapes."""
@@ -87,15 +87,19 @@ def padded(ref: Reference, size: int = PAD_IMPULSES) -> Reference:
     return dataclasses.replace(ref, shaper=pad_shaper(ref.shaper, max(size, ref.shaper.amplitudes.shape[0])))
 
 
-def case_inputs(design: Design, case: str | Case, move=1.0, model: LinearModel | None = None):
+def case_inputs(design: Design, case: str | Case, move=1.0, model: LinearModel | None = None, modes=None):
     """``(reference, observer)`` of a case for ``design``: the shaped step of ``move`` (m), padded
-    to `PAD_IMPULSES`, and whether the observer runs."""
+    to `PAD_IMPULSES`, and whether the observer runs. ``modes`` ``(ω_n, ζ)``: the closed-loop
+    modes to shape (default: those of ``design``'s continuous loop)."""
     c = parse_case(case)
     if c.shaper is not None:
         return padded(step_reference(c.shaper, move)), c.observer
     if not c.n_modes:
         return padded(step_reference(None, move)), c.observer
-    shapers = mode_shapers(design, None, model)          # every mode, eagerly
+    if modes is None:
+        shapers = mode_shapers(design, None, model)      # every mode, eagerly
+    else:
+        shapers = [zvd(w, z) for w, z in zip(*modes)]
     if c.n_modes > len(shapers):
         raise ValueError(f"{c.n_modes}-mode shaping asked, but the closed loop has only {len(shapers)} "
                          f"oscillatory modes")

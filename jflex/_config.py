@@ -60,6 +60,9 @@ DEFAULTS: dict = {
         "sample_period": 0.0,       # s
         "delay": 0.0,               # s, from a sample to its force (0 … sample_period)
         "encoder_resolution": 0.0,  # m, quantum of the measured cart position; 0 = none
+        # "emulation": the continuous design run at the rate; "discrete": designed for it
+        # (dlqr on the sampled plant with the delay, a sampled observer; jflex._discrete_design)
+        "design": "emulation",
     },
 }
 

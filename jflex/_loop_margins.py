@@ -290,3 +290,27 @@ def select(c: Crossings) -> tuple:
         i = int(np.argmin(c.sm))
         sm, wms = float(c.sm[i]), float(c.wms[i])
     return gm, pm, sm, wpc, wgc, wms
+
+
+def unwrapped_phase_deg(loop: Loop, w) -> np.ndarray:
+    """The phase of a continuous loop ``L(jω)`` (degrees), continuous in ω as the Nyquist contour
+    has it: the sum of each zero's and pole's angle, ``Σ arg(jω − z) − Σ arg(jω − p)``, plus the
+    gain's; across a pole on the axis it drops by 180° (the contour passes it on the right). The
+    turn is chosen so the lowest frequency's phase lies in (−360°, 0°].
+    A grid cannot do this by unwrapping: a lightly damped pair turns the phase by 180° within
+    one grid step, and an undamped one jumps."""
+    w = np.atleast_1d(np.asarray(w, dtype=float))
+    poles = np.linalg.eigvals(loop.A) if loop.A.size else np.array([], dtype=complex)
+    zeros = _zeros(_descriptor(loop))
+    s = 1j * w[:, None]
+    factors = (np.angle(s - zeros[None, :]).sum(axis=1) if zeros.size else 0.0) \
+        - (np.angle(s - poles[None, :]).sum(axis=1) if poles.size else 0.0)
+    L = response(loop, w)
+    ok = np.isfinite(L) & (np.abs(L) > 0)
+    base = np.where(ok, np.angle(L), np.nan)
+    offset = np.nanmedian(np.remainder(base - factors + np.pi, 2 * np.pi) - np.pi)   # the gain's angle
+    phase = factors + offset
+    # on the branch of the response itself where it is finite (rounding never moves it a turn)
+    phase = np.where(ok, base + 2 * np.pi * np.round((phase - base) / (2 * np.pi)), phase)
+    phase = np.degrees(phase)
+    return phase - 360.0 * np.ceil(phase[0] / 360.0)       # the first point in (−360°, 0°]

@@ -97,9 +97,7 @@ def _grid(A, dt: float = 0.0) -> np.ndarray:
     response is infinite)."""
     eig = np.linalg.eigvals(A) if A.size else np.array([], dtype=complex)
     if dt:
-        with np.errstate(divide="ignore"):
-            eig = np.log(eig.astype(complex)) / dt           # the poles' continuous equivalents
-        eig = eig[np.isfinite(eig)]
+        eig = np.log(eig[np.abs(eig) > 0].astype(complex)) / dt     # the poles' continuous equivalents
     top = np.pi / dt if dt else 1e5
     w = np.logspace(-3, np.log10(top), 40001)
     for lam in eig:
@@ -171,3 +169,58 @@ def margins(design, model=None) -> dict:
     # on the matrices themselves: python-control's import alone costs about 1.4 s of a CLI run
     return {"observer": stability_margins(_loop_matrices(design, model, observer=True)),
             "state_feedback": stability_margins(_loop_matrices(design, model, observer=False))}
+
+
+def _sampled_controller(design, model, period: float, delay: float, method: str) -> StateMatrices:
+    """The digital controller from y to u at its samples: emulation (the continuous design's
+    observer held over the period, fed the computed force) or the law designed for the rate
+    (`jflex._discrete_design`; its state ``(w, u₋)``)."""
+    if method != "discrete":
+        Ac, Bc, Cc, Dc = _controller_matrices(design, model, period)
+        return StateMatrices(Ac, Bc[:, 1:], Cc, Dc[:, 1:])
+    from ._discrete_design import discrete_law
+
+    law = discrete_law(design, period, delay, model.A, model.B)
+    K, Ku, H1 = np.asarray(law.K), float(law.Ku), np.asarray(law.H1).reshape(-1, 1)
+    L, F, G, H = (np.asarray(v) for v in law.observer)
+    G, H = G.reshape(-1, 1), H.reshape(-1, 1)
+    kw = K[1:].reshape(1, -1)
+    ky = K[0] + float(kw[0] @ L)
+    Cc, Dc = np.hstack([-kw, [[-Ku]]]), np.array([[-ky]])          # u = Cc (w, u₋) + Dc y
+    Ac = np.vstack([np.hstack([F, H1]) + H @ Cc, Cc])
+    Bc = np.vstack([G + H @ Dc, Dc])
+    return StateMatrices(Ac, Bc, Cc, Dc)
+
+
+def sampled_loop_transfer(design, model=None, period: float = 0.0, delay: float = 0.0,
+                          method: str = "emulation") -> StateMatrices:
+    """The sampled loop broken at the plant input, from the computed force to minus the next one
+    (discrete, at the samples): the plant held over the period with the delay (its state
+    ``(x, u₋)``) and the digital controller (`_sampled_controller`)."""
+    from ._discrete_design import held_plant
+
+    model = linearize(design.plant) if model is None else model
+    T = float(period)
+    hp = held_plant(model.A, model.B, T, float(delay))
+    Phi, G0, G1 = (np.asarray(v) for v in hp)
+    nx = Phi.shape[0]
+    Ap = np.block([[Phi, G1.reshape(-1, 1)], [np.zeros((1, nx + 1))]])
+    Bp = np.vstack([G0.reshape(-1, 1), [[1.0]]])
+    Cp = np.eye(1, nx + 1)
+    Ac, Bc, Cc, Dc = _sampled_controller(design, model, T, float(delay), method)
+    AL = np.block([[Ap, np.zeros((nx + 1, Ac.shape[0]))], [Bc @ Cp, Ac]])
+    BL = np.vstack([Bp, np.zeros((Ac.shape[0], 1))])
+    return _Discrete(AL, BL, -np.hstack([Dc @ Cp, Cc]), np.zeros((1, 1)), T)
+
+
+class _Discrete(NamedTuple):
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    dt: float
+
+
+def sampled_margins(design, model=None, period: float = 0.0, delay: float = 0.0, method: str = "emulation") -> dict:
+    """`stability_margins` of `sampled_loop_transfer` (the observer-based digital loop)."""
+    return stability_margins(sampled_loop_transfer(design, model, period, delay, method))

@@ -134,13 +134,18 @@ def design_report(cfg: dict, d: Design) -> dict:
             "margins": margins(d, model)}
 
 
+def margin_line(name: str, r: dict) -> str:
+    """One loop's margins (`jflex.stability_margins`) on a line; an unstable loop says so."""
+    gm = "∞" if r["gain_margin_db"] == float("inf") else f"{fixed(r['gain_margin_db'], 2)} dB"
+    line = (f"  {name:<16} gain {gm:>9}, phase {fixed(r['phase_margin_deg'], 2):>6}° at "
+            f"{fixed(r['crossover_rad_s'], 3)} rad/s, delay {1e3 * r['delay_margin_s']:.3f} ms, "
+            f"disk {fixed(r['disk_margin'], 4)}")
+    return line if r.get("closed_loop_stable", True) else line + " — closed loop UNSTABLE: no margin holds"
+
+
 def margins_block(m: dict) -> str:
     """The stability margins of both loops (broken at the plant input), one line each."""
     out = ["STABILITY MARGINS — loop broken at the plant input"]
     for name, k in (("observer-based", "observer"), ("full-state LQR", "state_feedback")):
-        r = m[k]
-        gm = "∞" if r["gain_margin_db"] == float("inf") else f"{fixed(r['gain_margin_db'], 2)} dB"
-        out.append(f"  {name:<16} gain {gm:>9}, phase {fixed(r['phase_margin_deg'], 2):>6}° at "
-                   f"{fixed(r['crossover_rad_s'], 3)} rad/s, delay {1e3 * r['delay_margin_s']:.3f} ms, "
-                   f"disk {fixed(r['disk_margin'], 4)}")
+        out.append(margin_line(name, m[k]))
     return "\n".join(out)

@@ -30,6 +30,7 @@ from ._linear import linearize
 from ._metrics import Metrics
 from ._plant import dynamics_constants, forward_dynamics, forward_dynamics_scalar
 from ._reference import STEP, Reference, command
+from ._discrete_design import discrete_law
 from ._sampling import Sampling, quantise, zoh_observer
 from ._scan_parts import Carry, Trajectory, batch_zero, checkpoint_block, noise, spread
 
@@ -80,6 +81,8 @@ class SampledLoop:
     dU: jnp.ndarray
     bound: jnp.ndarray
     dynamics: object
+    Ku: jnp.ndarray | None      # a controller designed for the rate: the gain on the force still
+    H1: jnp.ndarray | None      # applied and its input to the observer (None: emulation)
     h: float = dataclasses.field(metadata=dict(static=True))
     n: int = dataclasses.field(metadata=dict(static=True))
     scalar: bool = dataclasses.field(metadata=dict(static=True))
@@ -102,10 +105,21 @@ class SampledLoop:
         _, x_hat = self.ctrl.estimate(jnp.concatenate([x, w]), y - x[0])
         j = (k // self.m).astype(self.impulse_at.dtype)
         us = jnp.sum(jnp.where(self.impulse_at <= j, self.dU, 0.0))
-        u_cmd = self.ctrl.saturate(self.ctrl.reference_input(k * self.h, us) + self.ctrl.feedback(x_hat))
-        w_next = jnp.where(sample, matvec(self.Phi.T, w) + self.Gy * y + self.Gu * u_cmd, w)
+        u_fb = self.ctrl.feedback(x_hat)
+        if self.Ku is not None:            # pending is the force computed at the last sample
+            u_fb = u_fb - self.Ku * pending
+        u_cmd = self.ctrl.saturate(self.ctrl.reference_input(k * self.h, us) + u_fb)
+        w_new = matvec(self.Phi.T, w) + self.Gy * y + self.Gu * u_cmd
+        if self.H1 is not None:
+            w_new = w_new + self.H1 * pending
+        w_next = jnp.where(sample, w_new, w)
         u_next = jnp.where(ends, jnp.where(self.d == 0, u_cmd, pending), u)
         return w_next, jnp.where(sample, u_cmd, pending), u_next
+
+
+def m_delay(sampling: Sampling, h: float):
+    """The delay on the integration grid (s): the one the rollout applies."""
+    return jnp.round(sampling.delay / h) * h
 
 
 def on_samples(reference: Reference, period) -> Reference:
@@ -134,13 +148,20 @@ def sampled_loop(plant, design, reference: Reference, options, sampling: Samplin
     ref = on_samples(reference, period)
     at = jnp.round(ref.shaper.times / period)
     nw = design.K.shape[0] - 1
+    Ku = H1 = None
+    if sampling.design == "discrete":      # designed for the rate, on the design's own plant
+        law = discrete_law(design, period, m_delay(sampling, h), *linearize(design.plant)[3:5])
+        design = design._replace(K=law.K, observer=law.observer)
+        Phi, Gy, Gu = law.observer.F, law.observer.G, law.observer.H
+        Ku, H1 = law.Ku, law.H1
+    else:
+        Phi, Gy, Gu = zoh_observer(design.observer, period)
     ctrl = controller(plant, design, ref, options, observer, jnp.zeros(nx), jnp.zeros(nw))
-    Phi, Gy, Gu = zoh_observer(design.observer, period)
     dU = design.K[0] * ref.move * ref.shaper.amplitudes if ref.kind == STEP else jnp.zeros_like(at)
     scalar = plant.n_links <= SCALAR_DYNAMICS_MAX_LINKS
     return SampledLoop(E.T, (Phi1[:, :n] + Phi2[:, :n]).T, Phi2[:, :n].T, Phi1[:, n], lin.A[n:].T, lin.B[n:, 0],
                        ctrl, Phi, Gy, Gu, m, d, sampling.resolution, at, dU, options.bound,
-                       dynamics_constants(plant) if scalar else plant, h, n, scalar)
+                       dynamics_constants(plant) if scalar else plant, Ku, H1, h, n, scalar)
 
 
 def _after_action(loop: SampledLoop, y: SampledState, dq_du, k, nu) -> SampledState:

@@ -16,9 +16,10 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.linalg
 
+from ._discrete_design import DESIGNS, discrete_law, law_closed_loop
 from ._impulses import ROLLOUT_SQUARINGS
 from ._linalg import expm_balanced
-from .schema import number
+from .schema import choice, number
 
 CONTROLLER_KEYS = ("sample_period", "delay", "encoder_resolution")
 
@@ -31,16 +32,20 @@ GRID_TOL = 1e-9
 class Sampling:
     """A digital controller: ``period`` (s), ``delay`` (s, 0 … period) from a sample to the
     force it computes, ``resolution`` (m, the encoder's quantum; 0 = none). Arrays, so a sweep
-    can vary them; the rollout runs them on its grid of ``dt``."""
+    can vary them; the rollout runs them on its grid of ``dt``. ``design`` (static):
+    "emulation", the continuous design run at the rate, or "discrete", a design for the rate
+    (`jflex._discrete_design`), recomputed for each period and delay."""
 
     period: jnp.ndarray
     delay: jnp.ndarray
     resolution: jnp.ndarray
+    design: str = dataclasses.field(default="emulation", metadata=dict(static=True))
 
 
-def sampling(period: float, delay: float = 0.0, resolution: float = 0.0) -> Sampling:
+def sampling(period: float, delay: float = 0.0, resolution: float = 0.0, design: str = "emulation") -> Sampling:
     """A `Sampling` of plain numbers (validated by `check_controller` when from a config)."""
-    return Sampling(*(jnp.asarray(float(v)) for v in (period, delay, resolution)))
+    choice(design, "sampling design", DESIGNS)
+    return Sampling(*(jnp.asarray(float(v)) for v in (period, delay, resolution)), design=design)
 
 
 def _steps(value: float, dt: float, key: str) -> None:
@@ -56,6 +61,7 @@ def check_controller(ctrl: dict, dt: float) -> None:
     T = number(ctrl["sample_period"], "controller.sample_period", "a non-negative number (s; 0 = continuous)")
     tau = number(ctrl["delay"], "controller.delay", "a number of seconds from 0 to one sample period")
     res = number(ctrl["encoder_resolution"], "controller.encoder_resolution", "a non-negative number (m)")
+    choice(ctrl.get("design", "emulation"), "controller.design", DESIGNS)
     if T < 0:
         raise ValueError(f"controller.sample_period = {T!r} is invalid: it must be ≥ 0 (s; 0 = continuous)")
     if res < 0:
@@ -86,7 +92,7 @@ def check_sampling(s: Sampling, dt: float) -> None:
         if T <= 0:
             raise ValueError(f"sampling.period = {float(T)!r} is invalid: a sampled controller needs a positive period "
                              f"(the continuous one is sampling=None)")
-        check_controller({"sample_period": T, "delay": tau, "encoder_resolution": res}, dt)
+        check_controller({"sample_period": T, "delay": tau, "encoder_resolution": res, "design": s.design}, dt)
 
 
 def sampling_from_config(cfg: dict) -> Sampling | None:
@@ -94,7 +100,7 @@ def sampling_from_config(cfg: dict) -> Sampling | None:
     c = cfg["controller"]
     if float(c["sample_period"]) == 0:
         return None
-    return sampling(c["sample_period"], c["delay"], c["encoder_resolution"])
+    return sampling(c["sample_period"], c["delay"], c["encoder_resolution"], c["design"])
 
 
 def zoh_observer(obs, period):
@@ -124,10 +130,14 @@ def quantise(y, resolution):
     return y + jax.lax.stop_gradient(q - y)
 
 
-def sampled_closed_loop(A, B, design, period: float, delay: float = 0.0, observer: bool = True) -> np.ndarray:
+def sampled_closed_loop(A, B, design, period: float, delay: float = 0.0, observer: bool = True,
+                        method: str = "emulation") -> np.ndarray:
     """The linearised sampled loop from one sample to the next (NumPy), on the state
     ``(x, w, u₋)``: the plant, the observer and the force still applied from the previous
-    sample (the delay). Its spectral radius below 1 is the sampled loop's stability."""
+    sample (the delay). Its spectral radius below 1 is the sampled loop's stability. ``method``
+    "discrete": the controller designed for the rate (`jflex._discrete_design`) on ``(A, B)``."""
+    if choice(method, "method", DESIGNS) == "discrete":
+        return law_closed_loop(discrete_law(design, float(period), float(delay), A, B), observer)
     A, B = np.asarray(A, float), np.asarray(B, float).reshape(-1, 1)
     nx, T, tau = A.shape[0], float(period), float(delay)
     K = np.asarray(design.K, float).reshape(1, -1)
@@ -157,13 +167,14 @@ def sampled_closed_loop(A, B, design, period: float, delay: float = 0.0, observe
     return np.vstack([top, mid, bot])
 
 
-def sampled_radius(A, B, design, period: float, delay: float = 0.0, observer: bool = True) -> dict:
+def sampled_radius(A, B, design, period: float, delay: float = 0.0, observer: bool = True,
+                   method: str = "emulation") -> dict:
     """The sampled loop's least stable eigenvalue (`sampled_closed_loop`): ``radius`` its
     modulus, ``stable`` whether it is below 1, ``frequency`` (rad/s) its angle over the period
     (the mode as the samples see it, aliased), ``e_fold_s`` the time in which it grows (> 0) or
     decays (< 0) by a factor e."""
     T = float(period)
-    e = np.linalg.eigvals(sampled_closed_loop(A, B, design, period, delay, observer))
+    e = np.linalg.eigvals(sampled_closed_loop(A, B, design, period, delay, observer, method))
     lam = e[np.argmax(np.abs(e))]
     rho = float(np.abs(lam))
     return {"radius": rho, "frequency": float(abs(np.angle(lam)) / T),

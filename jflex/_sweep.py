@@ -238,7 +238,7 @@ def _samplings_at(sampling: Sampling | None, keys, values) -> Sampling | None:
     for j, (field, _) in enumerate(keys):
         if field in _SAMPLING_FIELDS:
             leaves[_SAMPLING_FIELDS[field]] = values[:, j]
-    return Sampling(**leaves)
+    return Sampling(**leaves, design=sampling.design)
 
 
 @functools.partial(jax.jit, static_argnames=("keys", "n_modes", "redesign", "observer"))
@@ -281,7 +281,7 @@ def _redesigned(exp: Experiment, p: Plant, poles, n_modes: int) -> Experiment:
     return exp.replace(plant=p, design=dp, reference=ref)
 
 
-def _swept_sampling(base: Sampling | None, varies: list[Vary]) -> Sampling | None:
+def _swept_sampling(base: Sampling | None, varies: list[Vary], method: str = "emulation") -> Sampling | None:
     """The nominal sampling of a sweep: the config's, or — a continuous config whose sample period
     is swept — one at the range's low end (every sample sets its own)."""
     swept = {v.field: v for v in varies if v.field.startswith("controller.")}
@@ -290,7 +290,8 @@ def _swept_sampling(base: Sampling | None, varies: list[Vary]) -> Sampling | Non
     if "controller.sample_period" not in swept:
         raise ValueError(f"vary '{next(iter(swept.values())).key}' needs a sampled controller: set "
                          f"controller.sample_period > 0 or vary it as well")
-    return Sampling(jnp.asarray(swept["controller.sample_period"].low), jnp.asarray(0.0), jnp.asarray(0.0))
+    return Sampling(jnp.asarray(swept["controller.sample_period"].low), jnp.asarray(0.0), jnp.asarray(0.0),
+                    design=method)
 
 
 def setup(cfg: dict, varies: list[Vary], case: str | Case, *, redesign: bool = False, chunk: int = 1024) -> SweepSetup:
@@ -301,7 +302,7 @@ def setup(cfg: dict, varies: list[Vary], case: str | Case, *, redesign: bool = F
     if chunk < 1:
         raise ValueError(f"chunk = {chunk} is invalid: expected a positive integer")
     exp = experiment(cfg, case)
-    exp = exp.replace(sampling=_swept_sampling(exp.sampling, varies))
+    exp = exp.replace(sampling=_swept_sampling(exp.sampling, varies, cfg["controller"]["design"]))
     poles = jnp.asarray(observer_poles(cfg, 2 * exp.plant.n_dof - 1))
     n_dev = jax.device_count()
     chunk = int(-(-chunk // n_dev) * n_dev)

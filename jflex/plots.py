@@ -227,21 +227,36 @@ def _worst_trajectory(axes, tr, worst: dict, metric: str) -> None:
 
 
 def margins_figure(design, model, margins: dict, path) -> None:
-    """Bode plot of both loops broken at the plant input, crossovers marked."""
-    from ._margins import _loop_matrices, _response
+    """Bode plot of both loops broken at the plant input, phase unwrapped, the gain crossover
+    (phase margin) and the phase crossover (gain margin) marked on the curves."""
+    from ._loop_margins import as_loop, response, unwrapped_phase_deg
+    from ._margins import _loop_matrices
 
     plt = _plt()
     w = np.logspace(-1, 3.5, 4000)
     fig, (mag, ph) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for k, name, color in (("observer", "observer-based", "C0"), ("state_feedback", "full-state LQR", "C1")):
-        L = _response(_loop_matrices(design, model, observer=k == "observer"), w)
+        loop = as_loop(*_loop_matrices(design, model, observer=k == "observer"))
+        L = response(loop, w)
+        phase = unwrapped_phase_deg(loop, w)
         mag.semilogx(w, 20 * np.log10(np.abs(L)), color=color, lw=0.9, label=name)
-        ph.semilogx(w, np.degrees(np.unwrap(np.angle(L))), color=color, lw=0.9)
+        ph.semilogx(w, phase, color=color, lw=0.9)
         m = margins[k]
+
+        def on_curve(wx, value):          # the branch of value (mod 360°) the unwrapped curve has there
+            near = np.interp(np.log(wx), np.log(w), phase)
+            return value + 360.0 * np.round((near - value) / 360.0)
+
         if m["crossover_rad_s"]:
-            mag.plot(m["crossover_rad_s"], 0.0, "o", color=color, ms=4)
-            ph.plot(m["crossover_rad_s"], m["phase_margin_deg"] - 180.0, "o", color=color, ms=4,
-                    label=f"PM {m['phase_margin_deg']:.1f}° ({name})")
+            wc = m["crossover_rad_s"]
+            mag.plot(wc, 0.0, "o", color=color, ms=4)
+            ph.plot(wc, on_curve(wc, m["phase_margin_deg"] - 180.0), "o", color=color, ms=4,
+                    label=f"PM {m['phase_margin_deg']:.1f}° at {wc:.3g} rad/s ({name})")
+        if m["phase_crossover_rad_s"] and np.isfinite(m["gain_margin_db"]):
+            wp = m["phase_crossover_rad_s"]
+            mag.plot(wp, -m["gain_margin_db"], "s", color=color, ms=4,
+                     label=f"GM {m['gain_margin_db']:.2f} dB at {wp:.3g} rad/s ({name})")
+            ph.plot(wp, on_curve(wp, -180.0), "s", color=color, ms=4)
     mag.axhline(0.0, color="k", lw=0.6, ls=":")
     ph.axhline(-180.0, color="k", lw=0.6, ls=":")
     mag.set(ylabel="|L(jω)| (dB)", title="Loop broken at the plant input")

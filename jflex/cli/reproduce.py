@@ -13,6 +13,8 @@ from .._cases import CASES, TUNED
 from .._config import plant_from_config, resolve_config, shaper_from_config
 from .._experiment import design_from_config, experiment, simulate_jit
 from .._metrics import summary, table4_names
+from .._margins import sampled_margins
+from .._report import margin_line
 from .._sampling import CONTROLLER_KEYS, instability, sampled_radius, sampling_from_config
 from ._io import Command, add_common_arguments, compile_note, save_json
 
@@ -76,14 +78,21 @@ def _controller_block(cfg: dict, d, res: dict) -> dict | None:
     from .._linear import linearize_jit
 
     model = linearize_jit(d.plant)
-    radius = {kind: sampled_radius(model.A, model.B, d, c["sample_period"], c["delay"], observer=obs)
+    method = c["design"]
+    radius = {kind: sampled_radius(model.A, model.B, d, c["sample_period"], c["delay"], observer=obs, method=method)
               for kind, obs in (("observer", True), ("state_feedback", False))}
+    res["controller"]["design"] = method
     res["controller"]["sampled_loop"] = radius
+    sampled = sampled_margins(d, model, c["sample_period"], c["delay"], method)
+    res.setdefault("margins", {})["sampled"] = sampled
     enc = f"{c['encoder_resolution']:g} m" if c["encoder_resolution"] else "none"
+    how = ("designed for its rate (dlqr on the sampled plant, sampled observer)" if method == "discrete"
+           else "the continuous design emulated")
     print(f"CONTROLLER — sampled every {1e3 * c['sample_period']:g} ms, force {1e3 * c['delay']:g} ms after its "
-          f"sample, encoder resolution {enc}\n  largest eigenvalue modulus of the sampled loop (< 1: stable): "
-          f"observer-based {radius['observer']['radius']:.6f}, full-state {radius['state_feedback']['radius']:.6f}"
-          f"\n  (the margins above are the continuous controller's)\n")
+          f"sample, encoder resolution {enc}; {how}\n  largest eigenvalue modulus of the sampled loop (< 1: stable): "
+          f"observer-based {radius['observer']['radius']:.6f}, full-state {radius['state_feedback']['radius']:.6f}")
+    print("  margins of the sampled loop (at the plant input, at the samples):\n"
+          + margin_line("sampled", sampled) + "\n")
     return radius
 
 

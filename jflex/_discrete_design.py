@@ -1,0 +1,123 @@
+"""A digital controller designed for its rate (``[controller] design = "discrete"``).
+
+The plant is sampled by a zero-order hold with the computation delay τ (0 ≤ τ ≤ T): over one
+period the previous force acts for τ and the new one for T − τ, so
+
+    x⁺ = Φ x + Γ₀ u + Γ₁ u₋,   Φ = e^{AT},  Γ₀ = ∫₀^{T−τ} e^{As} ds B,  Γ₁ = e^{A(T−τ)} ∫₀^τ e^{As} ds B,
+
+and the force still applied, ``u₋``, is a state. The gain is dlqr's on ``(x, u₋)`` with the
+continuous weights over one period (``Q T`` on x, none on u₋, ``R T``), so that it tends to the
+continuous design as T → 0. The reduced-order observer of the cart position is the same Gopinath
+form as the continuous one on the sampled plant, ``w⁺ = F w + G y + H u + H₁ u₋``, with
+``x̂ = (y, L y + w)`` and error ``e⁺ = F e``; its poles are the continuous observer's mapped by
+``e^{pT}``, and it is fed both forces the plant receives. The control is
+``u = u_ref − K x̂ − K_u u₋``. The shapers are designed on the sampled loop's modes
+(``s = ln z / T`` of ``Φ − Γ K``).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+from ._dlqr import dlqr_gain
+from ._impulses import ROLLOUT_SQUARINGS
+from ._linalg import expm_balanced
+from ._linear import linearize
+from ._observer import Observer, reduced_order_observer
+
+DESIGNS = ("emulation", "discrete")
+
+
+class HeldPlant(NamedTuple):
+    """The plant sampled over one period with the delay: ``x⁺ = Phi x + G0 u + G1 u₋``."""
+
+    Phi: jnp.ndarray
+    G0: jnp.ndarray
+    G1: jnp.ndarray
+
+
+class DiscreteLaw(NamedTuple):
+    """The controller designed for the rate: ``K`` (nx,) on the estimate, ``Ku`` on the force
+    still applied, ``observer`` the sampled reduced-order observer (its ``H`` the new force's
+    input) and ``H1`` (nx − 1,) the previous force's; ``plant`` the sampled plant."""
+
+    K: jnp.ndarray
+    Ku: jnp.ndarray
+    observer: Observer
+    H1: jnp.ndarray
+    plant: HeldPlant
+
+
+def held_plant(A, B, period, delay) -> HeldPlant:
+    """`HeldPlant` of ``ẋ = A x + B u`` (traceable in the period and the delay)."""
+    A = jnp.asarray(A, dtype=float)
+    B = jnp.asarray(B, dtype=float).reshape(A.shape[0], 1)
+    nx = A.shape[0]
+    aug = jnp.block([[A, B], [jnp.zeros((1, nx + 1))]])
+
+    def held(t):        # (e^{At}, ∫₀ᵗ e^{As} ds B)
+        X = expm_balanced(aug * t, max_squarings=ROLLOUT_SQUARINGS)
+        return X[:nx, :nx], X[:nx, nx]
+
+    E_late, G_late = held(period - delay)
+    E_early, G_early = held(delay)
+    return HeldPlant(E_late @ E_early, G_late, E_late @ G_early)
+
+
+def discrete_law(design, period, delay, A=None, B=None) -> DiscreteLaw:
+    """The `DiscreteLaw` of ``design``'s weights and observer poles at this rate, on its plant's
+    linear model ``(A, B)`` (computed when not given). Traceable."""
+    if A is None:
+        model = linearize(design.plant)
+        A, B = model.A, model.B
+    hp = held_plant(A, B, period, delay)
+    nx = hp.Phi.shape[0]
+    Phi_a = jnp.block([[hp.Phi, hp.G1[:, None]], [jnp.zeros((1, nx + 1))]])
+    G_a = jnp.concatenate([hp.G0, jnp.ones(1)])[:, None]
+    Q_a = jnp.zeros((nx + 1, nx + 1)).at[:nx, :nx].set(design.Q * period)
+    K_a, _ = dlqr_gain(Phi_a, G_a, Q_a, design.R * period)
+    z_poles = jnp.exp(jnp.linalg.eigvals(design.observer.F) * period)
+    obs = reduced_order_observer(hp.Phi, hp.G0, z_poles)
+    H1 = hp.G1[1:] - obs.L * hp.G1[0]
+    return DiscreteLaw(K_a[0, :nx], K_a[0, nx], obs, H1, hp)
+
+
+def law_closed_loop(law: DiscreteLaw, observer: bool = True) -> np.ndarray:
+    """The sampled loop from one sample to the next on ``(x, w, u₋)`` (NumPy): its spectral
+    radius below 1 is the loop's stability."""
+    Phi, G0, G1 = (np.asarray(v, float) for v in law.plant)
+    K, Ku = np.asarray(law.K, float), float(law.Ku)
+    o = law.observer
+    L, F, G, H = (np.asarray(v, float) for v in o)
+    H1 = np.asarray(law.H1, float)
+    nx, m = Phi.shape[0], F.shape[0]
+    C = np.eye(1, nx)
+    if observer:       # u = −K x̂ − K_u u₋, x̂ = (y, L y + w)
+        Ux, Uw = -(K[0] + K[1:] @ L) * C, -K[1:][None, :]
+    else:
+        Ux, Uw = -K[None, :], np.zeros((1, m))
+    Uu = np.array([[-Ku]])
+    top = np.hstack([Phi + G0[:, None] @ Ux, G0[:, None] @ Uw, G1[:, None] + G0[:, None] @ Uu])
+    mid = np.hstack([G[:, None] @ C + H[:, None] @ Ux, F + H[:, None] @ Uw, H1[:, None] + H[:, None] @ Uu])
+    bot = np.hstack([Ux, Uw, Uu])
+    return np.vstack([top, mid, bot])
+
+
+def sampled_modes(law: DiscreteLaw, period: float):
+    """``(ω_n, ζ)`` of the oscillatory modes of the sampled full-state loop ``Φ − Γ K`` on
+    ``(x, u₋)``, as continuous equivalents ``s = ln z / T``, ω_n ascending (NumPy)."""
+    Phi, G0, G1 = (np.asarray(v, float) for v in law.plant)
+    nx = Phi.shape[0]
+    Phi_a = np.block([[Phi, G1[:, None]], [np.zeros((1, nx + 1))]])
+    G_a = np.concatenate([G0, [1.0]])[:, None]
+    K_a = np.concatenate([np.asarray(law.K, float), [float(law.Ku)]])[None, :]
+    z = np.linalg.eigvals(Phi_a - G_a @ K_a)
+    z = z[np.abs(z) > 1e-300]
+    s = np.log(z.astype(complex)) / float(period)
+    osc = s[s.imag > 1e-9 * np.maximum(1.0, np.abs(s))]
+    osc = osc[np.argsort(np.abs(osc))]
+    wn = np.abs(osc)
+    return wn, -osc.real / wn
