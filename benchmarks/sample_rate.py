@@ -1,10 +1,14 @@
 """The slowest sample rate of the digital controller (docs/results.md "The digital controller").
 
 For each design — the paper's two-mode design, the Q/R-tuned one (`docs/tune/tuned.toml`) and the
-co-designed one (`docs/tune/codesign.toml`, its tuned shaper) — the 10 s move under the digital
-controller at every period from ``--step`` to ``--max`` (multiples of ``simulation.dt`` =
-``--step``; no delay, no encoder), run as one `jflex sweep` batch over
-``controller.sample_period``, against the continuous controller at the same step. A period
+co-designed one (`docs/tune/codesign.toml`, its tuned shaper) — and each way of making it digital
+(``controller.design``: "emulation", the continuous design run at the rate, and "discrete", a
+design for the rate: a ``discrete`` row per design) the 10 s move under the digital controller at
+every period from ``--step`` to ``--max`` (multiples of ``simulation.dt`` = ``--step``; no delay,
+no encoder), run as one `jflex sweep` batch over ``controller.sample_period``, against the
+continuous controller at the same step. The scan keeps the continuous loop's ZVD shapers; for the
+discrete rows ``shaper_mode_shift_max`` is how far the sampled loop's two lowest modes lie from
+them over the scan. A period
 *keeps* the design when t_s is within 5 % and every Table IV peak within 1 % of the continuous
 loop's; the slowest rate is the longest period that keeps it with every shorter one. Beside it,
 each period's sampled-loop modulus (`jflex.sampled_radius`): the longest period whose sampled
@@ -40,8 +44,33 @@ T_S_TOL, PEAK_TOL = 0.05, 0.01
 RATE_TUNED = {0.002: "docs/tune/tuned_2ms.toml", 0.005: "docs/tune/tuned_5ms.toml"}
 
 
-def _design(label, path, case, periods, step):
-    cfg = jflex.resolve_config(None if path is None else ROOT / path, [f"simulation.dt={step}"])
+def _mode_shift(design, periods) -> float:
+    """The largest relative change, over the periods, of the two lowest modes' ω_n between the
+    continuous loop (whose ZVD shapers the scan runs) and the loop designed for the rate."""
+    from jflex._discrete_design import checked_discrete_law, sampled_modes
+
+    wc = jflex.closed_loop_modes(design)[0][:2]
+    shifts = []
+    for T in periods:
+        try:
+            shifts.append(np.max(np.abs(sampled_modes(checked_discrete_law(design, T, 0.0), T)[0][:2] / wc - 1)))
+        except ValueError:          # no design at this period (see _radius)
+            pass
+    return float(max(shifts))
+
+
+def _radius(model, design, T, method) -> float:
+    """The sampled loop's largest eigenvalue modulus; NaN where no controller can be designed for
+    the rate (the sampled plant nearly unobservable: the 639 rad/s mode with ωT near 2πk)."""
+    try:
+        return jflex.sampled_radius(model.A, model.B, design, T, method=method)["radius"]
+    except ValueError:
+        return float("nan")
+
+
+def _design(label, path, case, periods, step, method="emulation"):
+    cfg = jflex.resolve_config(None if path is None else ROOT / path,
+                               [f"simulation.dt={step}", f'controller.design="{method}"'])
     cont = jflex.summary(jflex.simulate_jit(jflex.experiment(cfg, case))[0])
     varies = _sweep.parse_varies([f"controller.sample_period={periods[0]}:{periods[-1]}"],
                                  jflex.plant_from_config(cfg), cfg)
@@ -53,17 +82,19 @@ def _design(label, path, case, periods, step):
     err_pk = np.max([np.abs(metrics[k] / cont[k] - 1) for k in peaks], axis=0)
     worst_cell = [peaks[i] for i in np.argmax([np.abs(metrics[k] / cont[k] - 1) for k in peaks], axis=0)]
     model = jflex.linearize(setup.experiment.design.plant)
-    radius = np.array([jflex.sampled_radius(model.A, model.B, setup.experiment.design, T)["radius"] for T in periods])
+    radius = np.array([_radius(model, setup.experiment.design, T, method) for T in periods])
     keeps = (np.abs(err_ts) <= T_S_TOL) & (err_pk <= PEAK_TOL) & ~metrics["diverged"].astype(bool)
     run = int(np.argmin(keeps)) if not keeps.all() else len(keeps)    # the first period that fails
     slowest = float(periods[run - 1]) if run else None
-    stable = radius < 1
+    stable = radius < 1                      # NaN (no design there) is not stable
     both = keeps & stable
     run_both = int(np.argmin(both)) if not both.all() else len(both)
-    return {"label": label, "config": path, "case": case, "continuous": {"t_s": cont["t_s"],
+    extra = {"shaper_mode_shift_max": _mode_shift(setup.experiment.design, periods)} if method == "discrete" else {}
+    return {"label": label, "method": method, **extra, "config": path, "case": case, "continuous": {"t_s": cont["t_s"],
             **{k: cont[k] for k in peaks}},
             "slowest_period_s": slowest, "slowest_rate_hz": None if slowest is None else 1.0 / slowest,
             "radius_at_slowest": None if slowest is None else float(radius[run - 1]),
+            "no_design_periods_s": periods[np.isnan(radius)].tolist(),
             "slowest_stable_period_s": float(periods[run_both - 1]) if run_both else None,
             "per_period": {"period_s": periods.tolist(), "t_s_error": err_ts.tolist(),
                            "peak_error": err_pk.tolist(), "worst_peak": worst_cell, "radius": radius.tolist(),
@@ -126,12 +157,13 @@ def main() -> None:
     ap.add_argument("--figure", default=str(ROOT / "docs/figures/sample_rate.png"))
     args = ap.parse_args()
     periods = args.step * np.arange(1, int(round(args.max / args.step)) + 1)
-    results = [_design(label, path, case, periods, args.step) for label, path, case in DESIGNS]
+    results = [_design(label if method == "emulation" else f"{label}, discrete", path, case, periods, args.step, method)
+               for label, path, case in DESIGNS for method in ("emulation", "discrete")]
     def ms(v):
         return "none on the scan" if v is None else f"{1e3 * v:.2f} ms ({1 / v:.0f} Hz)"
 
     for r in results:
-        print(f"{r['label']:28s} slowest period {ms(r['slowest_period_s'])}; keeping it with a stable sampled loop "
+        print(f"{r['label']:38s} slowest period {ms(r['slowest_period_s'])}; keeping it with a stable sampled loop "
               f"{ms(r['slowest_stable_period_s'])}; sweep of {len(periods)} periods {r['sweep_run_s']:.2f} s")
     at_rate = _at_rate(args.step)
     for row in at_rate:

@@ -69,6 +69,8 @@ from ._lqr import solve_continuous_lyapunov as solve_continuous_lyapunov
 from ._margins import controller_statespace as controller_statespace
 from ._margins import loop_transfer as loop_transfer
 from ._margins import margins as margins
+from ._margins import sampled_loop_transfer as sampled_loop_transfer
+from ._margins import sampled_margins as sampled_margins
 from ._margins import stability_margins as stability_margins
 from ._metrics import Metrics as Metrics
 from ._metrics import metric_arrays as metric_arrays

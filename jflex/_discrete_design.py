@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -27,6 +28,7 @@ from ._impulses import ROLLOUT_SQUARINGS
 from ._linalg import expm_balanced
 from ._linear import linearize
 from ._observer import Observer, reduced_order_observer
+from ._place import check_placement
 
 DESIGNS = ("emulation", "discrete")
 
@@ -83,6 +85,38 @@ def discrete_law(design, period, delay, A=None, B=None) -> DiscreteLaw:
     obs = reduced_order_observer(hp.Phi, hp.G0, z_poles)
     H1 = hp.G1[1:] - obs.L * hp.G1[0]
     return DiscreteLaw(K_a[0, :nx], K_a[0, nx], obs, H1, hp)
+
+
+_discrete_law_jit = jax.jit(discrete_law)
+
+
+def checked_discrete_law(design, period: float, delay: float, A=None, B=None) -> DiscreteLaw:
+    """`discrete_law` compiled, then checked in NumPy: the DARE residual and a stable
+    full-state loop (`dare_check`), and the observer's error poles where they were asked
+    (`check_placement`); ``ValueError`` in one line naming the period otherwise."""
+    if A is None:
+        model = linearize(design.plant)
+        A, B = model.A, model.B
+    T, tau = float(period), float(delay)
+    law = _discrete_law_jit(design, T, tau, A, B)
+    where = f"controller.design = \"discrete\" at controller.sample_period = {T:g} s"
+    Phi, G0, G1 = (np.asarray(v, float) for v in law.plant)
+    nx = Phi.shape[0]
+    Phi_a = np.block([[Phi, G1[:, None]], [np.zeros((1, nx + 1))]])
+    G_a = np.concatenate([G0, [1.0]])[:, None]
+    K_a = np.concatenate([np.asarray(law.K), [float(law.Ku)]])[None, :]
+    rho = np.max(np.abs(np.linalg.eigvals(Phi_a - G_a @ K_a)))
+    if not (np.all(np.isfinite(K_a)) and rho < 1):
+        raise ValueError(f"{where}: the sampled regulator failed its check (closed-loop spectral radius {rho:.6g}, "
+                         f"needs < 1)")
+    z_poles = np.exp(np.linalg.eigvals(np.asarray(design.observer.F, float)) * T)
+    try:
+        check_placement(Phi[1:, 1:].T, Phi[0:1, 1:].T, np.asarray(law.observer.L)[None, :], z_poles)
+    except ValueError as e:
+        raise ValueError(f"{where}: the sampled observer cannot be placed, the sampled plant is (nearly) "
+                         f"unobservable there (a mode ω with ωT near a multiple of 2π); choose another period "
+                         f"({e})") from None
+    return law
 
 
 def law_closed_loop(law: DiscreteLaw, observer: bool = True) -> np.ndarray:

@@ -13,7 +13,7 @@ import numpy as np
 from ._cases import Case, case_inputs, parse_case
 from ._config import lqr_Q, observer_poles, plant_from_config, weight_matrix
 from ._design import Design, design
-from ._discrete_design import discrete_law, sampled_modes
+from ._discrete_design import checked_discrete_law, sampled_modes
 from ._linear import check_stabilisable, linearize_jit
 from ._lqr import lqr, riccati_accepted
 from ._options import SimOptions, options_from_config
@@ -95,7 +95,7 @@ def _modes(d: Design, samp: Sampling | None):
     if samp is None or samp.design != "discrete":
         return None
     T, tau = float(samp.period), float(samp.delay)
-    return sampled_modes(discrete_law(d, T, tau), T)
+    return sampled_modes(checked_discrete_law(d, T, tau), T)
 
 
 def simulate(exp: Experiment, save_every: int = 0):

@@ -171,6 +171,16 @@ def margins(design, model=None) -> dict:
             "state_feedback": stability_margins(_loop_matrices(design, model, observer=False))}
 
 
+class SampledMatrices(NamedTuple):
+    """``(A, B, C, D)`` of a discrete-time system and its sample period ``dt`` (s)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    dt: float
+
+
 def _sampled_controller(design, model, period: float, delay: float, method: str) -> StateMatrices:
     """The digital controller from y to u at its samples: emulation (the continuous design's
     observer held over the period, fed the computed force) or the law designed for the rate
@@ -178,9 +188,9 @@ def _sampled_controller(design, model, period: float, delay: float, method: str)
     if method != "discrete":
         Ac, Bc, Cc, Dc = _controller_matrices(design, model, period)
         return StateMatrices(Ac, Bc[:, 1:], Cc, Dc[:, 1:])
-    from ._discrete_design import discrete_law
+    from ._discrete_design import checked_discrete_law
 
-    law = discrete_law(design, period, delay, model.A, model.B)
+    law = checked_discrete_law(design, period, delay, model.A, model.B)
     K, Ku, H1 = np.asarray(law.K), float(law.Ku), np.asarray(law.H1).reshape(-1, 1)
     L, F, G, H = (np.asarray(v) for v in law.observer)
     G, H = G.reshape(-1, 1), H.reshape(-1, 1)
@@ -193,7 +203,7 @@ def _sampled_controller(design, model, period: float, delay: float, method: str)
 
 
 def sampled_loop_transfer(design, model=None, period: float = 0.0, delay: float = 0.0,
-                          method: str = "emulation") -> StateMatrices:
+                          method: str = "emulation") -> SampledMatrices:
     """The sampled loop broken at the plant input, from the computed force to minus the next one
     (discrete, at the samples): the plant held over the period with the delay (its state
     ``(x, u₋)``) and the digital controller (`_sampled_controller`)."""
@@ -210,15 +220,7 @@ def sampled_loop_transfer(design, model=None, period: float = 0.0, delay: float 
     Ac, Bc, Cc, Dc = _sampled_controller(design, model, T, float(delay), method)
     AL = np.block([[Ap, np.zeros((nx + 1, Ac.shape[0]))], [Bc @ Cp, Ac]])
     BL = np.vstack([Bp, np.zeros((Ac.shape[0], 1))])
-    return _Discrete(AL, BL, -np.hstack([Dc @ Cp, Cc]), np.zeros((1, 1)), T)
-
-
-class _Discrete(NamedTuple):
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    dt: float
+    return SampledMatrices(AL, BL, -np.hstack([Dc @ Cp, Cc]), np.zeros((1, 1)), T)
 
 
 def sampled_margins(design, model=None, period: float = 0.0, delay: float = 0.0, method: str = "emulation") -> dict:

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.linalg
 
-from ._discrete_design import DESIGNS, discrete_law, law_closed_loop
+from ._discrete_design import DESIGNS, checked_discrete_law, law_closed_loop
 from ._impulses import ROLLOUT_SQUARINGS
 from ._linalg import expm_balanced
 from .schema import choice, number
@@ -137,7 +137,7 @@ def sampled_closed_loop(A, B, design, period: float, delay: float = 0.0, observe
     sample (the delay). Its spectral radius below 1 is the sampled loop's stability. ``method``
     "discrete": the controller designed for the rate (`jflex._discrete_design`) on ``(A, B)``."""
     if choice(method, "method", DESIGNS) == "discrete":
-        return law_closed_loop(discrete_law(design, float(period), float(delay), A, B), observer)
+        return law_closed_loop(checked_discrete_law(design, period, delay, A, B), observer)
     A, B = np.asarray(A, float), np.asarray(B, float).reshape(-1, 1)
     nx, T, tau = A.shape[0], float(period), float(delay)
     K = np.asarray(design.K, float).reshape(1, -1)

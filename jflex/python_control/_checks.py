@@ -4,6 +4,7 @@ python-control's exception classes and messages, its ``method`` values, its call
 from __future__ import annotations
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from control.exception import ControlArgument, ControlDimension, ControlSlycot, slycot_check
 
@@ -22,8 +23,6 @@ def matrix(M):
     if M is None:
         return None
     if traced(M):
-        import jax.numpy as jnp
-
         return jnp.atleast_2d(jnp.asarray(M, dtype=float))
     try:
         out = np.array(M, ndmin=2, dtype=float)
@@ -97,7 +96,7 @@ def with_integrators(A, B, integral_action, discrete: bool):
         raise ControlArgument("Integral gain size must match system state size")
     C = np.asarray(integral_action, dtype=float)
     k = C.shape[0]
-    xp = np if not traced(A, B) else __import__("jax.numpy", fromlist=["block"])
+    xp = jnp if traced(A, B) else np
     A = xp.block([[A, xp.zeros((n, k))], [C, xp.eye(k) if discrete else xp.zeros((k, k))]])
     B = xp.vstack([B, xp.zeros((k, m))])
     return A, B
