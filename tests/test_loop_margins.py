@@ -145,3 +145,27 @@ def test_a_placement_that_misses_is_refused():
     B = np.array([[1.0], [1.0]])
     with pytest.raises(ValueError, match="pole placement failed"):
         jflex.place(A, B, [-1.0, -2.0])
+
+
+def test_the_bode_phase_is_continuous_and_the_responses_own():
+    """The phase from the zeros' and poles' angles equals the grid-unwrapped phase on a loop the
+    grid resolves, and on the paper's observer loop (undamped plant modes) it stays a phase of
+    L(jω) (mod 360°) while never jumping by a turn between neighbouring points."""
+    from jflex._loop_margins import as_loop, response, unwrapped_phase_deg
+    from jflex._margins import _loop_matrices
+
+    s = ct.tf("s")
+    L = ct.ss(5 * (s + 1) / (s * (s**2 + 0.4 * s + 4) * (s + 10)))
+    w = np.logspace(-2, 3, 100001)
+    loop = as_loop(L.A, L.B, L.C, L.D)
+    grid = np.degrees(np.unwrap(np.angle(response(loop, w))))
+    mine = unwrapped_phase_deg(loop, w)
+    np.testing.assert_allclose(mine - mine[0], grid - grid[0], atol=1e-9)
+    assert -360 < mine[0] <= 0
+    d = jflex.design_from_config(jflex.resolve_config())
+    paper = as_loop(*_loop_matrices(d, jflex.linearize(d.plant), observer=True))
+    w = np.logspace(-1, 3.5, 4000)
+    ph = unwrapped_phase_deg(paper, w)
+    turns = (ph - np.degrees(np.angle(response(paper, w)))) / 360.0
+    np.testing.assert_allclose(turns, np.round(turns), atol=1e-9)
+    assert np.max(np.abs(np.diff(ph))) < 200.0           # a resonance's half turn, never a whole one

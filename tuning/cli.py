@@ -71,7 +71,8 @@ def _sampled_loop(cfg: dict, res) -> dict | None:
     out = {}
     for when, d in (("before", jflex.design_from_config(cfg)), ("after", res.design)):
         model = jflex.linearize(d.plant)
-        out[when] = jflex.sampled_radius(model.A, model.B, d, c["sample_period"], c["delay"], observer)
+        out[when] = jflex.sampled_radius(model.A, model.B, d, c["sample_period"], c["delay"], observer,
+                                         method=c["design"])
     print(f"sampled loop (controller.sample_period = {c['sample_period']:g} s): largest eigenvalue modulus "
           f"{out['before']['radius']:.6f} before, {out['after']['radius']:.6f} tuned (< 1: stable)")
     if not out["after"]["stable"]:
