@@ -13,15 +13,25 @@ from pathlib import Path
 import numpy as np
 
 
+def _umask() -> int:
+    """The process's umask (read by setting it and setting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_file(path):
     """``with atomic_file(path) as fh:`` write bytes to ``fh``; on success the file replaces
     ``path`` in one rename (parent folders are created). The temporary file has a unique name
-    beside the target (two writers never share one) and is removed if the write fails."""
-    path = Path(path)
+    beside the target (two writers never share one) and is removed if the write fails. A symlink
+    is followed (its target is written, the link stays), and the file's permissions are those
+    the umask gives a new file (mkstemp's own are 0600)."""
+    path = Path(os.path.realpath(path))
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as fh:
             yield fh
             fh.flush()

@@ -155,3 +155,15 @@ def sampled_modes(law: DiscreteLaw, period: float):
     osc = osc[np.argsort(np.abs(osc))]
     wn = np.abs(osc)
     return wn, -osc.real / wn
+
+
+def shaping_modes(design, sampling=None, model=None):
+    """``(ω_n, ζ)`` the case shapers are designed on: the continuous loop's closed-loop modes, or
+    for a controller designed for its rate (``sampling.design == "discrete"``) the sampled
+    loop's (`sampled_modes`). NumPy, eagerly."""
+    if sampling is None or sampling.design != "discrete":
+        from ._design import closed_loop_modes
+
+        return closed_loop_modes(design, None, model)
+    T = float(sampling.period)
+    return sampled_modes(checked_discrete_law(design, T, float(sampling.delay)), T)

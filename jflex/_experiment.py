@@ -13,7 +13,7 @@ import numpy as np
 from ._cases import Case, case_inputs, parse_case
 from ._config import lqr_Q, observer_poles, plant_from_config, weight_matrix
 from ._design import Design, design
-from ._discrete_design import checked_discrete_law, sampled_modes
+from ._discrete_design import shaping_modes
 from ._linear import check_stabilisable, linearize_jit
 from ._lqr import lqr, riccati_accepted
 from ._options import SimOptions, options_from_config
@@ -82,20 +82,13 @@ def experiment(cfg: dict, case: str | Case, design: Design | None = None, *,
     sim = cfg["simulation"]
     plant = d.plant if design is None else plant_from_config(cfg)   # designed on the config's plant
     samp = sampling_from_config(cfg)
-    ref, observer = case_inputs(d, parse_case(case, cfg), sim["move"], linearize_jit(d.plant), _modes(d, samp))
+    ref, observer = case_inputs(d, parse_case(case, cfg), sim["move"], linearize_jit(d.plant),
+                                shaping_modes(d, samp) if samp is not None and samp.design == "discrete" else None)
     if not observer and d.K.shape[0] != 2 * plant.n_dof:
         raise ValueError("the unshaped case is full-state feedback and needs a design of the plant's own size")
     return Experiment(plant, d, ref, options_from_config(sim, plant.n_links), jnp.asarray(observer),
                       float(sim["t_final"] if t_final is None else t_final), float(sim["dt"]), samp)
 
-
-def _modes(d: Design, samp: Sampling | None):
-    """The closed-loop modes the shapers are designed on: the continuous loop's (None), or for a
-    controller designed for its rate, the sampled loop's."""
-    if samp is None or samp.design != "discrete":
-        return None
-    T, tau = float(samp.period), float(samp.delay)
-    return sampled_modes(checked_discrete_law(d, T, tau), T)
 
 
 def simulate(exp: Experiment, save_every: int = 0):

@@ -5,9 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 from . import _paper
-from ._design import Design, closed_loop_matrix, closed_loop_modes, mode_shapers
+from ._design import Design, closed_loop_matrix
+from ._discrete_design import shaping_modes
 from ._linear import ctrb, linearize_jit, matrix_rank, obsv
 from ._margins import margins
+from ._sampling import sampling_from_config
+from .shaping import zvd
 
 
 def fixed(x: float, digits: int = 4, width: int = 0) -> str:
@@ -118,10 +121,10 @@ def design_report(cfg: dict, d: Design) -> dict:
     """The design chain's facts as JSON: eigenvalues, ranks, gains and the ZVD shaper of every
     closed-loop mode (Tables II–III)."""
     model = linearize_jit(d.plant)
-    wn, zeta = closed_loop_modes(d, None, model)
+    wn, zeta = shaping_modes(d, sampling_from_config(cfg), model)   # the sampled loop's, designed for its rate
     shapers = [{"omega_n": float(w), "zeta": float(z), "amplitudes": np.asarray(s.amplitudes).tolist(),
                 "times": np.asarray(s.times).tolist()}
-               for w, z, s in zip(np.asarray(wn), np.asarray(zeta), mode_shapers(d, None, model))]
+               for w, z, s in zip(np.asarray(wn), np.asarray(zeta), [zvd(w, z) for w, z in zip(wn, zeta)])]
     return {"config": cfg,
             "open_loop_eigs": _pairs(_eigs(model.A)),
             "closed_loop_eigs": _pairs(_eigs(closed_loop_matrix(d, model))),

@@ -32,7 +32,8 @@ INTERRUPTED = 130
 def main(argv=None) -> int:
     """Run ``jflex`` on ``argv``: the command's exit code. Bad input (and a file that cannot be
     read or written) is one line and exit 2; Ctrl-C is one line and exit 130 (a run with
-    ``--checkpoint`` keeps what it finished). ``JFLEX_DEBUG=1`` shows the traceback instead."""
+    ``--checkpoint`` keeps what it finished). ``JFLEX_DEBUG=1`` (or ``true``) shows the
+    traceback instead; any other value, ``0`` included, does not."""
     cmds = commands()
     parser = build_parser(cmds)
     args = parser.parse_args(argv)
@@ -46,16 +47,21 @@ def main(argv=None) -> int:
     except BrokenPipeError:
         raise                           # the reader went away: `entry` ends quietly
     except (ValueError, OSError, MemoryError) as e:
-        if os.environ.get("JFLEX_DEBUG"):
+        if debug():
             raise
         sys.stderr.write(f"jflex: error: {_one_line(e)}\n")
         return 2
     except KeyboardInterrupt as e:
-        if os.environ.get("JFLEX_DEBUG"):
+        if debug():
             raise
         where = f" {e}" if str(e) else ""
         sys.stderr.write(f"jflex: interrupted{where}\n")
         return INTERRUPTED
+
+
+def debug() -> bool:
+    """``JFLEX_DEBUG`` asks for tracebacks: ``1`` or ``true`` (any case), nothing else."""
+    return os.environ.get("JFLEX_DEBUG", "").strip().lower() in ("1", "true")
 
 
 def _one_line(e: BaseException) -> str:
