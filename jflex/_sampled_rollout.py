@@ -117,6 +117,11 @@ class SampledLoop:
         return w_next, jnp.where(sample, u_cmd, pending), u_next
 
 
+def m_period(sampling: Sampling, h: float):
+    """The period on the integration grid (s, at least one step): the one the rollout applies."""
+    return jnp.maximum(jnp.round(sampling.period / h), 1.0) * h
+
+
 def m_delay(sampling: Sampling, h: float):
     """The delay on the integration grid (s): the one the rollout applies."""
     return jnp.round(sampling.delay / h) * h

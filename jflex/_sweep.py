@@ -27,12 +27,15 @@ from ._cases import Case, padded, parse_case
 from ._checkpoint_files import folder_lock, interrupted, load_checked, run_identity, save_checked
 from ._config import observer_poles
 from ._design import design, mode_shaper
+from ._discrete_design import sampled_loop_radius
 from ._distributed import is_main_process
 from ._experiment import Experiment, experiment, simulate, simulate_jit
+from ._linear import linearize
 from ._metrics import metric_arrays, metric_names
 from ._plant import Plant, make_plant, with_terms
 from ._progress import fingerprint
 from ._progress import progress as progress_bar
+from ._sampled_rollout import m_delay, m_period
 from ._sampling import CONTROLLER_KEYS, Sampling, check_controller
 
 ARRAY_KEYS = ("link_masses", "link_lengths", "joint_stiffness", "joint_damping")
@@ -249,9 +252,22 @@ def _run_values(exp: Experiment, poles, values, *, keys, n_modes, redesign: bool
 
     def one(p, s):
         e = exp.replace(sampling=s)
-        return simulate(_redesigned(e, p, poles, n_modes) if redesign else e.replace(plant=p))[0]
+        e = _redesigned(e, p, poles, n_modes) if redesign else e.replace(plant=p)
+        out = metric_arrays(simulate(e)[0])
+        if s is not None:       # the sampled loop's stability is a result: an unstable one diverges
+            lin = linearize(e.plant)
+            r = sampled_loop_radius(lin.A, lin.B, e.design, m_period(s, e.dt), m_delay(s, e.dt), observer, s.design)
+            out["sampled_radius"] = r
+            out["diverged"] = out["diverged"] | ~(r < 1)
+        return out
 
-    return metric_arrays(jax.vmap(one)(_plants_at(exp.plant, keys, values), _samplings_at(exp.sampling, keys, values)))
+    return jax.vmap(one)(_plants_at(exp.plant, keys, values), _samplings_at(exp.sampling, keys, values))
+
+
+def sweep_metric_names(exp: Experiment) -> list[str]:
+    """The metrics a sweep of ``exp`` gives: `metric_names`, and ``sampled_radius`` (the sampled
+    loop's largest eigenvalue modulus, ≥ 1 counted as diverged) for a digital controller."""
+    return metric_names(exp.plant.n_links) + (["sampled_radius"] if exp.sampling is not None else [])
 
 
 class SweepSetup(NamedTuple):
@@ -387,7 +403,7 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
 def _run_chunks(s: SweepSetup, values, checkpoint, resume, progress, on_chunk, key: str):
     S = values.shape[0]
     n_chunks = -(-S // s.chunk)
-    names = metric_names(s.experiment.plant.n_links)
+    names = sweep_metric_names(s.experiment)
     parts: list[dict] = []
     t0 = time.perf_counter()
     compiled, compile_s = None, 0.0      # compiled at the first chunk that is not on disk

@@ -172,3 +172,23 @@ def test_reproduce_prints_and_writes_the_sampled_loops_margins(tmp_path):
     sampled = res["margins"]["sampled"]
     assert sampled["closed_loop_stable"] and 0 < sampled["phase_margin_deg"] < 90
     assert "margins of the sampled loop" in proc.stdout
+
+
+def test_a_sweep_counts_an_unstable_sampled_loop_as_diverged():
+    """Over controller.sample_period (2, 3, 5 ms, 1 s horizon) the emulated loop is unstable by a
+    hair from 2.75 ms (modulus 1.000007 at 3 ms): the rollout stays within its bound, but the sweep
+    reports those samples as diverged, with a per-sample sampled_radius equal to
+    jflex.sampled_radius; designed for the rate, none diverges."""
+    from jflex import _sweep
+
+    for method, unstable in (("emulation", [False, True, True]), ("discrete", [False, False, False])):
+        cfg = jflex.resolve_config(sets=["simulation.t_final=1", f'controller.design="{method}"'])
+        varies = _sweep.parse_varies(["controller.sample_period=0.002:0.005"], jflex.plant_from_config(cfg), cfg)
+        values = np.array([[0.002], [0.003], [0.005]])
+        s = _sweep.setup(cfg, varies, "two_mode", chunk=3)
+        metrics, _ = _sweep.run(s, values, progress=False)
+        d = s.experiment.design
+        model = jflex.linearize(d.plant)
+        want = [sampled_radius(model.A, model.B, d, T, method=method)["radius"] for T in values[:, 0]]
+        np.testing.assert_allclose(metrics["sampled_radius"], want, rtol=1e-12)
+        assert metrics["diverged"].astype(bool).tolist() == unstable, (method, metrics["sampled_radius"])

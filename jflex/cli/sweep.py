@@ -187,8 +187,12 @@ def run(args) -> int:
 def _report(args, cfg, setup, varies, values, metrics, summary, timing) -> None:
     """The table, the one-line divergence note, and the files asked for."""
     if summary["diverged"]:
+        rho = metrics.get("sampled_radius")
+        unstable = 0 if rho is None else int(np.sum(~(rho < 1)))
+        why = (f"; {unstable} of them with an unstable sampled loop (largest eigenvalue modulus ≥ 1, "
+               f"metric sampled_radius)" if unstable else "")
         print(f"jflex: {summary['diverged']} of {values.shape[0]} samples diverged (a state left "
-              f"±{cfg['simulation']['bound']:g} or became non-finite); their metrics are left out of the table",
+              f"±{cfg['simulation']['bound']:g} or became non-finite{why}); their metrics are left out of the table",
               file=sys.stderr)
     print(_table(summary))
     run_s = max(timing["run_s"], 1e-9)
