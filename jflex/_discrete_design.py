@@ -168,31 +168,3 @@ def shaping_modes(design, sampling=None, model=None):
     T = float(sampling.period)
     return sampled_modes(checked_discrete_law(design, T, float(sampling.delay)), T)
 
-
-def sampled_loop_radius(A, B, design, period, delay, observer: bool = True, method: str = "emulation"):
-    """The sampled loop's largest eigenvalue modulus, traceable (a sweep's per-sample metric):
-    the true plant ``(A, B)`` held over the period with the delay, under the digital controller
-    of ``design`` — emulated (its observer held by a zero-order hold, fed the computed force) or
-    designed for the rate (`discrete_law`, on the design's own plant). The state is
-    ``(x, w, u₋)``, as `jflex.sampled_closed_loop`."""
-    from ._sampling import zoh_observer
-
-    hp = held_plant(A, B, period, delay)
-    if method == "discrete":
-        law = discrete_law(design, period, delay)
-        K, Ku, obs, H1 = law.K, law.Ku, law.observer, law.H1
-        Po, Gy, Gu = obs.F, obs.G, obs.H
-    else:
-        K, Ku, obs = design.K, 0.0, design.observer
-        Po, Gy, Gu = zoh_observer(obs, period)
-        H1 = jnp.zeros_like(Gy)
-    nx, m = hp.Phi.shape[0], Po.shape[0]
-    e1 = jnp.zeros(nx).at[0].set(1.0)
-    if observer:         # u = −K x̂ − K_u u₋, x̂ = (y, L y + w)
-        Ux, Uw = -(K[0] + K[1:] @ obs.L) * e1, -K[1:]
-    else:
-        Ux, Uw = -K, jnp.zeros(m)
-    top = jnp.concatenate([hp.Phi + jnp.outer(hp.G0, Ux), jnp.outer(hp.G0, Uw), (hp.G1 - hp.G0 * Ku)[:, None]], axis=1)
-    mid = jnp.concatenate([jnp.outer(Gy, e1) + jnp.outer(Gu, Ux), Po + jnp.outer(Gu, Uw), (H1 - Gu * Ku)[:, None]], axis=1)
-    bot = jnp.concatenate([Ux, Uw, -jnp.atleast_1d(Ku)])[None, :]
-    return jnp.max(jnp.abs(jnp.linalg.eigvals(jnp.concatenate([top, mid, bot], axis=0))))

@@ -90,7 +90,6 @@ def experiment(cfg: dict, case: str | Case, design: Design | None = None, *,
                       float(sim["t_final"] if t_final is None else t_final), float(sim["dt"]), samp)
 
 
-
 def simulate(exp: Experiment, save_every: int = 0):
     """`jflex.rollout` of an `Experiment`: ``(Metrics, Trajectory | None)``."""
     return rollout(exp.plant, exp.design, exp.reference, exp.options, t_final=exp.t_final, dt=exp.dt,

@@ -27,7 +27,6 @@ from ._cases import Case, padded, parse_case
 from ._checkpoint_files import folder_lock, interrupted, load_checked, run_identity, save_checked
 from ._config import observer_poles
 from ._design import design, mode_shaper
-from ._discrete_design import sampled_loop_radius
 from ._distributed import is_main_process
 from ._experiment import Experiment, experiment, simulate, simulate_jit
 from ._linear import linearize
@@ -36,7 +35,7 @@ from ._plant import Plant, make_plant, with_terms
 from ._progress import fingerprint
 from ._progress import progress as progress_bar
 from ._sampled_rollout import m_delay, m_period
-from ._sampling import CONTROLLER_KEYS, Sampling, check_controller
+from ._sampling import CONTROLLER_KEYS, Sampling, check_controller, sampled_loop_radius
 
 ARRAY_KEYS = ("link_masses", "link_lengths", "joint_stiffness", "joint_damping")
 SCALAR_KEYS = ("cart_mass", "gravity", "cart_friction", "cart_coulomb", "coulomb_velocity")
