@@ -19,12 +19,21 @@ MIN_COMPILE_S = 0.0
 
 
 def cache_dir() -> Path | None:
-    """The folder in use (None: off)."""
+    """The folder in use (None: off); an empty ``JFLEX_CACHE_DIR`` is the default, a blank one
+    (spaces) or one with a control character is refused (`ValueError`)."""
     d = os.environ.get(ENV)
     if d is not None and d.strip().lower() == "off":
         return None
+    if d and (not d.strip() or not d.isprintable()):
+        what = "blank (only spaces)" if not d.strip() else f"{d!r}, with a control character,"
+        raise ValueError(f"{ENV} is {what} not a folder name: give a folder, or off (no cache), "
+                         f"or leave it empty (the default {_default()})")
     if d:
         return Path(d).expanduser()
+    return _default()
+
+
+def _default() -> Path:
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "jflex" / "xla"
 
@@ -32,7 +41,10 @@ def cache_dir() -> Path | None:
 def use_compilation_cache() -> Path | None:
     """Point JAX's persistent cache at `cache_dir` (before anything compiles); the folder, or
     None when off or when it cannot be created (then every run compiles, as before)."""
-    d = cache_dir()
+    try:
+        d = cache_dir()
+    except ValueError:
+        return None             # (the command refuses it in one line: jflex.cli._environment)
     if d is None:
         return None
     try:

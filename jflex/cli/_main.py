@@ -6,6 +6,8 @@ import os
 import sys
 from importlib.metadata import entry_points
 
+from .._signals import Interrupted, exit_status, interrupts
+from ._environment import check_environment, usable_streams, warnings_as_lines
 from ._io import Command, Parser
 from ._paths import check_outputs
 
@@ -25,15 +27,12 @@ def build_parser(cmds: list[Command] | None = None) -> Parser:
     return parser
 
 
-# the exit status after Ctrl-C, as a shell reports a SIGINT (128 + 2)
-INTERRUPTED = 130
-
-
 def main(argv=None) -> int:
     """Run ``jflex`` on ``argv``: the command's exit code. Bad input (and a file that cannot be
-    read or written) is one line and exit 2; Ctrl-C is one line and exit 130 (a run with
-    ``--checkpoint`` keeps what it finished). ``JFLEX_DEBUG=1`` (or ``true``) shows the
-    traceback instead; any other value, ``0`` included, does not."""
+    read or written) is one line and exit 2; Ctrl-C, SIGTERM and SIGHUP are one line and exit
+    128 + the signal's number (a run with ``--checkpoint`` keeps what it finished: `jflex._signals`).
+    ``JFLEX_DEBUG=1`` (or ``true``) shows the traceback instead; any other value, ``0`` included,
+    does not."""
     cmds = commands()
     parser = build_parser(cmds)
     args = parser.parse_args(argv)
@@ -41,9 +40,19 @@ def main(argv=None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    command = next(c for c in cmds if c.name == args.command)
+    with interrupts() as received, warnings_as_lines():
+        status = _run(command, args)
+        if received and status < 128:     # the interruption was swallowed inside a callback
+            return _interrupted(Interrupted(received[0]))
+        return status
+
+
+def _run(command: Command, args) -> int:
     try:
+        check_environment(args)
         check_outputs(args)        # (--config is read, and refused naming it, by jflex.resolve_config)
-        return next(c for c in cmds if c.name == args.command).run(args)
+        return command.run(args)
     except BrokenPipeError:
         raise                           # the reader went away: `entry` ends quietly
     except (ValueError, OSError, MemoryError) as e:
@@ -54,9 +63,24 @@ def main(argv=None) -> int:
     except KeyboardInterrupt as e:
         if debug():
             raise
-        where = f" {e}" if str(e) else ""
-        sys.stderr.write(f"jflex: interrupted{where}\n")
-        return INTERRUPTED
+        return _interrupted(e)
+    except Exception as e:          # XLA's allocator: the run does not fit this machine
+        if debug() or not _out_of_memory(e):
+            raise
+        sys.stderr.write(f"jflex: error: {_one_line(MemoryError())} (XLA: {_one_line(e)[:160]})\n")
+        return 2
+
+
+def _out_of_memory(e: Exception) -> bool:
+    return type(e).__name__ == "JaxRuntimeError" and ("RESOURCE_EXHAUSTED" in str(e) or "Out of memory" in str(e))
+
+
+def _interrupted(e: KeyboardInterrupt) -> int:
+    """One line for an interruption (which signal, and what was kept): 128 + its number."""
+    by = f" by {e.name}" if isinstance(e, Interrupted) else ""
+    where = f" {e}" if str(e) else ""
+    sys.stderr.write(f"jflex: interrupted{by}{where}\n")
+    return exit_status(e)
 
 
 def debug() -> bool:
@@ -80,7 +104,10 @@ def entry() -> int:
     """The ``jflex`` console script: `main` on ``sys.argv``, with one single-threaded CPU device
     per core for ``jflex sweep`` (`jflex._devices`; a set ``XLA_FLAGS`` wins) and JAX's
     persistent compilation cache (`jflex._compile_cache`; ``JFLEX_CACHE_DIR=off`` disables it).
-    A closed pipe (``jflex shaper … | head``) ends the output quietly."""
+    A closed pipe (``jflex shaper … | head``) ends the output quietly. An interrupted run ends
+    at once (``os._exit``, after flushing): XLA's threads may still be computing the chunk that
+    was stopped, and the interpreter's teardown must not meet them."""
+    usable_streams()
     if "sweep" in sys.argv[1:2] and not any(a.startswith("--processes") for a in sys.argv):
         # (a launcher of workers leaves the devices to them: jflex._distributed.launch)
         from .._devices import use_host_devices
@@ -91,9 +118,13 @@ def entry() -> int:
     use_compilation_cache()
     try:
         status = main()
-        sys.stdout.flush()
-        return status
+        if sys.stdout is not None:
+            sys.stdout.flush()
     except BrokenPipeError:
         # what is still buffered for the closed pipe goes nowhere, not into a traceback at exit
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return CLOSED_PIPE
+    if status >= 128:
+        sys.stderr.flush()
+        os._exit(status)
+    return status
