@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from pathlib import Path
+import os
 from typing import NamedTuple
 
 import numpy as np
 
 from ._config import shaper_from_config
 from ._design import Design, mode_shapers
+from ._input_files import read_text
 from ._linear import LinearModel
 from ._reference import Reference, step_reference
 from .shaping import Shaper, checked_shaper, convolve, pad_shaper, zvd
@@ -46,38 +47,72 @@ class Case(NamedTuple):
         return self.n_modes != 0
 
 
-def shaper_from_file(path, where: str | None = None) -> Shaper:
-    """A shaper from a ``jflex shaper`` JSON file (``amplitudes``, ``times``); ``where`` names
-    it in errors (default: as a case)."""
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _numbers(data, where: str) -> tuple[list, list]:
+    """``(amplitudes, times)`` of a shaper file's JSON, refused unless both are lists of JSON
+    numbers (a string ``"0.5"`` or a boolean ``true`` is not one)."""
+    if not isinstance(data, dict) or "amplitudes" not in data or "times" not in data:
+        raise ValueError(f"{where} is not a shaper file: JSON with 'amplitudes' and 'times' is expected")
+    for key in ("amplitudes", "times"):
+        v = data[key]
+        if not isinstance(v, list) or not all(map(_is_number, v)):
+            bad = next(x for x in v if not _is_number(x)) if isinstance(v, list) else v
+            raise ValueError(f"{where}: '{key}' holds {json.dumps(bad)}: a list of JSON numbers is expected "
+                             f"(not strings or booleans)")
+    return data["amplitudes"], data["times"]
+
+
+def shaper_from_file(path, where: str | None = None, horizon: float | None = None,
+                     horizon_key: str = "simulation.t_final") -> Shaper:
+    """A shaper from a ``jflex shaper`` JSON file (``amplitudes``, ``times``: JSON numbers);
+    ``where`` names it in errors (default: as a case). With ``horizon`` (s, the run's, named
+    ``horizon_key``), an impulse at or beyond it is refused: it would never act."""
     where = where or f"case '{path}'"
-    try:
-        data = json.loads(Path(path).read_text())
-        A, t = np.asarray(data["amplitudes"], dtype=float), np.asarray(data["times"], dtype=float)
-    except FileNotFoundError:
+    if not os.path.lexists(path):
         known = f" (or one of {', '.join(CASES)})" if where.startswith("case") else ""
-        raise ValueError(f"{where}: no such shaper file{known}") from None
-    except (OSError, UnicodeDecodeError):
-        raise ValueError(f"{where}: the shaper file cannot be read") from None
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+        raise ValueError(f"{where}: no such shaper file{known}")
+    text = read_text(path, where)       # a regular UTF-8 file (a FIFO is refused, not read)
+    try:
+        data = json.loads(text)
+    except ValueError:        # json.JSONDecodeError
         raise ValueError(f"{where} is not a shaper file: JSON with 'amplitudes' and 'times' is expected") from None
-    return checked_shaper(A, t, where)
+    shaper = checked_shaper(*_numbers(data, where), where)
+    if horizon is not None:
+        check_horizon(shaper, horizon, where, horizon_key)
+    return shaper
+
+
+def check_horizon(shaper: Shaper, horizon: float, where: str, key: str) -> None:
+    """Refuse a shaper with an impulse (of non-zero amplitude) at or beyond the run's horizon
+    ``horizon`` (s, the config key ``key``): the rollout ends before it acts."""
+    A, t = np.asarray(shaper.amplitudes), np.asarray(shaper.times)
+    last = float(t[A > 0].max())
+    if last >= horizon:
+        raise ValueError(f"{where}: an impulse at t = {last:.6g} s is at or beyond the horizon {key} = "
+                         f"{horizon:g} s, so it never acts; shorten the shaper or raise {key}")
 
 
 def parse_case(case: str | Case, cfg: dict | None = None) -> Case:
     """A `Case` from a name of `CASES`, ``tuned`` (the ``[shaper]`` of ``cfg``) or the path of a
-    shaper ``.json`` file (read once here)."""
+    shaper ``.json`` file (read once here; with ``cfg``, an impulse at or beyond its
+    ``simulation.t_final`` is refused, as `jflex.resolve_config` refuses one of ``[shaper]``)."""
     if isinstance(case, Case):
         return case
     if case in CASES:
         return Case(case, CASES[case], None)
     if case == TUNED:
-        shaper = None if cfg is None else shaper_from_config(cfg)
+        # checked against the horizon when the config was resolved: an experiment may run another
+        shaper = None if cfg is None else shaper_from_config(cfg, horizon=False)
         if shaper is None:
             raise ValueError("case 'tuned' needs a config with a [shaper] section (amplitudes, times), "
                              "as jflex tune --write-config FILE.toml writes it")
         return Case(TUNED, None, shaper)
     if str(case).endswith(".json"):
-        return Case(str(case), None, shaper_from_file(case))
+        horizon = None if cfg is None else float(cfg["simulation"]["t_final"])
+        return Case(str(case), None, shaper_from_file(case, horizon=horizon))
     raise ValueError(f"case '{case}' is unknown: one of {', '.join(CASES)}, {TUNED} or a shaper .json file "
                      f"is accepted")
 

@@ -10,6 +10,7 @@ one-line ``ValueError`` messages; `plant_from_config` and friends turn sections 
 from __future__ import annotations
 
 import copy
+import os
 import tomllib
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -18,6 +19,7 @@ import numpy as np
 
 from ._plant import Plant, make_plant
 from ._budget import steps_of
+from ._input_files import read_text
 from ._sampling import check_controller
 from .schema import Section, integer, number, number_list
 from .shaping import Shaper, checked_shaper
@@ -118,11 +120,13 @@ def _beam_table(val) -> dict:
 def parse_set(item: str) -> tuple[list[str], object]:
     """Parse ``KEY=VALUE`` with VALUE a TOML literal (``plant.gravity=9.81``, ``lqr.R=10``)."""
     if "=" not in item:
-        raise ValueError(f"override '{item}' is malformed: expected KEY=VALUE with VALUE a TOML literal")
+        raise ValueError(f"--set '{item}' is malformed: expected KEY=VALUE with VALUE a TOML literal")
+    if "\n" in item or "\r" in item:
+        raise ValueError(f"override {item!r} holds a line break: give one KEY=VALUE per --set")
     key, text = item.split("=", 1)
     key = key.strip()
     if not key or any(not part for part in key.split(".")):
-        raise ValueError(f"override '{item}' is malformed: the key must be dotted, like plant.gravity")
+        raise ValueError(f"--set '{item}' is malformed: the key must be dotted, like plant.gravity")
     try:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -138,24 +142,24 @@ def _nest(keys: list[str], value) -> dict:
 
 
 def load_toml(path) -> dict:
+    where = f"config file '{path}'"
+    if str(path) == "":
+        raise ValueError("--config '' is empty: give a TOML file")
+    if not os.path.lexists(path):
+        raise ValueError(f"{where} does not exist")
+    text = read_text(path, where)
     try:
-        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ValueError(f"config file '{path}' does not exist") from None
-    except IsADirectoryError:
-        raise ValueError(f"config file '{path}' is a folder, not a file") from None
-    except UnicodeDecodeError as e:
-        raise ValueError(f"config file '{path}' is not UTF-8 text (byte {e.start}): TOML is UTF-8") from None
-    except OSError as e:
-        raise ValueError(f"config file '{path}' cannot be read: {e.strerror or e}") from None
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"config file '{path}' is not valid TOML: {e}") from None
+        raise ValueError(f"{where} is not valid TOML: {e}") from None
 
 
-def resolve_config(path=None, sets=(), base: dict | None = None, validate: str = "all") -> dict:
+def resolve_config(path=None, sets=(), base: dict | None = None, designs: bool = True) -> dict:
     """Defaults ← TOML file ← each ``--set`` in order; validated. Returns the resolved dict.
 
-    ``validate="plant"`` checks only the plant (for commands that design nothing).
+    Every section is checked, also by a command that uses only some of them; ``designs=False``
+    (a command that designs no controller: modes, excite, identify) checks ``lqr.Q`` and
+    ``observer.poles`` as values without asking them to fit the plant's size.
     """
     cfg = config_defaults() if base is None else copy.deepcopy(base)
     if path is not None:
@@ -163,10 +167,7 @@ def resolve_config(path=None, sets=(), base: dict | None = None, validate: str =
     for item in sets:
         keys, value = parse_set(item)
         cfg = _merge(cfg, _nest(keys, value))
-    if validate == "plant":
-        plant_from_config(cfg)
-    else:
-        validate_config(cfg)
+    validate_config(cfg, designs)
     return cfg
 
 
@@ -175,6 +176,7 @@ def plant_from_config(cfg: dict) -> Plant:
     p = cfg["plant"]
     friction = {key: number(p[key], f"plant.{key}") for key in ("cart_friction", "cart_coulomb", "coulomb_velocity")}
     damping = number_list(p["joint_damping"], "plant.joint_damping") or None
+    _check_plant_range(p)
     if "beam" in p:
         from ._beam import beam_plant
 
@@ -190,6 +192,29 @@ def plant_from_config(cfg: dict) -> Plant:
         number_list(p["joint_stiffness"], "plant.joint_stiffness"),
         number(p["gravity"], "plant.gravity"),
         damping, **friction)
+
+
+# a plant value's magnitude (SI units), when not zero: beyond these the model's products
+# (stiffness over mass times length squared, and their squares in the eigen-solvers) leave float64
+PLANT_RANGE = (1e-50, 1e50)
+
+
+def _check_plant_range(p: dict, prefix: str = "plant") -> None:
+    """Every number of ``[plant]`` (and ``[plant.beam]``) is zero or within `PLANT_RANGE`."""
+    lo, hi = PLANT_RANGE
+    for key, v in p.items():
+        if isinstance(v, dict):
+            _check_plant_range(v, f"{prefix}.{key}")
+            continue
+        for x in v if isinstance(v, list) else [v]:
+            if isinstance(x, (int, float)) and not isinstance(x, bool) and x != 0 and not lo <= abs(x) <= hi:
+                raise ValueError(f"{prefix}.{key} = {v!r} is out of range: a plant value is 0 or of "
+                                 f"magnitude {lo:g} … {hi:g} (SI units), so that the model stays within float64")
+
+
+# the magnitudes of LQR weights (Q's entries up to the largest, R's from the smallest): beyond,
+# the Riccati solution's products leave float64
+WEIGHT_RANGE = (1e-50, 1e50)
 
 
 def weight_matrix(value, n: int, where: str, definite: bool) -> np.ndarray:
@@ -214,6 +239,9 @@ def weight_matrix(value, n: int, where: str, definite: bool) -> np.ndarray:
         raise ValueError(f"{where} has shape {arr.shape}, expected ({n}, {n}) or a diagonal of {n}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{where} contains non-finite values")
+    if np.max(np.abs(arr)) > WEIGHT_RANGE[1] or (definite and np.min(np.abs(np.diag(arr))) < WEIGHT_RANGE[0]):
+        raise ValueError(f"{where} = {value!r} is out of range: a weight's magnitude lies within "
+                         f"{WEIGHT_RANGE[0]:g} … {WEIGHT_RANGE[1]:g} (the Riccati solve multiplies them)")
     if not np.allclose(arr, arr.T, rtol=1e-12, atol=0):
         raise ValueError(f"{where} is not symmetric; a symmetric matrix is required")
     eig = np.linalg.eigvalsh(arr)
@@ -277,8 +305,11 @@ def observer_poles(cfg: dict, n_unmeasured: int) -> np.ndarray:
     return poles
 
 
-def shaper_from_config(cfg: dict) -> Shaper | None:
-    """The config's ``[shaper]`` (``amplitudes``, ``times``), None when it is empty."""
+def shaper_from_config(cfg: dict, horizon: bool = True) -> Shaper | None:
+    """The config's ``[shaper]`` (``amplitudes``, ``times``), None when it is empty; with
+    ``horizon``, an impulse at or beyond ``simulation.t_final`` is refused: it never acts (``jflex
+    tune`` warns when it writes such a shaper: a ``tuning.shaper.max_duration`` beyond
+    ``simulation.t_final``)."""
     s = cfg.get("shaper", {})
     if not s.get("amplitudes") and not s.get("times"):
         return None
@@ -286,7 +317,14 @@ def shaper_from_config(cfg: dict) -> Shaper | None:
         if not isinstance(s[key], list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
                                                     for v in s[key]):
             raise ValueError(f"shaper.{key} = {s[key]!r} is invalid: expected a list of numbers")
-    return checked_shaper(s["amplitudes"], s["times"], "[shaper]")
+    shaper = checked_shaper(s["amplitudes"], s["times"], "[shaper]")
+    t_final = float(cfg["simulation"]["t_final"]) if horizon else np.inf
+    last = float(np.max(np.asarray(shaper.times)[np.asarray(shaper.amplitudes) > 0]))
+    if last >= t_final:
+        raise ValueError(f"[shaper]: an impulse at t = {last:.6g} s (shaper.times) is at or beyond the horizon "
+                         f"simulation.t_final = {t_final:g} s, so it never acts; shorten the shaper or raise "
+                         f"simulation.t_final")
+    return shaper
 
 
 def sensors_from_config(cfg: dict) -> dict:
@@ -297,13 +335,14 @@ def sensors_from_config(cfg: dict) -> dict:
     return {"x_noise": x_noise, "encoder": enc, "theta_noise": theta}
 
 
-def validate_config(cfg: dict) -> None:
-    """Check every section that can be checked without designing anything."""
+def validate_config(cfg: dict, designs: bool = True) -> None:
+    """Check every section that can be checked without designing anything (``designs``: also
+    that ``lqr.Q`` and ``observer.poles`` fit the plant's states)."""
     plant = plant_from_config(cfg)
     n = 2 * plant.n_dof
-    lqr_Q(cfg, n)
+    lqr_Q(cfg, n if designs else _own_size(cfg["lqr"]["Q"], n))
     weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)
-    observer_poles(cfg, n - 1)
+    observer_poles(cfg, n - 1 if designs else _own_size(cfg["observer"]["poles"], n - 1))
     sim = cfg["simulation"]
     for key in ("t_final", "dt", "bound"):
         if number(sim[key], f"simulation.{key}", "a positive number") <= 0:
@@ -326,8 +365,16 @@ def validate_config(cfg: dict) -> None:
     shaper_from_config(cfg)
     sensors_from_config(cfg)
     check_controller(cfg["controller"], float(sim["dt"]))
+    if cfg["controller"]["sample_period"] > sim["t_final"]:
+        raise ValueError(f"controller.sample_period = {cfg['controller']['sample_period']!r} is longer than "
+                         f"simulation.t_final = {sim['t_final']!r}: the controller would never sample")
     for section in plugin_sections():
         section.validate(cfg)
+
+
+def _own_size(value, n: int) -> int:
+    """The size a list value gives itself (its length), else ``n``."""
+    return len(value) if isinstance(value, list) and value else n
 
 
 def to_toml(cfg: dict) -> str:

@@ -9,10 +9,13 @@ plants so, with every other plant value nominal.
 from __future__ import annotations
 
 import json
+import os
 import re
 from typing import NamedTuple
 
 import numpy as np
+
+from ._input_files import read_text
 
 _KEY = re.compile(r"^plant\.([a-z_]+)(?:\[(\d+)\])?$")
 
@@ -35,12 +38,12 @@ def _bad(path, why: str) -> ValueError:
 
 def identified_distribution(path) -> Identified:
     """Read an identify JSON: ``keys``, ``parameters[key].value`` and ``covariance`` (of the values)."""
+    if not os.path.lexists(path):
+        raise ValueError(f"identified distribution '{path}' does not exist")
+    text = read_text(path, f"identified distribution '{path}'")
     try:
-        with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
-    except FileNotFoundError:
-        raise ValueError(f"identified distribution '{path}' does not exist") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
         raise _bad(path, f"cannot be read as JSON ({e.__class__.__name__})") from None
     if not isinstance(data, dict) or not isinstance(data.get("keys"), list) or not data["keys"]:
         raise _bad(path, "no list 'keys'")

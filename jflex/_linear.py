@@ -135,6 +135,9 @@ def check_stabilisable(A, B, what: str = "(A, B)", discrete: bool = False) -> No
     """PBH test on every eigenvalue with Re λ ≥ 0 (with ``discrete``: |λ| ≥ 1); raises
     ``ValueError`` if one is uncontrollable."""
     A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float).reshape(A.shape[0], -1)
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise ValueError(f"{what} is not finite: a [plant] value is too large or too small for float64 "
+                         f"arithmetic (e.g. a stiffness of 1e308); give the plant in SI units")
     n = A.shape[0]
     scale = max(1.0, np.linalg.norm(A, 2))
     for lam in np.linalg.eigvals(A):

@@ -165,7 +165,8 @@ def _on_boundary(z, dt) -> np.ndarray:
 
 def _polish(f, w, lo=0.0, hi=np.inf):
     """A root of the real function ``f`` near the candidate ``w``: Brent's method on the first
-    bracket around it that changes sign; None when none does (no crossing there)."""
+    bracket around it that changes sign with ``f`` finite throughout; None when none does (no
+    crossing there, or a pole of L where the sign changes)."""
     f0 = f(w)
     if f0 == 0.0:
         return w
@@ -176,7 +177,10 @@ def _polish(f, w, lo=0.0, hi=np.inf):
             continue
         for x, y, fx, fy in ((a, w, fa, f0), (w, b, f0, fb)):
             if np.isfinite(fx) and np.isfinite(fy) and fx * fy < 0:
-                return scipy.optimize.brentq(f, x, y, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+                try:
+                    return scipy.optimize.brentq(f, x, y, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+                except ValueError:      # f is not finite inside: a pole of L, not a crossing
+                    continue
     return None
 
 

@@ -17,12 +17,12 @@ import csv
 import math
 import os
 import re
-import stat
 from typing import NamedTuple
 
 import numpy as np
 
 from ._atomic import write_text_atomic
+from ._input_files import read_text
 
 REQUIRED = ("time", "u", "x")
 _THETA = re.compile(r"theta([1-9][0-9]*)")
@@ -81,43 +81,10 @@ def _checked_columns(columns) -> dict:
     return dict(columns)
 
 
-def _why_not_regular(mode: int) -> str | None:
-    if stat.S_ISREG(mode):
-        return None
-    if stat.S_ISDIR(mode):
-        return "it is a folder, not a file"
-    if stat.S_ISFIFO(mode):
-        return "it is a FIFO (named pipe), not a regular file"
-    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
-        return "it is a device, not a regular file"
-    return "it is not a regular file"
-
-
-def _read_text(path) -> str:
-    """The file's text. Anything but a regular file is refused before it is opened, and it is
-    opened non-blocking and checked again, so a FIFO swapped in meanwhile never blocks."""
-    where = f"record '{path}'"
-    try:
-        why = _why_not_regular(os.stat(path).st_mode)
-        if why is None:
-            fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-            with os.fdopen(fd, "rb") as fh:
-                why = _why_not_regular(os.fstat(fh.fileno()).st_mode)
-                data = b"" if why else fh.read()
-    except OSError as e:
-        raise ValueError(f"{where}: cannot be read: {e.strerror or e}") from None
-    if why:
-        raise ValueError(f"{where}: cannot be read: {why}")
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise ValueError(f"{where}: cannot be read: not UTF-8 text (byte {e.start})") from None
-
-
 def _lines(path) -> tuple[list[tuple[int, list[str]]], bool]:
     """``(line number, fields)`` of each line that is neither blank nor a comment, and whether
     the file is blank (nothing but white space)."""
-    text, out = _read_text(path), []
+    text, out = read_text(path, f"record '{path}'", encoding="utf-8-sig"), []
     for n, line in enumerate(re.split(r"\r\n|\r|\n", text), start=1):   # Unix, Windows and old Mac ends
         if line.strip() and not line.lstrip().startswith("#"):
             try:

@@ -50,6 +50,9 @@ def sampling(period: float, delay: float = 0.0, resolution: float = 0.0, design:
 
 def _steps(value: float, dt: float, key: str) -> None:
     k = value / dt
+    if not k < 2.0 ** 53:           # (an overflowing count is not a count: 1e308 / dt is inf)
+        raise ValueError(f"controller.{key} = {value!r} is invalid: it is {k:.3g} steps of simulation.dt = "
+                         f"{dt!r}, too many to count; a sample period is at most simulation.t_final")
     if abs(k - round(k)) > GRID_TOL * max(1.0, k):
         raise ValueError(f"controller.{key} = {value!r} is not a whole number of steps of simulation.dt = {dt!r}: "
                          f"the controller acts on the integration grid; choose a dt that divides it")

@@ -14,7 +14,7 @@ from jflex.cli import main
 from tuning._shaper import PAD_AMPLITUDE, initial_shaper, params_shaper, shaper_params
 
 # the start (ZVD ⊗ ZV, 3.47 s) is longer than the 3.2 s horizon: its bound is set beyond it
-SHORT = ["simulation.t_final=3.2", "tuning.t_final=3.2", "tuning.shaper.max_duration=4.0"]
+SHORT = ["simulation.t_final=3.2", "tuning.t_final=3.2", "tuning.shaper.max_duration=3.0"]
 SHAPER = 'tuning.tune=["shaper"]'
 
 

@@ -61,7 +61,7 @@ def test_zero_terms_are_absent_and_the_results_bit_identical(paper):
 
 
 def test_a_beam_damping_is_stiffness_proportional():
-    cfg = jflex.resolve_config(sets=["plant.beam={length = 2.0, EI = 500.0, rho_A = 0.05, n_links = 3, damping = 1e-4}"], validate="plant")
+    cfg = jflex.resolve_config(sets=["plant.beam={length = 2.0, EI = 500.0, rho_A = 0.05, n_links = 3, damping = 1e-4}"], designs=False)
     plant = jflex.plant_from_config(cfg)
     np.testing.assert_allclose(plant.joint_damping, 1e-4 * np.asarray(plant.joint_stiffness), rtol=1e-15)
 

@@ -76,7 +76,7 @@ def test_paper_pole_as_a_two_link_beam_is_the_papers_model(paper):
 
 def test_paper_controller_runs_on_a_four_link_pole(paper):
     cfg0, _, model0, d0 = paper
-    cfg = jflex.resolve_config(sets=[PAPER_POLE % 4, "simulation.t_final=1.6"], validate="plant")
+    cfg = jflex.resolve_config(sets=[PAPER_POLE % 4, "simulation.t_final=1.6"], designs=False)
     plant4 = jflex.plant_from_config(cfg)
     import jax.numpy as jnp
 

@@ -190,7 +190,9 @@ def _shaper_spec(t: dict, tune: tuple[str, ...]) -> ShaperSpec:
     bound = (float(t["t_final"]) if s["max_duration"] is None else
              number(s["max_duration"], f"{w}.max_duration", "a number > 0 (s)", lo=0.0, lo_open=True))
     if "shaper" in tune and init != "modes":    # read the file now, before anything is computed
-        A, times = merged(jflex.shaper_from_file(init, f"{w}.init = '{init}'"))
+        # an impulse at or beyond the tuning horizon never acts in the objective's rollouts
+        A, times = merged(jflex.shaper_from_file(init, f"{w}.init = '{init}'", float(t["t_final"]),
+                                                 "tuning.t_final"))
         if A.size > impulses:
             raise ValueError(f"{w}.impulses = {impulses} is fewer than the {A.size} impulses of {w}.init = '{init}'")
         if times[-1] >= bound:

@@ -49,7 +49,7 @@ def _print(res: dict) -> None:
 
 
 def run(args) -> int:
-    cfg = jflex.resolve_config(args.config, args.set, validate="plant")
+    cfg = jflex.resolve_config(args.config, args.set, designs=False)
     n_links = jflex.plant_from_config(cfg).n_links
     columns = jflex.parse_columns(args.columns)
     records = [jflex.read_record(f, columns, n_links) for f in args.records]

@@ -68,7 +68,7 @@ def _simulate(plant, u, T, args, sensors, rng):
 
 def run(args) -> int:
     start = time.perf_counter()
-    cfg = resolve_config(args.config, args.set, validate="plant")
+    cfg = resolve_config(args.config, args.set, designs=False)
     plant, sensors = plant_from_config(cfg), sensors_from_config(cfg)
     names = _outputs(args.outputs, plant.n_links)
     if args.loop == "pd":

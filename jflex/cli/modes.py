@@ -20,7 +20,7 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     if args.count < 1:
         raise ValueError(f"--count = {args.count} is invalid: at least 1 mode")
-    cfg = resolve_config(args.config, args.set, validate="plant")
+    cfg = resolve_config(args.config, args.set, designs=False)
     plant = plant_from_config(cfg)
     omega, zeta, shapes, n_rigid, n_unstable = natural_modes(plant, args.fixed_base, not args.no_gravity)
     where = "cart held still" if args.fixed_base else "cart free"
