@@ -1,6 +1,7 @@
 """What makes a checkpoint folder safe to resume from: one writer at a time (an advisory lock
 that the system releases when the process ends, however it ends), a checksum in every saved
-file, verified on reading, and one-line refusals that name the file.
+file, verified on reading, one kind of run per folder (a sweep's chunks and a tuning run's
+state are never mixed), and one-line refusals that name the file.
 
 The run's identity (its fingerprint) is the caller's: `run_identity` adds what every run shares,
 the jflex version and the devices the numbers were computed on."""
@@ -16,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._atomic import atomic_file
+from ._atomic import atomic_file, write_text_atomic
+from ._signals import Interrupted
 
 LOCK = ".lock"
 CHECKSUM = "checksum"
@@ -35,15 +37,54 @@ def run_identity() -> dict:
             "platform": jax.devices()[0].platform}
 
 
+KIND = ".kind"
+KINDS = {"sweep": "chunk_*.npz", "tuning run": "state.npz"}
+"""The kinds of checkpoint folder (as `claim_folder` names them) and the files that tell one
+that has no ``.kind`` marker (written before it existed)."""
+
+
+def _marked(d: Path) -> str | None:
+    try:
+        return (d / KIND).read_text().strip()
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
+def folder_kind(directory) -> str | None:
+    """The kind of checkpoint ``directory`` holds: its ``.kind`` marker's, else the kind whose
+    files it holds (None: neither)."""
+    d = Path(directory)
+    marked = _marked(d)
+    if marked in KINDS:
+        return marked
+    return next((k for k, pattern in KINDS.items() if any(d.glob(pattern))), None)
+
+
+def claim_folder(directory, kind: str) -> None:
+    """Mark ``directory`` (held under `folder_lock`) as a ``kind``'s checkpoint folder (its
+    ``.kind`` file); one that holds another kind's checkpoint is refused in one line, before
+    anything is written."""
+    d = Path(directory)
+    held = folder_kind(d)
+    if held is not None and held != kind:
+        raise ValueError(f"the checkpoint folder '{d}' holds a {held}'s checkpoint, not a {kind}'s: "
+                         f"use another folder for the {kind}")
+    if _marked(d) != kind:
+        write_text_atomic(d / KIND, kind + "\n")
+
+
 @contextlib.contextmanager
-def folder_lock(directory, what: str = "run"):
+def folder_lock(directory, what: str = "run", claim: bool = False):
     """Hold ``directory/.lock`` for the duration; a second writer is refused in one line. The
-    lock (``flock``) is the system's: a killed process leaves no stale lock."""
+    lock (``flock``) is the system's: a killed process leaves no stale lock. With ``claim``,
+    the held folder is `claim_folder`-ed for ``what`` (a kind of `KINDS`)."""
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     try:
         import fcntl
     except ImportError:                 # pragma: no cover - not POSIX: no lock
+        if claim:
+            claim_folder(d, what)
         yield
         return
     fd = os.open(d / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
@@ -56,17 +97,22 @@ def folder_lock(directory, what: str = "run"):
                              f"(process {other or '?'}); wait for it or use another folder") from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
+        if claim:
+            claim_folder(d, what)
         yield
     finally:
         os.close(fd)
 
 
-def interrupted(unit: str, k: int, total: int, checkpoint, run: str) -> KeyboardInterrupt:
-    """The ``KeyboardInterrupt`` of a run stopped in ``unit`` ``k`` (0-based) of ``total``: where it
-    stopped and what is kept (``chunks 1–k are saved in 'DIR'; --resume continues``)."""
+def interrupted(unit: str, k: int, total: int, checkpoint, run: str,
+                cause: KeyboardInterrupt | None = None) -> KeyboardInterrupt:
+    """The ``KeyboardInterrupt`` of a run stopped in ``unit`` ``k`` (0-based) of ``total`` (by
+    ``cause``, whose signal it keeps): where it stopped and what is kept (``chunks 1–k are saved
+    in 'DIR'; --resume continues``)."""
     kept = (f"{unit}s 1–{k} are saved in '{checkpoint}'; --resume continues" if checkpoint and k
             else "nothing saved" + ("" if checkpoint else f" (--checkpoint DIR makes a {run} resumable)"))
-    return KeyboardInterrupt(f"at {unit} {k + 1} of {total}: {kept}")
+    message = f"at {unit} {k + 1} of {total}: {kept}"
+    return cause.kept(message) if isinstance(cause, Interrupted) else KeyboardInterrupt(message)
 
 
 def _digest(arrays: dict) -> str:

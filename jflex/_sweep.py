@@ -75,7 +75,7 @@ def parse_vary(item: str, plant: Plant, cfg: dict | None = None) -> Vary:
         return _parse_controller_vary(item, cfg)
     m = _VARY.match(item.replace(" ", ""))
     if not m:
-        raise ValueError(f"vary '{item}' is malformed: expected plant.KEY=LOW:HIGH, "
+        raise ValueError(f"--vary '{item}' is malformed: expected plant.KEY=LOW:HIGH, "
                          f"plant.KEY[i]=LOW:HIGH or controller.KEY=LOW:HIGH, e.g. plant.joint_stiffness[1]=400:600")
     field, idx, lo, hi = m.group(1), m.group(2), m.group(3), m.group(4)
     known = SCALAR_KEYS + ARRAY_KEYS
@@ -110,7 +110,7 @@ def _parse_controller_vary(item: str, cfg: dict | None) -> Vary:
     """``controller.KEY=LOW:HIGH``: each end held to the rules of ``[controller]``."""
     m = _VARY_CONTROLLER.match(item.replace(" ", ""))
     if not m or cfg is None:
-        raise ValueError(f"vary '{item}' is malformed: expected controller.KEY=LOW:HIGH, "
+        raise ValueError(f"--vary '{item}' is malformed: expected controller.KEY=LOW:HIGH, "
                          f"e.g. controller.sample_period=0.001:0.01")
     field = m.group(1)
     if field not in CONTROLLER_KEYS:
@@ -145,6 +145,10 @@ def _check_controller_ranges(varies: list[Vary], cfg: dict) -> None:
         if key == "sample_period" and v.low < dt * (1 - 1e-9):
             raise ValueError(f"vary '{v.key}={v.low:g}:{v.high:g}': the range reaches {v.low:g} s, below "
                              f"simulation.dt = {dt:g} s (a period needs at least one integration step)")
+        t_final = float(cfg["simulation"]["t_final"])
+        if v.high > t_final:
+            raise ValueError(f"vary '{v.key}={v.low:g}:{v.high:g}': the range reaches {v.high:g} s, beyond "
+                             f"simulation.t_final = {t_final:g} s (the controller would never act)")
         for end in (v.low, v.high):
             c = {**base, "sample_period": period}
             c[key] = round(end / dt) * dt if f"controller.{key}" in ON_GRID else end
@@ -393,7 +397,7 @@ def run(s: SweepSetup, values: np.ndarray, *, checkpoint=None, resume: bool = Fa
     values = np.ascontiguousarray(values, dtype=float)
     key = fingerprint(s.fingerprint, values.shape, hashlib.sha256(values.tobytes()).hexdigest())   # + the sample plan
     # over several processes, process 0 alone holds the folder and writes the chunks
-    with folder_lock(checkpoint, "sweep") if is_main_process() else contextlib.nullcontext():
+    with folder_lock(checkpoint, "sweep", claim=True) if is_main_process() else contextlib.nullcontext():
         if not resume and any(Path(checkpoint).glob("chunk_*.npz")):
             raise ValueError(f"'{checkpoint}' already holds chunks of a sweep: resume it, or choose an empty folder")
         return _run_chunks(s, values, checkpoint, resume, progress, on_chunk, key)
@@ -407,6 +411,7 @@ def _run_chunks(s: SweepSetup, values, checkpoint, resume, progress, on_chunk, k
     t0 = time.perf_counter()
     compiled, compile_s = None, 0.0      # compiled at the first chunk that is not on disk
     bar = progress_bar(S, "sweep", "sample", progress and is_main_process())
+    done = 0                # chunks finished (and saved, with a checkpoint)
     try:
         for i in range(n_chunks):
             v = values[i * s.chunk:(i + 1) * s.chunk]
@@ -421,13 +426,15 @@ def _run_chunks(s: SweepSetup, values, checkpoint, resume, progress, on_chunk, k
                 got = {k: np.asarray(a) for k, a in compiled(full).items()}
                 if checkpoint is not None and is_main_process():
                     _save_chunk(checkpoint, i, full, got, key)
+                done = i + 1
                 if on_chunk is not None:
                     on_chunk(i)
+            done = i + 1
             parts.append({k: a[:size] for k, a in got.items()})
             if bar is not None:
                 bar.update(size)
-    except KeyboardInterrupt:
-        raise interrupted("chunk", i, n_chunks, checkpoint, "sweep") from None
+    except KeyboardInterrupt as e:
+        raise interrupted("chunk", done, n_chunks, checkpoint, "sweep", e) from None
     finally:
         if bar is not None:
             bar.close()

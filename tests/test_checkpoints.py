@@ -10,8 +10,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import threading
-import time
 import zipfile
 
 import jax
@@ -20,6 +18,7 @@ import pytest
 
 import jflex
 from jflex import _sweep
+from jflex._checkpoint_files import folder_kind
 from jflex.cli import main
 
 T = ["simulation.t_final=0.2"]
@@ -104,26 +103,27 @@ def test_a_changed_shaper_file_is_another_sweep(tmp_path):
     varies = _sweep.parse_varies(VARY, jflex.plant_from_config(cfg))
     values = _sweep.draw(varies, samples=2, seed=0)
     f = tmp_path / "s.json"
-    f.write_text(json.dumps({"amplitudes": [0.5, 0.5], "times": [0.0, 0.3]}))
+    f.write_text(json.dumps({"amplitudes": [0.5, 0.5], "times": [0.0, 0.1]}))
     _sweep.run(_sweep.setup(cfg, varies, str(f), chunk=2), values, checkpoint=tmp_path / "ck", progress=False)
-    f.write_text(json.dumps({"amplitudes": [0.5, 0.5], "times": [0.0, 0.31]}))
+    f.write_text(json.dumps({"amplitudes": [0.5, 0.5], "times": [0.0, 0.11]}))
     with pytest.raises(ValueError, match="different sweep"):
         _sweep.run(_sweep.setup(cfg, varies, str(f), chunk=2), values, checkpoint=tmp_path / "ck",
                    resume=True, progress=False)
 
 
 _HOLD = """
-import sys, time, jflex
+import sys, jflex
 with jflex.folder_lock(sys.argv[1], "sweep"):
     print("locked", flush=True)
-    time.sleep(60)
+    sys.stdin.read()        # held until the test closes stdin or kills it: no timer to outrun
 """
 
 
 def test_a_second_writer_is_refused_at_the_start(saved, tmp_path, capsys):
     d = _copy(saved, tmp_path)
     before = {p.name: p.read_bytes() for p in d.glob("chunk_*.npz")}
-    holder = subprocess.Popen([sys.executable, "-c", _HOLD, str(d)], stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen([sys.executable, "-c", _HOLD, str(d)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "locked"
         argv = ["sweep", "--samples", "6", "--seed", "3", "--chunk", "2", "--vary", VARY[0], "--no-progress",
@@ -188,26 +188,77 @@ def test_tune_on_a_used_checkpoint_folder_needs_resume(tmp_path, capsys):
     assert len(err) == 1 and "different tuning run" in err[0] and "state.npz" in err[0], err
 
 
-def test_ctrl_c_is_one_line_exit_130_and_the_checkpoint_resumes(saved, tmp_path, capsys):
-    """SIGINT, as the terminal sends it, once the first chunk is on disk."""
+def _one_refusal(capsys, argv, says):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0], err
+
+
+def test_a_sweep_folder_is_refused_to_tune(saved, tmp_path, capsys):
+    d = _copy(saved, tmp_path)                  # a sweep's chunks and its .kind marker
+    before = {p.name: p.read_bytes() for p in d.iterdir() if p.name != ".lock"}
+    says = f"the checkpoint folder '{d}' holds a sweep's checkpoint, not a tuning run's"
+    argv = ["tune", "--checkpoint", str(d), "--set", "tuning.steps=1", "--no-progress"]
+    _one_refusal(capsys, argv + ["--resume"], says)
+    _one_refusal(capsys, argv, says)            # nor is a fresh run mixed into it
+    (d / ".kind").unlink()                      # a folder from before the marker: told by its chunks
+    _one_refusal(capsys, argv + ["--resume"], says)
+    before.pop(".kind")
+    assert {p.name: p.read_bytes() for p in d.iterdir() if p.name != ".lock"} == before    # nothing written
+
+
+@pytest.mark.parametrize("marked", [True, False])
+def test_a_tune_folder_is_refused_to_sweep(marked, tmp_path, capsys):
+    d = tmp_path / "tune"
+    d.mkdir()
+    _tune_state(d)
+    if marked:
+        (d / ".kind").write_text("tuning run\n")
+    says = f"the checkpoint folder '{d}' holds a tuning run's checkpoint, not a sweep's"
+    argv = ["sweep", "--samples", "2", "--chunk", "2", "--vary", VARY[0], "--no-progress",
+            "--checkpoint", str(d), "--set", T[0]]
+    _one_refusal(capsys, argv + ["--resume"], says)
+    _one_refusal(capsys, argv, says)
+    assert not list(d.glob("chunk_*")) and folder_kind(d) == "tuning run"
+
+
+def test_ctrl_c_is_one_line_exit_130_and_the_checkpoint_resumes(saved, tmp_path, capsys, monkeypatch):
+    """SIGINT, as the terminal sends it, once the first chunk is on disk: sent from the sweep's
+    own after-chunk hook, so it arrives at that point of the run and nowhere else."""
     d = tmp_path / "ck"
     argv = ["sweep", "--samples", "8", "--seed", "3", "--chunk", "2", "--vary", VARY[0], "--no-progress",
             "--checkpoint", str(d), "--set", T[0]]
+    real_run = jflex._sweep.run
 
-    def interrupt_after_first_chunk():
-        while not (d / "chunk_000000.npz").exists():
-            time.sleep(0.005)
-        os.kill(os.getpid(), signal.SIGINT)
+    def run_interrupted_after_the_first_chunk(*a, **k):
+        return real_run(*a, **k, on_chunk=lambda i: os.kill(os.getpid(), signal.SIGINT) if i == 0 else None)
 
-    threading.Thread(target=interrupt_after_first_chunk, daemon=True).start()
+    monkeypatch.setattr(jflex._sweep, "run", run_interrupted_after_the_first_chunk)
     assert main(argv) == 130
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("jflex: interrupted at chunk ") and "--resume continues" in err[0], err
+    assert err == [f"jflex: interrupted by SIGINT at chunk 2 of 4: chunks 1–1 are saved in '{d}'; --resume continues"]
     saved_chunks = sorted(d.glob("chunk_*.npz"))
-    assert saved_chunks and all(zipfile.is_zipfile(p) for p in saved_chunks)
+    assert [p.name for p in saved_chunks] == ["chunk_000000.npz"] and zipfile.is_zipfile(saved_chunks[0])
     assert not list(d.glob(".*.tmp"))
+    monkeypatch.setattr(jflex._sweep, "run", real_run)
     assert main(argv + ["--resume", "--json", str(tmp_path / "r.json")]) == 0
     assert json.loads((tmp_path / "r.json").read_text())["samples"] == 8
+
+
+def test_sigterm_and_sighup_end_a_sweep_with_128_plus_n(tmp_path, capsys, monkeypatch):
+    """SIGTERM and SIGHUP, from the same hook: one line naming the signal, 128 + n, and the
+    chunk finished before it kept."""
+    real_run = jflex._sweep.run
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        d = tmp_path / sig.name
+        argv = ["sweep", "--samples", "4", "--chunk", "2", "--vary", VARY[0], "--no-progress",
+                "--checkpoint", str(d), "--set", T[0]]
+        monkeypatch.setattr(jflex._sweep, "run", lambda *a, s=sig, **k: real_run(
+            *a, **k, on_chunk=lambda i: os.kill(os.getpid(), s)))
+        assert main(argv) == 128 + sig
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(f"jflex: interrupted by {sig.name} at chunk 2 of 2"), err
+        assert [p.name for p in d.glob("chunk_*.npz")] == ["chunk_000000.npz"]
 
 
 def test_an_all_diverged_sweep_plots_and_reports(tmp_path, capsys):

@@ -43,7 +43,9 @@ class TuneResult(NamedTuple):
     batch (``None`` without one). ``traces`` counts compilations of the step (1 = none per step).
     ``design`` is the tuned config's `jflex.Design` (None when the result was not evaluated);
     ``shaper`` the tuned loop's shaper (``amplitudes``, ``times`` sorted, ``duration``): the
-    tuned one, or the modes' shaper of the tuned design.
+    tuned one, or the modes' shaper of the tuned design. ``stopped`` is ``(k, what)`` when the
+    run stopped at step ``k`` (0: the start) because its ``what`` (``"objective"`` or
+    ``"gradient"``) was not finite, None when it ran every step.
     """
 
     config: dict
@@ -59,6 +61,12 @@ class TuneResult(NamedTuple):
     wall_s: float
     design: jflex.Design | None = None
     shaper: dict | None = None
+    stopped: tuple[int, str] | None = None
+
+
+def _all_finite(*trees) -> jnp.ndarray:
+    """Whether every leaf of ``trees`` is finite (a traced bool)."""
+    return jnp.all(jnp.asarray([jnp.all(jnp.isfinite(v)) for t in trees for v in jax.tree_util.tree_leaves(t)]))
 
 
 def make_optimizer(spec: TuningSpec, steps: int) -> optax.GradientTransformation:
@@ -78,13 +86,26 @@ def feasible(m: jflex.Metrics, spec: TuningSpec):
             & ~jnp.any(m.diverged))
 
 
+def _moved(params: dict, start: dict, key: str) -> np.ndarray:
+    """Which entries of ``params[key]`` differ from the start's (none when ``key`` is not tuned)."""
+    if key not in params:
+        return np.zeros((), bool)
+    return np.asarray(params[key]) != np.asarray(start[key])
+
+
 def tuned_config(problem: Problem, params: dict) -> dict:
-    """The config with the tuned weights written back (numbers a TOML file can hold)."""
+    """The config with the tuned weights written back (numbers a TOML file can hold). An entry
+    the tuner did not move keeps the config's own value: a zero of Q stays zero (not its start
+    at ``tuning.zero_floor``), and the start (no step kept) gives the config back exactly."""
     q, r, poles = weights(params, problem.q_diag, problem.r, problem.poles)
+    start = start_params(problem)
     cfg = copy.deepcopy(problem.cfg)
-    cfg["lqr"]["Q"] = [float(v) for v in np.asarray(q)]
-    cfg["lqr"]["R"] = float(r)
-    if "log_observer" in params:
+    moved_q = _moved(params, start, "log_q")
+    if moved_q.any():
+        cfg["lqr"]["Q"] = [float(v) for v in np.where(moved_q, np.asarray(q), problem.q_diag)]
+    if _moved(params, start, "log_r").any():
+        cfg["lqr"]["R"] = float(r)
+    if _moved(params, start, "log_observer").any():
         cfg["observer"]["poles"] = [_pole_text(complex(p)) for p in np.asarray(poles)]
     if "shaper_logits" in params:
         sh = params_shaper(params, problem.spec.shaper.max_duration)
@@ -167,7 +188,7 @@ class Tuner:
             state = TuneState(optax.apply_updates(state.params, upd), opt_state, best,
                               jnp.where(better, value, state.best_value), jnp.where(better, state.step, state.best_step),
                               state.step + 1)
-            return state, value, m
+            return state, value, m, _all_finite(grad, state.params)
 
         self._update = jax.jit(update)
 
@@ -178,8 +199,11 @@ class Tuner:
                          jnp.full((), -1, jnp.int32), jnp.zeros((), jnp.int32))
 
     def _steps(self, checkpoint, resume: bool, progress: bool, callback):
-        """The optimisation loop: ``(state, history)`` after ``steps`` steps (from the checkpoint
-        with ``resume``); Ctrl-C raises ``KeyboardInterrupt`` saying where it stopped."""
+        """The optimisation loop: ``(state, history, stop)`` after ``steps`` steps (from the
+        checkpoint with ``resume``); ``stop`` is None, or ``(k, what)`` when step ``k``'s
+        objective or gradient (``what``) is not finite: the loop stops there, that step
+        discarded (neither recorded nor saved). Ctrl-C raises ``KeyboardInterrupt`` saying where
+        it stopped."""
         state = self.initial_state()
         history = {k: [] for k in HISTORY}
         start = 0
@@ -188,10 +212,14 @@ class Tuner:
             if loaded is not None:
                 start, state, history = loaded
         bar = jflex.progress(self.steps, "tune", "step", progress, initial=start)
-        k = start
+        k, stop = start, None
         try:
             for k in range(start, self.steps):
-                state, value, m = self._update(state)
+                new, value, m, finite = self._update(state)
+                if not bool(finite):
+                    stop = (k, "objective" if not np.isfinite(float(value)) else "gradient")
+                    break
+                state = new
                 rec = {"objective": float(value), "t_s": float(jnp.max(m.t_settle)),
                        "t_s_soft": float(jnp.max(m.t_settle_soft)), "u_max": float(jnp.max(m.u_max))}
                 for key in HISTORY:
@@ -203,12 +231,12 @@ class Tuner:
                     bar.set_postfix(objective=f"{rec['objective']:.4f}", t_s=f"{rec['t_s']:.3f}", u=f"{rec['u_max']:.2f}")
                 if callback is not None:
                     callback(k, rec)
-        except KeyboardInterrupt:
-            raise jflex.interrupted("step", k, self.steps, checkpoint, "run") from None
+        except KeyboardInterrupt as e:
+            raise jflex.interrupted("step", k, self.steps, checkpoint, "run", e) from None
         finally:
             if bar is not None:
                 bar.close()
-        return state, history
+        return state, history, stop
 
     def run(self, checkpoint=None, resume: bool = False, progress: bool = True,
             callback: Callable[[int, dict], None] | None = None, evaluate_result: bool = True) -> TuneResult:
@@ -219,19 +247,21 @@ class Tuner:
         The result is the best *feasible* iterate (objective lowest among the steps whose
         rollouts keep within ``tuning.u_max`` and ``tuning.theta_max_deg``; the start if none
         is), since the penalties let the last iterate hover around a bound. Deterministic: the
-        same config and seed give the same result, interrupted and resumed or not.
+        same config and seed give the same result, interrupted and resumed or not. A step whose
+        objective or gradient is not finite (a learning rate too large) stops the run there
+        (``stopped``), keeping the best of the steps before it.
         """
         t0 = time.perf_counter()
         if resume and checkpoint is None:
             raise ValueError("resume needs a checkpoint folder (the folder of the interrupted run)")
         if checkpoint is None:
-            state, history = self._steps(None, False, progress, callback)
+            state, history, stop = self._steps(None, False, progress, callback)
         else:
-            with jflex.folder_lock(checkpoint, "tuning run"):
+            with jflex.folder_lock(checkpoint, "tuning run", claim=True):    # not a sweep's folder
                 if not resume and _checkpoint.exists(checkpoint):
                     raise ValueError(f"'{checkpoint}' already holds a tuning checkpoint: resume it "
                                      f"(--resume), or choose an empty folder")
-                state, history = self._steps(checkpoint, resume, progress, callback)
+                state, history, stop = self._steps(checkpoint, resume, progress, callback)
         problem, spec = self.problem, self.problem.spec
         found = int(state.best_step) >= 0
         params, best_step = (state.best, int(state.best_step)) if found else (start_params(problem), -1)
@@ -243,7 +273,8 @@ class Tuner:
             after, ra = evaluate(tuned, tuned_case(problem), problem.plants, design)
             shaper = shaper_record(jflex.experiment(tuned, tuned_case(problem), design).reference.shaper)
         return TuneResult(tuned, jax.tree_util.tree_map(np.asarray, params), history, before, after,
-                          rb, ra, self.steps, best_step, self.traces, time.perf_counter() - t0, design, shaper)
+                          rb, ra, self.steps, best_step, self.traces, time.perf_counter() - t0, design, shaper,
+                          stop)
 
 
 def tune_lqr(cfg: dict | None = None, *, steps: int | None = None, seed: int | None = None,

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 import jflex
-from jflex.cli import Command, add_common_arguments, count_int, save_json, seed_int
+from jflex.cli import Command, add_common_arguments, check_not_inputs, count_int, save_json, seed_int
 
 from ._tune import tune_lqr
 
@@ -60,6 +60,44 @@ def _report_divergence(res, case: str) -> None:
                   f"diverged", file=sys.stderr)
 
 
+def _report_stop(res, cfg: dict) -> bool:
+    """One line on stderr when a non-finite objective or gradient stopped the run: a warning
+    after a finite step (the best step before it is kept); True when the start itself is not
+    finite (nothing was tuned: a failure)."""
+    if res.stopped is None:
+        return False
+    k, what = res.stopped
+    if k == 0:
+        print(f"jflex: the {what} is not finite at the start (step 0): nothing was tuned; check the "
+              f"start design over tuning.t_final = {cfg['tuning']['t_final']:g} s", file=sys.stderr)
+        return True
+    kept = f"step {res.best_step}" if res.best_step >= 0 else "the start (no feasible step)"
+    print(f"jflex: warning: the {what} became non-finite at step {k} of {res.steps}: stopped there and kept "
+          f"{kept}; lower tuning.learning_rate (now {cfg['tuning']['learning_rate']:g})", file=sys.stderr)
+    return False
+
+
+def _report_unsettled(res, cfg: dict) -> None:
+    """One line on stderr when the tuned design's ordinary rollout (that did not diverge) does
+    not settle within the horizon, and what to change."""
+    if res.after["settled"] or res.after["diverged"]:
+        return
+    start = "" if not res.before["settled"] else f"; the start settles at {res.before['t_s']:.4f} s"
+    print(f"jflex: the tuned design does not settle within the horizon simulation.t_final = "
+          f"{cfg['simulation']['t_final']:g} s{start or ' (nor does the start)'}: raise simulation.t_final "
+          f"(and tuning.t_final, so that the tuning rollouts see it settle)", file=sys.stderr)
+
+
+def _report_late_shaper(res, cfg: dict) -> None:
+    """One warning line when the tuned shaper has an impulse at or beyond simulation.t_final:
+    the ordinary rollouts (and a replay of the written config) end before it acts."""
+    t_final, last = cfg["simulation"]["t_final"], res.shaper["times"][-1]
+    if "shaper" in cfg["tuning"]["tune"] and last >= t_final:
+        print(f"jflex: warning: the tuned shaper's impulse at t = {last:.6g} s is at or beyond simulation.t_final = "
+              f"{t_final:g} s: it never acts in the ordinary rollouts or a replay; keep "
+              f"tuning.shaper.max_duration below simulation.t_final", file=sys.stderr)
+
+
 def _sampled_loop(cfg: dict, res) -> dict | None:
     """With a digital controller: the sampled loop's least stable eigenvalue of the start and of
     the tuned design (observer-based unless the case is unshaped), printed; None otherwise. A
@@ -81,17 +119,33 @@ def _sampled_loop(cfg: dict, res) -> dict | None:
     return out
 
 
+def _check_outputs_against_config(args, cfg: dict) -> None:
+    """No output names a file the config reads (the shaper's start, the identified distribution)."""
+    t = cfg["tuning"]
+    init = t["shaper"]["init"]
+    inputs = [("tuning.shaper.init", init if init != "modes" else None),
+              ("tuning.robust.identified", t["robust"].get("identified"))]
+    outputs = [(flag, getattr(args, attr)) for attr, flag in (("json", "--json"), ("plot", "--plot"),
+                                                             ("write_config", "--write-config"))]
+    check_not_inputs([(f, p) for f, p in outputs if p], [(w, p) for w, p in inputs if isinstance(p, str)])
+
+
 def run(args) -> int:
     if args.resume and args.checkpoint is None:     # before any design or compilation
         raise ValueError("--resume needs --checkpoint DIR (the folder of the interrupted run)")
     cfg = jflex.resolve_config(args.config, args.set)
+    _check_outputs_against_config(args, cfg)
     _check_budget(cfg, args)
     res = tune_lqr(cfg, steps=args.steps, seed=args.seed, checkpoint=args.checkpoint,
                    resume=args.resume, progress=not args.no_progress)
     case = cfg["tuning"]["case"]
     _report_divergence(res, case)
+    failed = _report_stop(res, cfg)
+    _report_unsettled(res, cfg)
+    _report_late_shaper(res, cfg)
     shaped = "shaper" in cfg["tuning"]["tune"]
-    print(f"tuned {res.steps} steps ({res.wall_s:.1f} s); kept step {res.best_step} "
+    done = f"{res.stopped[0]} of {res.steps}" if res.stopped else f"{res.steps}"
+    print(f"tuned {done} steps ({res.wall_s:.1f} s); kept step {res.best_step} "
           f"(best feasible: |u| ≤ {cfg['tuning']['u_max']} N, |θ| ≤ {cfg['tuning']['theta_max_deg']}°)")
     print(f"{case} before, {'the tuned shaper' if shaped else case} after; ordinary rollouts of "
           f"{cfg['simulation']['t_final']} s:")
@@ -109,8 +163,9 @@ def run(args) -> int:
         "Q": res.config["lqr"]["Q"], "R": res.config["lqr"]["R"], "K": report["lqr_gain"],
         "observer_poles": res.config["observer"]["poles"], "shapers": report["shapers"],
         "shaper": res.shaper,
-        "case": case, "steps": res.steps, "best_step": res.best_step, "seed": cfg["tuning"]["seed"]
-        if args.seed is None else args.seed,
+        "case": case, "steps": res.steps, "best_step": res.best_step,
+        "stopped": None if res.stopped is None else dict(zip(("step", "non_finite"), res.stopped)),
+        "seed": cfg["tuning"]["seed"] if args.seed is None else args.seed,
         "history": res.history, "before": res.before, "after": res.after,
         "robust_before": res.robust_before, "robust_after": res.robust_after,
         "traces": res.traces, "wall_s": res.wall_s, "config": res.config,
@@ -128,7 +183,7 @@ def run(args) -> int:
         convergence_plot(res.history, cfg["tuning"]["u_max"], plot)
         print(f"wrote {plot}")
     unstable = sampled is not None and not sampled["after"]["stable"]
-    return 0 if res.after["settled"] and not res.after["diverged"] and not unstable else 1
+    return 0 if res.after["settled"] and not res.after["diverged"] and not unstable and not failed else 1
 
 
 def convergence_plot(history: dict, u_bound: float, path) -> None:
