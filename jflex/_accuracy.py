@@ -35,24 +35,32 @@ class StepEstimate(NamedTuple):
     def ok(self) -> bool:
         return self.error <= STEP_TOL
 
+    @property
+    def probe_diverged(self) -> bool:
+        return not math.isfinite(self.error)
+
     def message(self) -> str:
-        change = (f"{self.cell} changes by {100 * self.error:.2g} %" if math.isfinite(self.error)
-                  else "probe diverges")
-        return (f"simulation.dt = {self.dt:g} s is too coarse: the {self.case} rollout's {change} at "
-                f"dt = {self.probe_dt:g} s (the guard allows {100 * STEP_TOL:g} %); try simulation.dt = "
-                f"{self.suggested_dt:g} (or --no-step-check)")
+        if self.probe_diverged:
+            return (f"the {self.case} rollout diverges at dt/2 = {self.probe_dt:g} s: the step simulation.dt = "
+                    f"{self.dt:g} s is far too coarse; try simulation.dt = {self.suggested_dt:g} (or --no-step-check)")
+        return (f"simulation.dt = {self.dt:g} s is too coarse: the {self.case} rollout's {self.cell} changes by "
+                f"{100 * self.error:.2g} % at dt = {self.probe_dt:g} s (the guard allows {100 * STEP_TOL:g} %); "
+                f"try simulation.dt = {self.suggested_dt:g} (or --no-step-check)")
 
     def as_dict(self) -> dict:
         err = self.error if math.isfinite(self.error) else None     # JSON has no inf
         return {"dt": self.dt, "probe_dt": self.probe_dt, "estimated_error": err, "case": self.case,
-                "cell": self.cell, "tolerance": STEP_TOL, "ok": self.ok, "suggested_dt": self.suggested_dt}
+                "cell": self.cell, "tolerance": STEP_TOL, "ok": self.ok, "suggested_dt": self.suggested_dt,
+                "probe_diverged": self.probe_diverged}
 
 
 def suggested_step(dt: float, error: float, t_final: float) -> float:
     """The largest 1, 2, 2.5 or 5 × 10^k below ``dt·√(STEP_TOL/error)`` (the integrator's second
-    order) and at most ``dt/2``, dividing ``t_final`` into whole steps. (At 50 ms on the paper's
-    loop this says 1 ms, where the probe measures 3e-5.)"""
-    target = min(dt / 2, dt * math.sqrt(STEP_TOL / max(error, 1e-300)))
+    order) and at most ``dt/2``, dividing ``t_final`` into whole steps; ``dt/10`` when the probe
+    diverged (``error`` infinite: no rate to extrapolate). (At 50 ms on the paper's loop this says
+    1 ms, where the probe measures 3e-5.)"""
+    ratio = math.sqrt(STEP_TOL / max(error, 1e-300)) if math.isfinite(error) else 0.1
+    target = min(dt / 2, dt * ratio)
     k = math.floor(math.log10(target))
     for exp in range(k, k - 6, -1):
         for m in (5.0, 2.5, 2.0, 1.0):

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import jflex
+from _tolerances import BATCHED_RTOL
 from jflex._reference import min_jerk_reference
 from jflex._scipy_reference import reference_rollout
 from jflex import default_options, rollout, rollout_jit
@@ -62,7 +63,7 @@ def test_vmap_over_plants_equals_a_loop(paper):
     for i, p in enumerate(plants):
         single = jax.jit(f)(p)
         for a, b in zip(jax.tree.leaves(single), jax.tree.leaves(batched)):
-            np.testing.assert_allclose(np.asarray(b)[i], np.asarray(a), rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(np.asarray(b)[i], np.asarray(a), rtol=BATCHED_RTOL, atol=1e-14)
 
 
 def test_gradient_of_peaks_equals_finite_differences(paper):

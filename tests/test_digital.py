@@ -13,6 +13,7 @@ import scipy.linalg
 from scipy.integrate import solve_ivp
 
 import jflex
+from _tolerances import BATCHED_RTOL
 from jflex._sampling import sampled_closed_loop, sampled_radius, sampling
 
 
@@ -198,15 +199,11 @@ def test_sweep_over_the_sample_period_equals_single_rollouts():
     assert np.allclose(values / 0.001, np.round(values / 0.001), rtol=0, atol=1e-12)
     s = _sweep.setup(cfg, varies, "two_mode", chunk=3)
     metrics, _ = _sweep.run(s, values, progress=False)
-    # a batch of three is compiled into another program than a single rollout (XLA vectorises
-    # and contracts products into FMAs differently), so the rounding differs at 1e-16 a step;
-    # the settling time, read off where a slowly decaying envelope crosses its band, amplifies
-    # that by the inverse slope: 1.2e-12 relative seen on one run. 1e-10 still fails any
-    # difference of the controller or the plant, which moves these values at 1e-4 and more.
+    # a batch of three is another program than a single rollout: BATCHED_RTOL says why and how much
     for i, T in enumerate(values[:, 0]):
         one = jflex.summary(_digital(cfg, "two_mode", sampling(T))[0])
-        assert metrics["t_s"][i] == pytest.approx(one["t_s"], rel=1e-10)
-        assert metrics["theta1_max_deg"][i] == pytest.approx(one["theta1_max_deg"], rel=1e-12)
+        assert metrics["t_s"][i] == pytest.approx(one["t_s"], rel=BATCHED_RTOL)
+        assert metrics["theta1_max_deg"][i] == pytest.approx(one["theta1_max_deg"], rel=BATCHED_RTOL)
 
 
 def test_discrete_controller_statespace_equals_scipy_zoh():

@@ -49,3 +49,24 @@ def test_the_suggested_step_divides_the_horizon():
     assert suggested_step(0.01, 0.006, 10.0) == 0.005               # at most dt/2
     h = suggested_step(0.03, 1.0, 0.9)
     assert np.isclose(0.9 / h, round(0.9 / h)) and h <= 0.03 * np.sqrt(STEP_TOL)
+
+
+def test_a_probe_that_diverges_is_the_finding_and_the_json_is_still_written(tmp_path, monkeypatch, capsys):
+    """The probe at dt/2 reported as diverged (the test's stand-in for a loop that only the finer
+    step destabilises): one warning line that says so, and the JSON written with the finding."""
+    real = jflex._accuracy.summary
+    monkeypatch.setattr(jflex._accuracy, "summary", lambda tr: {**real(tr), "diverged": True})
+    out = tmp_path / "r.json"
+    code = main(["reproduce", "--no-plots", "--set", "simulation.t_final=1.6", "--json", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 0
+    assert len(err) == 1 and err[0].startswith("jflex: warning:") and "diverges at dt/2" in err[0], err
+    assert "far too coarse" in err[0] and "simulation.dt = 0.0001" in err[0], err
+    acc = json.loads(out.read_text())["accuracy"]
+    assert acc["probe_diverged"] is True and acc["estimated_error"] is None and acc["ok"] is False
+    assert acc["suggested_dt"] == 1e-4
+
+
+def test_a_diverged_probe_suggests_a_tenth_of_the_step():
+    assert suggested_step(0.01, float("inf"), 10.0) == 1e-3
+    assert suggested_step(0.004, float("inf"), 2.0) == 2.5e-4     # the largest 1, 2, 2.5 or 5 × 10^k up to 4e-4

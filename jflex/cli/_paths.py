@@ -29,7 +29,15 @@ def _writable_place(p: Path, flag: str) -> None:
 
 
 def check_output_file(path, flag: str) -> None:
+    """A file we may write (a symlink is followed: its target is written, the link kept)."""
     p = Path(path)
+    if p.is_symlink():
+        try:
+            os.path.realpath(p, strict=True)
+        except FileNotFoundError:
+            pass                # a dangling link: its target is created
+        except OSError as e:
+            raise ValueError(f"{flag} '{path}' is a symlink that cannot be followed ({e.strerror or e})") from None
     if str(path) == "" or p.is_dir():
         raise ValueError(f"{flag} '{path}' is a folder (or empty): give a file name")
     if p.exists() and not os.access(p, os.W_OK):
@@ -48,17 +56,52 @@ def _same_file(a, b) -> bool:
     return os.path.realpath(a) == os.path.realpath(b)
 
 
+# the figures `jflex reproduce` writes into --out (jflex.plots.paper_figures and margins_figure)
+REPRODUCE_FIGURES = [f"fig{i}.png" for i in range(5, 10)] + ["margins.png"]
+
+
+def default_outputs(args) -> list[tuple[str, str]]:
+    """The files a command writes where no flag names them: tune's plot and sweep's ``.npz``
+    beside ``--json``, reproduce's figures in ``--out``."""
+    json = getattr(args, "json", None)
+    if args.command == "tune" and json and not args.plot:
+        return [("the default --plot (beside --json)", str(Path(json).with_suffix(".png")))]
+    if args.command == "sweep" and json and not args.npz:
+        return [("the default --npz (beside --json)", str(Path(json).with_suffix(".npz")))]
+    if args.command == "reproduce" and not args.no_plots:
+        return [(f"the figure {name} of --out", str(Path(args.out) / name)) for name in REPRODUCE_FIGURES]
+    return []
+
+
 def _distinct(args) -> None:
-    """No two outputs name one file, and no output names an input (the config, a record)."""
+    """No two outputs name one file, a default path lands on no named output, and no output
+    names an input (the config, a record)."""
     outputs = [(flag, getattr(args, attr)) for attr, flag in OUTPUT_FILES.items() if getattr(args, attr, None)]
-    inputs = [("--config", getattr(args, "config", None))] + [("a record", r) for r in getattr(args, "records", None) or []]
+    folders = [(flag, getattr(args, attr)) for attr, flag in OUTPUT_DIRS.items()
+               if attr != "out" and getattr(args, attr, None)]
     for i, (flag, path) in enumerate(outputs):
-        for other, opath in outputs[i + 1:]:
+        for other, opath in outputs[i + 1:] + default_outputs(args) + folders:
             if _same_file(path, opath):
                 raise ValueError(f"{flag} and {other} both name '{path}': one would overwrite the other")
+    check_not_inputs(outputs, input_files(args))
+
+
+def input_files(args) -> list[tuple[str, str]]:
+    """The files a command line names to be read: ``--config``, records, a ``--case`` shaper
+    file, ``--identified``."""
+    named = [("--config", getattr(args, "config", None)), ("--identified", getattr(args, "identified", None))]
+    case = getattr(args, "case", None)
+    if case and os.path.lexists(case):
+        named.append(("--case", case))
+    return [(w, p) for w, p in named if p] + [("a record", r) for r in getattr(args, "records", None) or []]
+
+
+def check_not_inputs(outputs: list[tuple[str, str]], inputs: list[tuple[str, str]]) -> None:
+    """No output (flag, path) names one of the inputs (what, path)."""
+    for flag, path in outputs:
         for what, ipath in inputs:
             if ipath and _same_file(path, ipath):
-                raise ValueError(f"{flag} '{path}' is {what} of this run: it would be overwritten")
+                raise ValueError(f"{flag} '{path}' is also this run's input ({what}): it would be overwritten")
 
 
 def check_outputs(args) -> None:

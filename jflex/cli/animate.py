@@ -9,7 +9,14 @@ import numpy as np
 from .._cases import parse_case
 from .._config import resolve_config
 from .._experiment import experiment, simulate_jit
+from .._sampling import instability, sampled_radius
 from ._io import Command, add_common_arguments, compile_note, positive_int
+
+
+# a GIF's frame delay counts hundredths of a second, and viewers show delays under 0.02 s slower
+MAX_FPS = 50
+# frames drawn at about 20 ms each: beyond this an animation takes minutes
+MAX_FRAMES = 10_000
 
 
 def add_arguments(p) -> None:
@@ -18,7 +25,8 @@ def add_arguments(p) -> None:
                    help="unshaped, one_mode, two_mode (default), three_mode, tuned, or a shaper file")
     p.add_argument("--out", dest="out_file", default="move.gif", metavar="FILE.gif",
                    help="the animation (default move.gif)")
-    p.add_argument("--fps", type=positive_int, default=25, metavar="N", help="frames per second of simulated time (default 25)")
+    p.add_argument("--fps", type=positive_int, default=25, metavar="N",
+                   help=f"frames per second of simulated time, 1 … {MAX_FPS} (default 25)")
     p.add_argument("--exaggerate", type=float, default=1.0, metavar="K",
                    help="scale the link angles by K in the drawing (default 1: true scale)")
 
@@ -39,18 +47,40 @@ def run(args) -> int:
         raise ValueError(f"--exaggerate {args.exaggerate} is invalid: a scale in (0, 1000] is accepted")
     if not str(args.out_file).lower().endswith(".gif"):
         raise ValueError(f"--out '{args.out_file}' is invalid: the animation is written as a .gif")
+    if args.fps > MAX_FPS:
+        raise ValueError(f"--fps {args.fps} is invalid: a GIF shows 1 … {MAX_FPS} frames per second")
     cfg = resolve_config(args.config, args.set)
+    frames = cfg["simulation"]["t_final"] * args.fps
+    if frames > MAX_FRAMES:
+        raise ValueError(f"--fps {args.fps} over simulation.t_final = {cfg['simulation']['t_final']:g} s is "
+                         f"{frames:.0f} frames, more than {MAX_FRAMES:,}: lower --fps or shorten the horizon")
     case = parse_case(args.case, cfg)         # before the design: a bad case costs no compilation
     exp = experiment(cfg, case)
     every = max(1, int(round(1.0 / (args.fps * exp.dt))))
     compile_note("the rollout")
     m, tr = simulate_jit(exp, save_every=every)
-    if bool(np.asarray(m.diverged)):
+    unstable = _unstable_sampled_loop(cfg, exp)
+    if unstable:
+        print(f"jflex: the {args.case} rollout diverged: the {unstable}; animating the horizon", file=sys.stderr)
+    elif bool(np.asarray(m.diverged)):
         print(f"jflex: the {args.case} rollout diverged at t = {float(m.t_diverged):.4f} s; animating up to there",
               file=sys.stderr)
     write_animation(tr, np.asarray(exp.plant.link_lengths), args.case, args.out_file, args.fps, args.exaggerate)
     print(f"wrote {args.out_file} ({np.asarray(tr.t).size} frames, {args.fps} per simulated second)")
-    return 1 if bool(np.asarray(m.diverged)) else 0
+    return 1 if unstable or bool(np.asarray(m.diverged)) else 0
+
+
+def _unstable_sampled_loop(cfg: dict, exp) -> str | None:
+    """The words for the case's sampled loop when it is unstable (None: continuous, or stable),
+    as `jflex reproduce` says them."""
+    if exp.sampling is None:
+        return None
+    from .._linear import linearize_jit
+
+    c, model = cfg["controller"], linearize_jit(exp.plant)
+    r = sampled_radius(model.A, model.B, exp.design, c["sample_period"], c["delay"],
+                       observer=bool(exp.observer), method=c["design"])
+    return None if r["stable"] else instability(r, c["sample_period"])
 
 
 def write_animation(tr, lengths, title: str, path, fps: int, exaggerate: float = 1.0) -> None:

@@ -42,11 +42,11 @@ def _print_design(cfg: dict, res: dict, d) -> None:
 
 
 def _run_cases(cfg: dict, d, cases: list[str], save_every: int, radius: dict | None):
-    """``(summaries, trajectories, status)`` of the cases' rollouts; a divergence is one line on
-    stderr and exit status 1. With a sampled controller, ``radius`` holds the sampled loop's
-    largest eigenvalue modulus by kind of feedback: a case whose loop has one ≥ 1 is diverged
-    (unstable), whether or not its rollout left the bound within the horizon."""
-    full, trajs, status = {}, {}, 0
+    """``(summaries, trajectories, status)`` of the cases' rollouts; the divergences are one line
+    on stderr together and exit status 1. With a sampled controller, ``radius`` holds the sampled
+    loop's largest eigenvalue modulus by kind of feedback: a case whose loop has one ≥ 1 is
+    diverged (unstable), whether or not its rollout left the bound within the horizon."""
+    full, trajs, unstable, left = {}, {}, {}, []
     for case in cases:
         exp = experiment(cfg, case, d)
         m, traj = simulate_jit(exp, save_every=save_every)
@@ -54,17 +54,27 @@ def _run_cases(cfg: dict, d, cases: list[str], save_every: int, radius: dict | N
         worst = None if radius is None else radius["observer" if bool(exp.observer) else "state_feedback"]
         if worst is not None and not worst["stable"]:
             s["diverged"] = True
-            when = f"; it left the bound at t = {s['t_diverged']:.4f} s" if s["t_diverged"] is not None else ""
-            print(f"jflex: the {case} rollout diverged: the "
-                  f"{instability(worst, cfg['controller']['sample_period'], when)}", file=sys.stderr)
-            status = 1
+            unstable.setdefault(id(worst), (worst, []))[1].append(case)
         elif s["diverged"]:
-            print(f"jflex: the {case} rollout diverged at t = {s['t_diverged']:.4f} s "
-                  f"(a state left ±{cfg['simulation']['bound']:g} or became non-finite)", file=sys.stderr)
-            status = 1
+            left.append(case)
         elif traj is not None:
             trajs[case] = traj
-    return full, trajs, status
+    said = [f"the {_names(cs)} {_rollouts(cs)} diverged: the {instability(w, cfg['controller']['sample_period'])}"
+            for w, cs in unstable.values()]
+    if left:
+        said.append(", ".join(f"the {c} rollout diverged at t = {full[c]['t_diverged']:.4f} s" for c in left)
+                    + f" (a state left ±{cfg['simulation']['bound']:g} or became non-finite)")
+    if said:
+        print("jflex: " + "; ".join(said), file=sys.stderr)
+    return full, trajs, 1 if said else 0
+
+
+def _names(items: list[str]) -> str:
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def _rollouts(items: list[str]) -> str:
+    return "rollout" if len(items) == 1 else "rollouts"
 
 
 def _controller_block(cfg: dict, d, res: dict) -> dict | None:

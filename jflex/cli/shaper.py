@@ -10,6 +10,10 @@ from ..shaping import (BAND_SEARCH_MAX, NAMED, convolve, ei, insensitivity_band,
 from ._io import Command, positive_int, save_json, seed_int
 
 
+# random starts of `shortest_shaper`, all held at once (their impulses and vibration on the bands)
+MAX_STARTS = 100_000
+
+
 def add_arguments(sh) -> None:
     sh.add_argument("name", choices=[*NAMED, "robust"])
     sh.add_argument("--omega-n", type=float, metavar="W", help="natural frequency, rad/s (named shapers)")
@@ -17,7 +21,7 @@ def add_arguments(sh) -> None:
                     help="robust: a mode, ω_n rad/s and ζ (repeatable, one --band each)")
     sh.add_argument("--band", action="append", default=[], metavar="LOW:HIGH",
                     help="robust: the band of ω/ω_n of the matching --mode where V ≤ vtol")
-    sh.add_argument("--starts", type=positive_int, default=64, metavar="N", help="robust: random starts (default 64)")
+    sh.add_argument("--starts", type=positive_int, default=64, metavar="N", help=f"robust: random starts, 1 … {MAX_STARTS:,} (default 64)")
     sh.add_argument("--seed", type=seed_int, default=0, metavar="S", help="robust: seed of the starts")
     sh.add_argument("--zeta", type=float, default=0.0, metavar="Z", help="damping ratio in [0, 1)")
     sh.add_argument("--vtol", type=float, default=0.05, metavar="V", help="vibration limit (default 0.05)")
@@ -49,6 +53,9 @@ def robust(args) -> int:
             raise ValueError(f"--band '{text}' is invalid: 0 < LOW < HIGH, ratios of ω_n, is required")
     if len(bands) != len(modes):
         raise ValueError(f"{len(modes)} --mode but {len(bands)} --band: give one --band LOW:HIGH per --mode")
+    if args.starts > MAX_STARTS:
+        raise ValueError(f"--starts {args.starts} is invalid: 1 … {MAX_STARTS:,} random starts (each holds its "
+                         f"impulses and a grid of the band in memory)")
     res = shortest_shaper(modes, bands, args.vtol, starts=args.starts, seed=args.seed,
                           progress=not args.no_progress)
     s = res.shaper
