@@ -129,8 +129,9 @@ def parse_set(item: str) -> tuple[list[str], object]:
         raise ValueError(f"--set '{item}' is malformed: the key must be dotted, like plant.gravity")
     try:
         value = tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        raise ValueError(f"override '{item}': '{text}' is not a TOML literal (try 9.81, [1, 2] or \"text\")") from None
+    except ValueError:      # TOMLDecodeError, or an integer of more digits than Python converts
+        shown = text if len(text) <= 60 else text[:60] + "…"
+        raise ValueError(f"--set '{key}={shown}': '{shown}' is not a TOML literal (try 9.81, [1, 2] or \"text\")") from None
     return key.split("."), value
 
 
@@ -150,7 +151,7 @@ def load_toml(path) -> dict:
     text = read_text(path, where)
     try:
         return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
+    except ValueError as e:     # TOMLDecodeError, or an integer of more digits than Python converts
         raise ValueError(f"{where} is not valid TOML: {e}") from None
 
 

@@ -40,6 +40,11 @@ def check_output_file(path, flag: str) -> None:
             raise ValueError(f"{flag} '{path}' is a symlink that cannot be followed ({e.strerror or e})") from None
     if str(path) == "" or p.is_dir():
         raise ValueError(f"{flag} '{path}' is a folder (or empty): give a file name")
+    if not str(path).isprintable():
+        raise ValueError(f"{flag} {str(path)!r} holds a control character (a line break, a tab): give a plain file name")
+    if p.exists() and not p.is_file():
+        raise ValueError(f"{flag} '{path}' is not a regular file (a device, FIFO or socket): jflex writes "
+                         f"its files whole, by renaming a finished one into place; give a file name")
     if p.exists() and not os.access(p, os.W_OK):
         raise ValueError(f"{flag} '{path}' exists and is not writable")
     _writable_place(p.parent, flag)
@@ -47,6 +52,8 @@ def check_output_file(path, flag: str) -> None:
 
 def check_output_dir(path, flag: str) -> None:
     p = Path(path)
+    if not str(path).isprintable():
+        raise ValueError(f"{flag} {str(path)!r} holds a control character (a line break, a tab): give a plain folder name")
     if str(path) == "" or (p.exists() and not p.is_dir()):
         raise ValueError(f"{flag} '{path}' is a file (or empty): give a folder")
     _writable_place(p, flag)
