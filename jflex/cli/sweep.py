@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from .. import _distributed as _distributed_mod
 from .. import _sweep
 from .._atomic import atomic_file
 from .._budget import LONG_RUN_S, check_budget, estimate
-from .._cases import CASES
+from .._cases import CASES, parse_case
 from .._config import plant_from_config, resolve_config
 from .._identified import check_against, draw_identified, identified_distribution
 from .._metrics import FLAGS, metric_names
@@ -50,9 +51,11 @@ def add_arguments(p) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     d = p.add_argument_group("across processes (jax.distributed; see the README)")
     d.add_argument("--processes", type=positive_int, metavar="N",
-                   help="run as N worker processes on this machine (a launcher starts and watches them)")
+                   help="run as N worker processes on this machine (a launcher starts and watches them; "
+                        "at most one per core without --force)")
     d.add_argument("--coordinator", metavar="HOST:PORT", help="one worker of a run over several machines: "
-                   "the address of process 0 (with --num-processes and --process-id)")
+                   "the address of process 0, which serves it on PORT (1 … 65535; an IPv6 address in "
+                   "brackets, [::1]:PORT), with --num-processes and --process-id")
     d.add_argument("--num-processes", type=positive_int, metavar="N", help="the run's number of processes")
     d.add_argument("--process-id", type=count_int, metavar="I", help="this worker's index, 0 … N−1")
 
@@ -82,20 +85,24 @@ def _json(args, cfg, varies, values, metrics, summary, timing, npz) -> dict:
 
 def _distributed(args) -> int | None:
     """Start the local workers (``--processes``; their exit status), or join a run as one worker
-    (``--coordinator``; None: go on)."""
+    (``--coordinator``; None: go on). Every address, count and index is checked here, before
+    any worker or JAX starts."""
+    _distributed_mod.die_with_launcher()        # a launched worker ends with its launcher
     given = [args.coordinator is not None, args.num_processes is not None, args.process_id is not None]
     if any(given) and not all(given):
         raise ValueError("--coordinator, --num-processes and --process-id go together (one worker of a run)")
     if args.processes is not None and any(given):
         raise ValueError("--processes starts the workers itself: leave out --coordinator, --num-processes, --process-id")
+    if args.processes is not None:
+        _distributed_mod.check_processes(args.processes, args.force)
     if args.processes is not None and args.processes > 1:
-        # bad input is refused here, once, not by each worker (whose first refusal would race)
-        cfg = resolve_config(args.config, args.set)
-        _identified(args, plant_from_config(cfg))
-        if args.vary or args.identified is None:
-            _sweep.parse_varies(args.vary, plant_from_config(cfg), cfg)
+        _checked(args)      # bad input is refused here, once, not by each worker (whose refusals would race)
         return _distributed_mod.launch(args.argv, args.processes, args.checkpoint)
     if all(given):
+        if not os.environ.get(_distributed_mod.LAUNCHED):     # (a launcher has checked them)
+            refused = _checked_in_a_fork(args)
+            if refused is not None:
+                return refused
         _distributed_mod.initialize(args.coordinator, args.num_processes, args.process_id)
     return None
 
@@ -135,11 +142,21 @@ def _with_identified(dist, varies, values, seed: int):
     return varies + extra, np.concatenate([values, drawn], axis=1)
 
 
-def run(args) -> int:
-    launched = _distributed(args)
-    if launched is not None:
-        return launched
-    if args.resume and args.checkpoint is None:     # before any design or compilation
+class _Plan(NamedTuple):
+    """What a sweep's command line asks for, every part checked."""
+
+    cfg: dict
+    plant: object
+    ident: object
+    varies: list
+    samples: int
+    budget: object
+
+
+def _checked(args) -> _Plan:
+    """Every input of the sweep checked (config, --identified, --vary, the run's size, --metric,
+    --case, --redesign), before any worker starts or anything is designed."""
+    if args.resume and args.checkpoint is None:
         raise ValueError("--resume needs --checkpoint DIR (the folder of the interrupted sweep)")
     cfg = resolve_config(args.config, args.set)
     plant = plant_from_config(cfg)
@@ -149,6 +166,44 @@ def run(args) -> int:
     # per sample: the drawn values, about 20 metrics, and (batched) the chunk's states
     b = estimate(cfg, 2 * plant.n_dof, rollouts=S, batched=True, per_sample_floats=len(varies) + 20)
     check_budget(b, args.force, f"sweep of {S:,} samples")
+    keys = [v.key for v in varies] + (list(ident.keys) if ident is not None else [])
+    digital = cfg["controller"]["sample_period"] > 0 or any(k.startswith("controller.") for k in keys)
+    names = [k for k in metric_names(plant.n_links) if k not in FLAGS] + (["sampled_radius"] if digital else [])
+    if args.metric not in names:
+        raise ValueError(f"--metric '{args.metric}' is unknown: one of {', '.join(names)}")
+    case = parse_case(args.case, cfg)
+    if args.redesign and case.n_modes is None:
+        raise ValueError("--redesign needs a named case (the shaper follows each plant's modes), not tuned or a shaper file")
+    return _Plan(cfg, plant, ident, varies, S, b)
+
+
+def _checked_in_a_fork(args) -> int | None:
+    """`_checked` in a forked child, for a worker started by hand: its JAX must not start before
+    ``jax.distributed.initialize``, and a bad input is refused before it waits for its peers.
+    The child's exit status (None: all is well)."""
+    if not hasattr(os, "fork"):         # pragma: no cover - not POSIX: the worker checks after joining
+        return None
+    pid = os.fork()
+    if pid == 0:
+        code = 0
+        try:
+            _checked(args)
+        except (ValueError, OSError) as e:
+            sys.stderr.write(f"jflex: error: {' '.join(str(e).split())}\n")
+            code = 2
+        except BaseException:           # noqa: BLE001 - the worker itself will meet it and say so
+            code = 0
+        sys.stderr.flush()
+        os._exit(code)
+    status = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+    return None if status == 0 else status
+
+
+def run(args) -> int:
+    launched = _distributed(args)
+    if launched is not None:
+        return launched
+    cfg, plant, ident, varies, S, b = _checked(args)
     if b.wall_s > LONG_RUN_S:
         print(f"jflex: a long run: {b.describe()} (Ctrl-C stops it; --checkpoint DIR makes it resumable)",
               file=sys.stderr)
@@ -156,9 +211,6 @@ def run(args) -> int:
         else np.zeros((S, 0))
     if ident is not None:
         varies, values = _with_identified(ident, varies, values, args.seed)
-    names = [k for k in metric_names(plant_from_config(cfg).n_links) if k not in FLAGS]
-    if args.metric not in names:
-        raise ValueError(f"--metric '{args.metric}' is unknown: one of {', '.join(names)}")
     # a chunk no larger than the sweep: 64 samples compile and run as 64, not padded to 1024
     setup = _sweep.setup(cfg, varies, args.case, redesign=args.redesign, chunk=min(args.chunk, values.shape[0]))
     import jax
