@@ -32,7 +32,7 @@ import time
 from pathlib import Path
 
 from ._devices import HOST_DEVICE_FLAGS
-from ._signals import Interrupted, deferred
+from ._signals import SIGNALS, Interrupted, deferred
 
 # the JAX processes of a worker give up on a silent peer after this long (s)
 HEARTBEAT_S = 10
@@ -177,6 +177,8 @@ def initialize(coordinator: str, processes: int, process_id: int) -> None:
     import jax
 
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    # JAX's preemption service would take SIGTERM for itself (and the sweep would run on)
+    jax.config.update("jax_enable_preemption_service", False)
     box: dict = {}
 
     def join():
@@ -201,6 +203,10 @@ def initialize(coordinator: str, processes: int, process_id: int) -> None:
                               f"'{coordinator}': {first.strip()}") from e
     if e is not None:
         raise e
+    for s in SIGNALS:                   # SIGINT, SIGTERM, SIGHUP are the CLI's again (`jflex._signals`)
+        handler = signal.getsignal(s)
+        if callable(handler):
+            signal.signal(s, handler)
 
 
 def die_with_launcher() -> None:

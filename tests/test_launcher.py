@@ -352,6 +352,25 @@ def test_sigterm_reaches_a_worker_waiting_for_its_peers(tmp_path):
     assert _lines(err) == ["jflex: interrupted by SIGTERM"], err[-2000:]
 
 
+def test_sigterm_ends_a_hand_started_worker_mid_run(tmp_path):
+    """After ``jax.distributed.initialize`` SIGTERM is still the CLI's (JAX's preemption service
+    would catch it, and the sweep would run to its end): 143, one line, the chunks kept."""
+    ck = _checkpoint(tmp_path, "worker")
+    saves = _Saves(ck)
+    try:
+        p = _jflex(*SWEEP, "--checkpoint", str(ck), *_worker(f"localhost:{dist.free_port()}", n="1", i="0"),
+                   cache=tmp_path / "xla")
+        saves.wait_for("chunk_000000.npz", p)
+    finally:
+        saves.close()
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=SAFETY_S)
+    assert p.returncode == 128 + signal.SIGTERM, err[-2000:]
+    lines = _lines(err)
+    assert len(lines) == 1 and lines[0].startswith("jflex: interrupted by SIGTERM at chunk "), err[-2000:]
+    assert 1 <= len(list(ck.glob("chunk_*.npz"))) < CHUNKS
+
+
 def test_a_worker_without_its_launcher_ends_at_once():
     """The launcher gone before the worker asked for its parent-death signal: the worker sees
     another parent and ends (status PEER_LOST) instead of running on alone."""

@@ -89,10 +89,10 @@ def _distributed(args) -> int | None:
     any worker or JAX starts."""
     _distributed_mod.die_with_launcher()        # a launched worker ends with its launcher
     given = [args.coordinator is not None, args.num_processes is not None, args.process_id is not None]
-    if any(given) and not all(given):
-        raise ValueError("--coordinator, --num-processes and --process-id go together (one worker of a run)")
     if args.processes is not None and any(given):
         raise ValueError("--processes starts the workers itself: leave out --coordinator, --num-processes, --process-id")
+    if any(given) and not all(given):
+        raise ValueError("--coordinator, --num-processes and --process-id go together (one worker of a run)")
     if args.processes is not None:
         _distributed_mod.check_processes(args.processes, args.force)
     if args.processes is not None and args.processes > 1:
