@@ -34,8 +34,9 @@ from pathlib import Path
 from ._devices import HOST_DEVICE_FLAGS
 from ._signals import SIGNALS, Interrupted, deferred
 
-# the JAX processes of a worker give up on a silent peer after this long (s)
-HEARTBEAT_S = 10
+# the JAX processes of a worker give up on a silent peer after this long (s): a loaded machine
+# can hold a process off its core for seconds, and 10 s once lost a live peer under load
+HEARTBEAT_S = 60
 # the exit status of a worker whose peer went away (its collective failed): the launcher names
 # the worker that ended first instead
 PEER_LOST = 3

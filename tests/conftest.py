@@ -1,8 +1,13 @@
+import os
+
 import jax
 import pytest
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
+if os.environ.get("JFLEX_TEST_XLA_CACHE"):      # tests/_processes.py: a cache shared by repeated runs
+    jax.config.update("jax_compilation_cache_dir", os.environ["JFLEX_TEST_XLA_CACHE"])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 import jflex  # noqa: E402
 

@@ -230,7 +230,7 @@ def test_discrete_controller_statespace_equals_scipy_zoh():
 
 def test_reproduce_reports_an_unstable_period_as_diverged(tmp_path, capsys):
     """A period at which the sampled loop is unstable is a result, not bad input: exit 1, one
-    line per observer-based case with the modulus (full-state feedback, the unshaped case, is
+    line naming the observer-based cases with the modulus (full-state feedback, the unshaped case, is
     still stable at 50 ms: modulus 0.999994); JSON ``controller`` holds the period and the
     spectrum."""
     from jflex.cli import main
@@ -240,8 +240,8 @@ def test_reproduce_reports_an_unstable_period_as_diverged(tmp_path, capsys):
                "--set", "simulation.t_final=2", "--json", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1
-    assert len(err) == 3 and all("sampled loop is unstable" in line and "eigenvalue modulus 1.12" in line
-                                 for line in err), err
+    assert len(err) == 1 and "sampled loop is unstable" in err[0] and "eigenvalue modulus 1.12" in err[0], err
+    assert all(c in err[0] for c in ("one_mode", "two_mode", "three_mode")) and "unshaped" not in err[0], err
     data = json.loads(out.read_text())
     ctrl = data["controller"]
     assert ctrl["sample_period"] == 0.05 and ctrl["delay"] == 0.0 and ctrl["encoder_resolution"] == 0.0

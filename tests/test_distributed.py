@@ -7,21 +7,23 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from jflex.cli import main
 
-ARGS = ["--samples", "24", "--chunk", "2", "--seed", "5", "--vary", "plant.cart_mass=0.8:1.2",
+from _processes import Saves, xla_cache
+from _tolerances import BATCHED_RTOL
+
+ARGS = ["--samples", "48", "--chunk", "2", "--seed", "5", "--vary", "plant.cart_mass=0.8:1.2",
         "--vary", "plant.joint_stiffness[1]=400:600", "--set", "simulation.t_final=2.0", "--no-progress"]
 
 
 def _jflex(*argv, **kw):
     """``jflex ARGV`` as a user runs it (the console script's devices: one per core)."""
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env["JFLEX_CACHE_DIR"] = CACHE["dir"]      # this test's own compilation cache
+    env["JFLEX_CACHE_DIR"] = xla_cache(CACHE["dir"])      # this test's own compilation cache
     return subprocess.Popen([sys.executable, "-m", "jflex.cli", *argv], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
 
@@ -57,16 +59,16 @@ def test_two_processes_equal_one_and_a_killed_worker_resumes(tmp_path, monkeypat
     assert main(["sweep", *ARGS, "--json", str(tmp_path / "unsharded.json")]) == 0
     unsharded = _metrics(tmp_path / "unsharded.json")
     for k in one:
-        np.testing.assert_allclose(one[k], unsharded[k], rtol=1e-11, atol=1e-300, err_msg=k)
-    for k in ("u_max", "theta1_max_deg", "t_s"):
-        np.testing.assert_allclose(one[k], unsharded[k], rtol=1e-12, atol=1e-300, err_msg=k)
+        np.testing.assert_allclose(one[k], unsharded[k], rtol=BATCHED_RTOL, atol=1e-300, err_msg=k)
 
     ck = tmp_path / "ck"
-    p = _jflex("sweep", *ARGS, "--processes", "2", "--checkpoint", str(ck))
-    deadline = time.monotonic() + 300
-    while not (ck / "chunk_000001.npz").exists():
-        assert p.poll() is None and time.monotonic() < deadline, p.communicate()[1][-2000:]
-        time.sleep(0.01)
+    ck.mkdir()
+    saves = Saves(ck)                                  # the first chunk's save (inotify), not a poll
+    try:
+        p = _jflex("sweep", *ARGS, "--processes", "2", "--checkpoint", str(ck))
+        saves.wait_for("chunk_000000.npz", p)
+    finally:
+        saves.close()
     workers = _children(p.pid)
     os.kill(workers[1], signal.SIGKILL)                # worker 1 of the two dies mid-run
     out, err = p.communicate(timeout=120)
@@ -74,7 +76,7 @@ def test_two_processes_equal_one_and_a_killed_worker_resumes(tmp_path, monkeypat
     assert p.returncode == 1 and len(lines) == 1, err[-2000:]
     assert "sweep worker 1 of 2 ended (signal 9)" in lines[0] and "--resume continues" in lines[0], lines
     done = sorted(ck.glob("chunk_*.npz"))
-    assert 2 <= len(done) < 12                         # stopped part-way, the finished chunks kept
+    assert 1 <= len(done) < 24                         # stopped part-way, the finished chunks kept
 
     p = _jflex("sweep", *ARGS, "--processes", "2", "--checkpoint", str(ck), "--resume",
                "--json", str(tmp_path / "resumed.json"))

@@ -10,15 +10,12 @@ the checkpoint folder, which the test waits for with inotify (Linux), and a proc
 pidfd; the timeouts below are only safety nets against a hang.
 """
 
-import ctypes
 import json
 import os
 import signal
 import socket
-import struct
 import subprocess
 import sys
-import time
 import uuid
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -28,9 +25,11 @@ import pytest
 
 from jflex import _distributed as dist
 
+from _processes import SAFETY_S, Saves, xla_cache, ended, running_with, wait_ended, workers_of
+
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="inotify, pidfd and /proc: Linux")
 
-SAFETY_S = 300          # a hang fails the test instead of blocking it (not a speed limit)
+
 # 64 samples in 16 chunks of 4 (2 per device: one device in each of 2 workers); the test stops
 # the run once its first chunk is saved, and the 15 others (seconds) leave the signal ample time
 SWEEP = ["sweep", "--samples", "64", "--chunk", "4", "--seed", "3", "--vary", "plant.cart_mass=0.8:1.2",
@@ -42,7 +41,7 @@ SMALL = ["sweep", "--samples", "4", "--vary", "plant.cart_mass=0.9:1.1", "--no-p
 def _jflex(*argv, cache, **kw):
     """``jflex ARGV`` as a user runs it, with ``cache`` as its compilation cache."""
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env["JFLEX_CACHE_DIR"] = str(cache)
+    env["JFLEX_CACHE_DIR"] = "off" if cache == "off" else xla_cache(cache)
     return subprocess.Popen([sys.executable, "-m", "jflex.cli", *argv], env=env, stdin=subprocess.DEVNULL,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
@@ -153,102 +152,6 @@ def test_a_free_port_passes_and_a_held_one_is_refused():
     dist.check_port_free(dist.free_port(), "h:1")
 
 
-# --- process table, inotify, pidfd ---------------------------------------------------------------
-
-def _start_time(pid: int) -> int | None:
-    """The process's start time (clock ticks since boot; None when it is gone or a zombie):
-    a pid reused by another process has another."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except (FileNotFoundError, ProcessLookupError):
-        return None
-    fields = stat[stat.rindex(")") + 2:].split()
-    return None if fields[0] in "ZX" else int(fields[19])
-
-
-def _workers(launcher: int) -> list[tuple[int, int]]:
-    """The launcher's children, each with its start time."""
-    kids = [int(c) for c in Path(f"/proc/{launcher}/task/{launcher}/children").read_text().split()]
-    return [(k, _start_time(k)) for k in kids]
-
-
-def _running_with(marker: str) -> list[str]:
-    """Every live process whose command line holds ``marker`` (a zombie's is empty)."""
-    found = []
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit() or int(d.name) == os.getpid():
-            continue
-        try:
-            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except (FileNotFoundError, ProcessLookupError, PermissionError):
-            continue
-        if marker in cmd:
-            found.append(f"{d.name}: {cmd}")
-    return found
-
-
-def _ended(pid: int, start: int | None) -> bool:
-    t = _start_time(pid)
-    return t is None or t != start
-
-
-def _wait_ended(pid: int, timeout: float = SAFETY_S) -> None:
-    """Block until process ``pid`` (not a child of this one) has ended: its pidfd is readable."""
-    import select
-
-    try:
-        fd = os.pidfd_open(pid)
-    except ProcessLookupError:
-        return
-    try:
-        ready, _, _ = select.select([fd], [], [], timeout)
-        assert ready, f"process {pid} still runs after {timeout} s"
-    finally:
-        os.close(fd)
-
-
-class _Saves:
-    """The files renamed into ``folder`` (inotify ``IN_MOVED_TO``): an atomic save's last step."""
-
-    IN_MOVED_TO = 0x80
-
-    def __init__(self, folder: Path):
-        libc = ctypes.CDLL(None, use_errno=True)
-        self.fd = libc.inotify_init1(os.O_CLOEXEC)
-        if self.fd < 0:
-            raise OSError(ctypes.get_errno(), "inotify_init1")
-        if libc.inotify_add_watch(self.fd, os.fsencode(folder), self.IN_MOVED_TO) < 0:
-            os.close(self.fd)
-            raise OSError(ctypes.get_errno(), "inotify_add_watch", str(folder))
-
-    def wait_for(self, name: str, proc: subprocess.Popen, timeout: float = SAFETY_S) -> None:
-        """Block until ``name`` is saved; fail if ``proc`` ends first (its pidfd) or after ``timeout``."""
-        import select
-
-        pidfd = os.pidfd_open(proc.pid)
-        try:
-            deadline = time.monotonic() + timeout
-            while True:
-                ready, _, _ = select.select([self.fd, pidfd], [], [], max(0.0, deadline - time.monotonic()))
-                if self.fd in ready:
-                    buf, i = os.read(self.fd, 65536), 0
-                    while i < len(buf):
-                        _wd, _mask, _cookie, size = struct.unpack_from("iIII", buf, i)
-                        got = buf[i + 16:i + 16 + size].rstrip(b"\0").decode()
-                        i += 16 + size
-                        if got == name:
-                            return
-                    continue
-                out, err = proc.communicate(timeout=SAFETY_S) if pidfd in ready else ("", "(still running)")
-                proc.kill()
-                raise AssertionError(f"{name} was not saved (status {proc.poll()}): {err[-2000:]}")
-        finally:
-            os.close(pidfd)
-
-    def close(self):
-        os.close(self.fd)
-
-
 # --- interrupting a launched sweep -------------------------------------------------------------
 
 def _metrics(path) -> dict:
@@ -281,13 +184,13 @@ def test_sigterm_ends_every_worker_in_one_line_and_resume_finishes(tmp_path, lau
     same two devices, and a saved chunk is its float64 arrays as computed."""
     cache, whole = launched
     ck = _checkpoint(tmp_path, "sigterm")
-    saves = _Saves(ck)
+    saves = Saves(ck)
     try:
         p = _jflex(*SWEEP, "--processes", "2", "--checkpoint", str(ck), cache=cache)
         saves.wait_for("chunk_000000.npz", p)      # the first chunk is saved: the run is mid-way
     finally:
         saves.close()
-    workers = _workers(p.pid)
+    workers = workers_of(p.pid)
     assert len(workers) == 2 and all(t is not None for _, t in workers), workers
     p.send_signal(signal.SIGTERM)
     out, err = p.communicate(timeout=SAFETY_S)
@@ -295,8 +198,8 @@ def test_sigterm_ends_every_worker_in_one_line_and_resume_finishes(tmp_path, lau
     lines = _lines(err)
     assert len(lines) == 1 and lines[0].startswith("jflex: interrupted by SIGTERM"), err[-2000:]
     assert "every worker stopped" in lines[0] and "--resume continues" in lines[0], lines
-    assert all(_ended(pid, t) for pid, t in workers), workers
-    assert not _running_with(ck.name)
+    assert all(ended(pid, t) for pid, t in workers), workers
+    assert not running_with(ck.name)
     saved = sorted(c.name for c in ck.glob("chunk_*.npz"))
     assert 1 <= len(saved) < CHUNKS, saved                  # stopped part-way, the finished chunks kept
     assert not list(ck.glob(".*.tmp"))                       # no half-written chunk left
@@ -315,19 +218,19 @@ def test_workers_end_with_a_killed_launcher(tmp_path, launched):
     """SIGKILL leaves the launcher no say: each worker's parent-death signal ends it."""
     cache, _ = launched
     ck = _checkpoint(tmp_path, "sigkill")
-    saves = _Saves(ck)
+    saves = Saves(ck)
     try:
         p = _jflex(*SWEEP, "--processes", "2", "--checkpoint", str(ck), cache=cache)
         saves.wait_for("chunk_000000.npz", p)
     finally:
         saves.close()
-    workers = _workers(p.pid)
+    workers = workers_of(p.pid)
     assert len(workers) == 2, workers
     p.kill()
     p.communicate(timeout=SAFETY_S)
     for pid, _ in workers:
-        _wait_ended(pid)
-    assert not _running_with(ck.name)
+        wait_ended(pid)
+    assert not running_with(ck.name)
 
 
 def test_sigterm_reaches_a_worker_waiting_for_its_peers(tmp_path):
@@ -356,7 +259,7 @@ def test_sigterm_ends_a_hand_started_worker_mid_run(tmp_path):
     """After ``jax.distributed.initialize`` SIGTERM is still the CLI's (JAX's preemption service
     would catch it, and the sweep would run to its end): 143, one line, the chunks kept."""
     ck = _checkpoint(tmp_path, "worker")
-    saves = _Saves(ck)
+    saves = Saves(ck)
     try:
         p = _jflex(*SWEEP, "--checkpoint", str(ck), *_worker(f"localhost:{dist.free_port()}", n="1", i="0"),
                    cache=tmp_path / "xla")

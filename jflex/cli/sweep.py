@@ -223,8 +223,8 @@ def run(args) -> int:
     try:
         metrics, timing = _sweep.run(setup, values, checkpoint=args.checkpoint, resume=args.resume,
                                      progress=not args.no_progress)
-    except jax.errors.JaxRuntimeError:
-        if jax.process_count() == 1:
+    except Exception as e:
+        if jax.process_count() == 1 or not _peer_lost(e):
             raise
         if not os.environ.get(_distributed_mod.LAUNCHED):     # the launcher says which one went
             print("jflex: error: another process of this sweep went away (its collective failed); "
@@ -234,6 +234,15 @@ def run(args) -> int:
     if _distributed_mod.is_main_process():        # one report and one set of files for a run over processes
         _report(args, cfg, setup, varies, values, metrics, summary, timing)
     return 0 if summary["diverged"] == 0 else 1
+
+
+def _peer_lost(e: Exception) -> bool:
+    """A collective that failed because another process went away: XLA's runtime error, or any
+    error that names Gloo (a peer's death has also reached a worker as another type, once, under
+    load: one 'UNKNOWN: Gloo AllGather failed' line beside the launcher's)."""
+    import jax
+
+    return isinstance(e, jax.errors.JaxRuntimeError) or "Gloo" in str(e)
 
 
 def _report(args, cfg, setup, varies, values, metrics, summary, timing) -> None:
