@@ -175,6 +175,7 @@ def initialize(coordinator: str, processes: int, process_id: int) -> None:
     it at once (a C call would hold the main thread), and is given up after `JOIN_S` in one line
     (instead of JAX's abort, with its stack trace)."""
     check_worker(coordinator, processes, process_id)
+    quiet_native_stdout()
     import jax
 
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
@@ -208,6 +209,25 @@ def initialize(coordinator: str, processes: int, process_id: int) -> None:
         handler = signal.getsignal(s)
         if callable(handler):
             signal.signal(s, handler)
+
+
+def quiet_native_stdout() -> None:
+    """Gloo writes '[Gloo] Rank 0 is connected to 1 peer ranks …' to the C++ standard output at
+    a run's first collective: in a worker, file descriptor 1 goes to the null device and
+    Python's ``sys.stdout`` (the table, the report) keeps the real output, as it was set up."""
+    out = sys.stdout
+    if out is None:
+        return
+    out.flush()
+    try:
+        real = os.dup(1)
+    except OSError:                 # no descriptor 1 (a closed stdout is refused before this)
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 1)
+    os.close(null)
+    sys.stdout = open(real, "w", encoding=out.encoding, errors=out.errors,
+                      buffering=1 if getattr(out, "line_buffering", False) else -1)
 
 
 def die_with_launcher() -> None:

@@ -1,6 +1,7 @@
 """A sweep over two processes (``jax.distributed`` on this machine, Gloo CPU collectives)
-equals the one-process sweep to 1e-12 per sample; when a worker is killed the run stops with one
-line and ``--resume`` finishes it, to the same numbers. The commands are the README's."""
+equals the one-process sweep (to 1e-12 on the same per-device batch, to BATCHED_RTOL on
+another); when a worker is killed the run stops with one line and ``--resume`` finishes it, to
+the same numbers. The commands are the README's."""
 
 import json
 import os
@@ -82,6 +83,9 @@ def test_two_processes_equal_one_and_a_killed_worker_resumes(tmp_path, monkeypat
                "--json", str(tmp_path / "resumed.json"))
     out, err = p.communicate(timeout=300)
     assert p.returncode == 0, err[-2000:]
+    # process 0's report alone: Gloo's own '[Gloo] Rank 0 is connected to 1 peer ranks' line
+    # (C++ stdout, at the first collective) does not reach the user
+    assert out.startswith("sweep: 48 samples") and "Gloo" not in out and not err.strip(), (out, err)
     # every chunk of it computed by the two processes: the saved ones and the rest
     res = json.loads((tmp_path / "resumed.json").read_text())
     assert res["processes"] == 2 and res["devices"] == 2    # one device each, the batch split over both

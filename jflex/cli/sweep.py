@@ -256,10 +256,11 @@ def _report(args, cfg, setup, varies, values, metrics, summary, timing) -> None:
               f"±{cfg['simulation']['bound']:g} or became non-finite{why}); their metrics are left out of the table",
               file=sys.stderr)
     print(_table(summary))
-    run_s = max(timing["run_s"], 1e-9)
+    rate = values.shape[0] * cfg['simulation']['t_final'] / max(timing["run_s"], 1e-9)
+    shown = f"{rate:.0f}" if rate >= 10 else f"{rate:.2g}"
     print(f"  {summary['diverged']} diverged, {summary['unsettled']} not settled; "
           f"{timing['run_s']:.2f} s after {timing['compile_s']:.2f} s of compilation "
-          f"({values.shape[0] * cfg['simulation']['t_final'] / run_s:.0f} simulated s per wall s)")
+          f"({shown} simulated s per wall s)")
     npz = args.npz or (str(Path(args.json).with_suffix(".npz")) if args.json and values.shape[0] >= NPZ_FROM else None)
     if npz:
         with atomic_file(npz) as fh:    # to a handle: the exact name given, no ".npz" appended
