@@ -97,6 +97,23 @@ def parse_address(address: str, flag: str = "--coordinator") -> tuple[str, int]:
     return host, int(port)
 
 
+# a waiting main thread looks at its signals this often (s)
+SIGNAL_POLL_S = 0.1
+
+
+def join_responsively(t: threading.Thread, timeout: float) -> None:
+    """Wait up to ``timeout`` s for thread ``t``, in waits of `SIGNAL_POLL_S`: a signal that the
+    kernel hands to another thread (any of JAX's) does not wake a main thread blocked in one
+    long wait, and its Python handler runs only when the main thread next runs Python (a
+    SIGTERM to a hand-started worker waiting for its peers once went unanswered for 300 s)."""
+    deadline = time.monotonic() + timeout
+    while t.is_alive():
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return
+        t.join(min(SIGNAL_POLL_S, left))
+
+
 def resolve(host: str, port: int, address: str, timeout: float | None = None, flag: str = "--coordinator"):
     """``socket.getaddrinfo`` of ``host`` in a thread, given up after ``timeout`` s (default
     `RESOLVE_S`): a host that does not resolve is a one-line ``ValueError``, not a hang."""
@@ -111,7 +128,7 @@ def resolve(host: str, port: int, address: str, timeout: float | None = None, fl
 
     t = threading.Thread(target=work, name="jflex-resolve", daemon=True)
     t.start()
-    t.join(timeout)
+    join_responsively(t, timeout)
     if t.is_alive():
         raise ValueError(f"{flag} '{address}': the host '{host}' did not resolve within {timeout:g} s "
                          f"(check its name and this machine's name service)")
@@ -193,7 +210,7 @@ def initialize(coordinator: str, processes: int, process_id: int) -> None:
 
     t = threading.Thread(target=join, name="jflex-join", daemon=True)
     t.start()
-    t.join(JOIN_S)                      # (SIGINT, SIGTERM, SIGHUP interrupt the wait)
+    join_responsively(t, JOIN_S)
     if t.is_alive():
         raise TimeoutError(f"the {processes} processes of the run did not all join process 0 at "
                            f"--coordinator '{coordinator}' within {JOIN_S} s: start every --process-id "

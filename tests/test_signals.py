@@ -81,6 +81,41 @@ def test_a_signal_during_cleanup_waits_and_is_dropped():
     assert received == []           # blocked, then consumed: the cleanup was not interrupted
 
 
+def test_a_signal_handed_to_another_thread_ends_a_wait_for_a_thread():
+    """The kernel may hand a process's SIGTERM to any thread that does not block it (JAX's, in a
+    worker waiting for its peers), and that does not wake a main thread blocked in one long
+    wait: `join_responsively` must still raise while the waited-for thread runs. The helper
+    sends the signal to itself (``pthread_kill``) once the main thread is inside the join; the
+    waited-for thread ends only when released, or after 60 s (a wait that is not woken raises
+    only then, with the thread finished: the failure)."""
+    import threading
+
+    from jflex._distributed import join_responsively
+
+    release, finished, entered = threading.Event(), threading.Event(), threading.Event()
+
+    class Waited(threading.Thread):
+        def join(self, timeout=None):
+            entered.set()
+            super().join(timeout)
+
+    def helper():
+        entered.wait(60.0)
+        signal.pthread_kill(threading.get_ident(), signal.SIGTERM)
+
+    waited = Waited(target=lambda: (release.wait(60.0), finished.set()), daemon=True)
+    with interrupts() as received:
+        waited.start()
+        threading.Thread(target=helper, daemon=True).start()
+        try:
+            with pytest.raises(Interrupted):
+                join_responsively(waited, 120.0)
+            ended_first = finished.is_set()
+        finally:
+            release.set()
+    assert received == [signal.SIGTERM] and not ended_first
+
+
 def test_interrupted_keeps_its_signal_when_it_says_what_was_kept():
     e = Interrupted(signal.SIGHUP).kept("chunks 1–3 are saved")
     assert isinstance(e, KeyboardInterrupt) and e.exit_status == 129 and str(e) == "chunks 1–3 are saved"
