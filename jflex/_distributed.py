@@ -32,7 +32,7 @@ import time
 from pathlib import Path
 
 from ._devices import HOST_DEVICE_FLAGS
-from ._signals import SIGNALS, Interrupted, deferred
+from ._signals import SIGNALS, Interrupted, deferred, join_responsively
 
 # the JAX processes of a worker give up on a silent peer after this long (s): a loaded machine
 # can hold a process off its core for seconds, and 10 s once lost a live peer under load
@@ -95,23 +95,6 @@ def parse_address(address: str, flag: str = "--coordinator") -> tuple[str, int]:
         raise ValueError(f"{flag} '{address}': the port '{port}' is invalid: expected an integer "
                          f"{PORTS[0]} … {PORTS[1]}")
     return host, int(port)
-
-
-# a waiting main thread looks at its signals this often (s)
-SIGNAL_POLL_S = 0.1
-
-
-def join_responsively(t: threading.Thread, timeout: float) -> None:
-    """Wait up to ``timeout`` s for thread ``t``, in waits of `SIGNAL_POLL_S`: a signal that the
-    kernel hands to another thread (any of JAX's) does not wake a main thread blocked in one
-    long wait, and its Python handler runs only when the main thread next runs Python (a
-    SIGTERM to a hand-started worker waiting for its peers once went unanswered for 300 s)."""
-    deadline = time.monotonic() + timeout
-    while t.is_alive():
-        left = deadline - time.monotonic()
-        if left <= 0:
-            return
-        t.join(min(SIGNAL_POLL_S, left))
 
 
 def resolve(host: str, port: int, address: str, timeout: float | None = None, flag: str = "--coordinator"):

@@ -14,6 +14,7 @@ import contextlib
 import signal
 import sys
 import threading
+import time
 
 SIGNALS = tuple(s for s in (getattr(signal, n, None) for n in ("SIGINT", "SIGTERM", "SIGHUP")) if s)
 
@@ -89,3 +90,20 @@ def deferred():
 
 def _dropped(signum, frame) -> None:
     """The handler of `deferred`: the signal is received and nothing else happens."""
+
+
+# a waiting main thread looks at its signals this often (s)
+SIGNAL_POLL_S = 0.1
+
+
+def join_responsively(t: threading.Thread, timeout: float) -> None:
+    """Wait up to ``timeout`` s for thread ``t``, in waits of `SIGNAL_POLL_S`: a signal that the
+    kernel hands to another thread (any of JAX's) does not wake a main thread blocked in one
+    long wait, and its Python handler runs only when the main thread next runs Python (a
+    SIGTERM to a hand-started worker waiting for its peers once went unanswered for 300 s)."""
+    deadline = time.monotonic() + timeout
+    while t.is_alive():
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return
+        t.join(min(SIGNAL_POLL_S, left))

@@ -16,8 +16,9 @@ SHARED_CACHE = "JFLEX_TEST_XLA_CACHE"
 
 
 def xla_cache(own) -> str:
-    """The compilation cache for a test's ``jflex`` processes: the shared one if set, else ``own``."""
-    return os.environ.get(SHARED_CACHE) or str(own)
+    """The compilation cache for a test's ``jflex`` processes: ``off`` stays off; else the shared
+    one if set, else ``own``."""
+    return "off" if str(own) == "off" else os.environ.get(SHARED_CACHE) or str(own)
 
 
 def start_time(pid: int) -> int | None:

@@ -14,7 +14,7 @@ import numpy as np
 
 from jflex.cli import main
 
-from _processes import Saves, xla_cache
+from _processes import Saves, workers_of, xla_cache
 from _tolerances import BATCHED_RTOL
 
 ARGS = ["--samples", "48", "--chunk", "2", "--seed", "5", "--vary", "plant.cart_mass=0.8:1.2",
@@ -34,10 +34,6 @@ CACHE = {"dir": "off"}
 
 def _metrics(path):
     return {k: np.asarray(v, dtype=float) for k, v in json.loads(Path(path).read_text())["metrics"].items()}
-
-
-def _children(pid: int) -> list[int]:
-    return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
 
 
 def _same(a: dict, b: dict) -> None:
@@ -70,7 +66,7 @@ def test_two_processes_equal_one_and_a_killed_worker_resumes(tmp_path, monkeypat
         saves.wait_for("chunk_000000.npz", p)
     finally:
         saves.close()
-    workers = _children(p.pid)
+    workers = [pid for pid, _ in workers_of(p.pid)]
     os.kill(workers[1], signal.SIGKILL)                # worker 1 of the two dies mid-run
     out, err = p.communicate(timeout=120)
     lines = [line for line in err.splitlines() if line.strip()]

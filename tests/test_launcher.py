@@ -41,7 +41,7 @@ SMALL = ["sweep", "--samples", "4", "--vary", "plant.cart_mass=0.9:1.1", "--no-p
 def _jflex(*argv, cache, **kw):
     """``jflex ARGV`` as a user runs it, with ``cache`` as its compilation cache."""
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env["JFLEX_CACHE_DIR"] = "off" if cache == "off" else xla_cache(cache)
+    env["JFLEX_CACHE_DIR"] = xla_cache(cache)
     return subprocess.Popen([sys.executable, "-m", "jflex.cli", *argv], env=env, stdin=subprocess.DEVNULL,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
