@@ -5,13 +5,16 @@ The earlier commit's ``jflex`` is unpacked from git into a temporary folder and 
 
 - every `Metrics` leaf of the four Table IV cases (the config's 10 s at its 1 ms step), and every
   metric of a 1024-sample Monte Carlo sweep (±20 % on both stiffnesses and both link masses,
-  seed 7): the largest difference of each, 0 meaning bit-identical;
-- compile time, forward time (a vmapped batch of perturbed plants) and the reverse-mode
-  gradient of a scalar loss, timed alternately old/new so that both see the same minutes of a
-  drifting machine; the new/old ratio is the median of the pairs' ratios;
+  seed 7): the largest relative difference of each, 0 meaning bit-identical;
+- compile time, forward time (a vmapped batch of perturbed plants, 1024 × 10 s by default) and
+  the reverse-mode gradient of a scalar loss (256 × 2 s), both at a 2.5 ms step, timed
+  alternately old/new so that both see the same minutes of a drifting machine; the new/old
+  ratio is the median of the pairs' ratios; the gradient/forward ratio of each at the
+  gradient's size;
 - the size of each optimised XLA program (fusions, operations).
 
-    python benchmarks/against_previous.py --rev HEAD~1 --json FILE [--batch 1024 --t-final 10 --dt 0.001]
+    python benchmarks/against_previous.py --rev 678ded3 --json FILE [--batch 1024 --t-final 10
+        --grad-batch 256 --grad-t-final 2 --dt 0.0025 --pairs 9]
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jflex  # noqa: E402
+from throughput import machine  # noqa: E402  (this folder's)
 
 ROOT = Path(__file__).resolve().parents[1]
 VARY = ["plant.joint_stiffness[0]=-20%:+20%", "plant.joint_stiffness[1]=-20%:+20%",
@@ -55,42 +59,47 @@ def import_revision(rev: str, where: Path):
 
 
 def max_diff(a, b) -> float:
-    """The largest |a − b| over matching leaves (inf where shapes differ, NaN-equal counted 0)."""
-    la, lb = jax.tree.leaves(a), jax.tree.leaves(b)
+    """The largest |a − b| / max(|a|, |b|) over the fields both have (0 where equal, NaN-equal
+    included; inf where shapes differ)."""
+    da, db = _fields(a), _fields(b)
     worst = 0.0
-    for x, y in zip(la, lb):
-        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    for k in da.keys() & db.keys():
+        x, y = np.asarray(da[k], dtype=float), np.asarray(db[k], dtype=float)
         if x.shape != y.shape:
             return float("inf")
         same = (x == y) | (np.isnan(x) & np.isnan(y))
-        with np.errstate(invalid="ignore"):
-            worst = max(worst, float(np.max(np.where(same, 0.0, np.abs(x - y)), initial=0.0)))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rel = np.abs(x - y) / np.maximum(np.abs(x), np.abs(y))
+        worst = max(worst, float(np.max(np.where(same, 0.0, rel), initial=0.0)))
     return worst
 
 
+def _fields(m) -> dict:
+    """A result's leaves by name (a NamedTuple's fields, a dict's keys)."""
+    return dict(m._asdict()) if hasattr(m, "_asdict") else dict(m)
+
+
 def table4_cases(prev, cfg):
-    """Per case, the largest difference of any Metrics leaf, old against new."""
-    plant, model, d_old = prev.design_from_config(cfg)
-    d_new = jflex.design_from_config(cfg)
+    """Per case, the largest relative difference of any Metrics field, old against new."""
     out = {}
     for case in jflex.CASES:
-        m_old, _ = prev.run_case(plant, model, d_old, cfg, case)
-        m_new, _ = jflex.simulate_jit(jflex.experiment(cfg, case, d_new))
+        m_old, _ = prev.simulate_jit(prev.experiment(cfg, case, prev.design_from_config(cfg)))
+        m_new, _ = jflex.simulate_jit(jflex.experiment(cfg, case, jflex.design_from_config(cfg)))
         out[case] = max_diff(m_old, m_new)
     return out
 
 
 def sweep(prev, cfg, samples: int):
-    """Per sweep metric, the largest difference old against new."""
+    """Per sweep metric, the largest relative difference old against new."""
     from jflex import _sweep as new_sweep
 
     old_sweep = importlib.import_module("jflex_prev._sweep")
     results = []
-    for mod, kw in ((old_sweep, {"progress": False}), (new_sweep, {"progress": False})):
+    for mod in (old_sweep, new_sweep):
         varies = mod.parse_varies(VARY, jflex.plant_from_config(cfg))
         values = mod.draw(varies, samples=samples, seed=7)
-        results.append(mod.run(mod.setup(cfg, varies, "two_mode"), values, **kw)[0])
-    return {k: max_diff(results[0][k], results[1][k]) for k in results[1]}
+        results.append(mod.run(mod.setup(cfg, varies, "two_mode"), values, progress=False)[0])
+    return {k: max_diff({k: results[0][k]}, {k: results[1][k]}) for k in results[1] if k in results[0]}
 
 
 def programs(prev, cfg, batch: int, t_final: float, dt: float):
@@ -98,18 +107,11 @@ def programs(prev, cfg, batch: int, t_final: float, dt: float):
     plants and the gradient of a scalar loss of it w.r.t. plants and design."""
     scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, 2)))
     out = {}
-    for name in ("old", "new"):
-        if name == "old":
-            plant, model, d = prev.design_from_config(cfg)
-            cases = importlib.import_module("jflex_prev._closed_loop")
-            ref, obs = cases.case_inputs(model, d, cfg, "two_mode")
-            ref = cases.padded(ref, 27)
-            opts, rollout = prev.default_options(2), prev.rollout
-        else:
-            d = jflex.design_from_config(cfg)
-            plant = d.plant
-            ref, obs = jflex.case_inputs(d, "two_mode", 1.0, jflex.linearize_jit(plant))
-            opts, rollout = jflex.default_options(2), jflex.rollout
+    for name, mod in (("old", prev), ("new", jflex)):
+        d = mod.design_from_config(cfg)
+        plant = d.plant
+        ref, obs = mod.case_inputs(d, "two_mode", 1.0, mod.linearize_jit(plant))
+        opts, rollout = mod.default_options(2), mod.rollout
         plants = jax.vmap(lambda s, p=plant: p._replace(joint_stiffness=p.joint_stiffness * s))(scale)
 
         def forward(ps, design, rollout=rollout, ref=ref, opts=opts, obs=obs):
@@ -144,37 +146,51 @@ def program_size(f, args) -> dict:
     return {"fusions": text.count(" fusion("), "ops": len(re.findall(r"= \w+\[[^\]]*\]\S* \w+\(", text))}
 
 
-def speed(progs, pairs: int) -> dict:
+def speed(fwd_progs, grad_progs, pairs: int) -> dict:
     """Compile, forward and gradient times, old and new alternately (``pairs`` of each); the
-    ratio new/old is the median of the ratios of the pairs, each taken in the same minute."""
-    names = list(progs)
-    res = {k: {"compile_s": [], "forward_s": [], "grad_s": []} for k in names}
+    ratio new/old is the median of the pairs' ratios, each pair taken in the same minute.
+    ``fwd_progs`` and ``grad_progs`` map old/new to ``(forward, grad, args)`` (`programs`): the
+    forward of the first and the gradient of the second are timed."""
+    names = list(fwd_progs)
+    jobs = {name: {"forward": (fwd_progs[name][0], fwd_progs[name][2]),
+                   "grad": (grad_progs[name][1], grad_progs[name][2])} for name in names}
+    res = {k: {"compile_s": [], "grad_compile_s": [], "forward_s": [], "grad_s": []} for k in names}
     for _ in range(3):
         for name in names:
-            res[name]["compile_s"].append(compile_time(progs[name][0], progs[name][2]))
+            res[name]["compile_s"].append(compile_time(*jobs[name]["forward"]))
+            res[name]["grad_compile_s"].append(compile_time(*jobs[name]["grad"]))
     # the first calls compile (their times are kept apart)
-    first = {name: {"forward_s": timed(progs[name][0], progs[name][2]), "grad_s": timed(progs[name][1], progs[name][2])}
-             for name in names}
+    first = {name: {f"{k}_s": timed(*jobs[name][k]) for k in ("forward", "grad")} for name in names}
     for _ in range(pairs):
         for name in names:
-            fwd, grad, args = progs[name]
-            res[name]["forward_s"].append(timed(fwd, args))
-            res[name]["grad_s"].append(timed(grad, args))
+            res[name]["forward_s"].append(timed(*jobs[name]["forward"]))
+            res[name]["grad_s"].append(timed(*jobs[name]["grad"]))
     ratio = {k: statistics.median(n / o for o, n in zip(res["old"][k], res["new"][k])) for k in res["new"]}
+    # the gradient's cost in forward runs of its own size: the forward of the gradient's batch
+    # and horizon, timed beside it
     return {"runs": res, "median": {n: {k: statistics.median(v) for k, v in r.items()} for n, r in res.items()},
-            "first_call": first, "new_over_old": ratio,
-            "program": {n: {"forward": program_size(progs[n][0], progs[n][2]),
-                            "grad": program_size(progs[n][1], progs[n][2])} for n in names}}
+            "first_call": first, "new_over_old": ratio, "old_over_new": {k: 1.0 / v for k, v in ratio.items()},
+            "grad_over_forward": {n: _grad_over_forward(grad_progs[n]) for n in names},
+            "program": {n: {k: program_size(*jobs[n][k]) for k in ("forward", "grad")} for n in names}}
+
+
+def _grad_over_forward(prog, repeat: int = 3) -> float:
+    """The median ratio of gradient to forward time of one program's batch and horizon, timed
+    alternately."""
+    fwd, grad, args = prog
+    timed(fwd, args)
+    return statistics.median(timed(grad, args) / timed(fwd, args) for _ in range(repeat))
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rev", default="HEAD~1", help="the earlier commit (default HEAD~1)")
     ap.add_argument("--json", required=True)
-    ap.add_argument("--batch", type=int, default=1024)
+    ap.add_argument("--batch", type=int, default=1024, help="forward batch")
     ap.add_argument("--t-final", type=float, default=10.0, help="forward horizon (s)")
+    ap.add_argument("--grad-batch", type=int, default=256)
     ap.add_argument("--grad-t-final", type=float, default=2.0, help="gradient horizon (s)")
-    ap.add_argument("--dt", type=float, default=0.001)
+    ap.add_argument("--dt", type=float, default=0.0025, help="the rollouts' step (s)")
     ap.add_argument("--samples", type=int, default=1024, help="sweep samples for the equality check")
     ap.add_argument("--pairs", type=int, default=9, help="alternating old/new timing pairs")
     ap.add_argument("--skip-equality", action="store_true")
@@ -185,7 +201,7 @@ def main():
         rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", args.rev], capture_output=True,
                              text=True).stdout.strip()
         cfg = jflex.resolve_config()
-        out = {"rev": rev, "devices": jax.device_count(), "batch": args.batch, "dt": args.dt}
+        out = {"rev": rev, "machine": machine(), "devices": jax.device_count(), "batch": args.batch, "dt": args.dt}
         if not args.skip_equality:
             out["table4_max_diff"] = table4_cases(prev, cfg)
             out["sweep_max_diff"] = sweep(prev, cfg, args.samples)
@@ -195,10 +211,9 @@ def main():
             Path(args.json).write_text(json.dumps(out, indent=2))
             return
         fwd = programs(prev, cfg, args.batch, args.t_final, args.dt)
-        grad = programs(prev, cfg, args.batch, args.grad_t_final, args.dt)
-        progs = {k: (fwd[k][0], grad[k][1], fwd[k][2]) for k in fwd}
-        out["t_final"], out["grad_t_final"] = args.t_final, args.grad_t_final
-        out["speed"] = speed(progs, args.pairs)
+        grad = programs(prev, cfg, args.grad_batch, args.grad_t_final, args.dt)
+        out["t_final"], out["grad_batch"], out["grad_t_final"] = args.t_final, args.grad_batch, args.grad_t_final
+        out["speed"] = speed(fwd, grad, args.pairs)
         print("medians:", json.dumps(out["speed"]["median"], indent=1))
         print("new / old (median of the pairs' ratios):", json.dumps(out["speed"]["new_over_old"], indent=1))
         print("programs:", json.dumps(out["speed"]["program"]))

@@ -10,15 +10,17 @@ in every case (``benchmarks/accuracy.py``).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 from jax import lax
 
 from . import _integrator as integrator
 from ._accumulators import default_metrics
-from ._closed_loop import closed_loop
+from ._closed_loop import ClosedLoop, closed_loop
 from ._design import Design
-from ._impulses import block_inputs, shaped_step_impulses
+from ._impulses import Impulses, block_inputs, shaped_step_impulses
 from ._integrator import StepInputs, StepState
 from ._metrics import Metrics
 from ._options import SimOptions
@@ -59,27 +61,15 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         check_sampling(sampling, dt)
         return sampled_rollout(plant, design, reference, options, sampling, t_final=t_final, dt=dt,
                                observer=observer, save_every=save_every)
-    n_steps, h = int(round(t_final / dt)), float(dt)
-    nus = noise(options, n_steps)
-    zero = batch_zero((plant, design, reference, options), nus[0])
-    grid_times = lax.stop_gradient(reference.shaper.times)
-    design, reference, options = spread((design, reference, options), 1.0 + zero)
-    loop = closed_loop(plant, design, reference, options, observer)
-    solver = integrator.init(loop, h, options.bound)
-    imp = shaped_step_impulses(reference, design.K[0], loop.L, loop.b, h, grid_times)
-    accs = default_metrics(loop, imp, reference, options, h, n_steps * h)
-
-    x0 = jnp.zeros(2 * plant.n_dof).at[1:plant.n_dof].set(options.initial_angles)
-    y0 = integrator.initial_state(solver, loop, jnp.concatenate([x0, jnp.zeros(design.K.shape[0] - 1)]) + zero,
-                                  nus[0], zero)
-    carry0 = Carry(y0, {k: a.init(y0, zero) for k, a in accs.items()})
+    s = parts(plant, design, reference, options, t_final=t_final, dt=dt, observer=observer)
+    h, imp, block = s.h, s.imp, checkpoint_block(s.n_steps)
 
     def step(carry: Carry, inputs: StepInputs):
-        y1, dense = integrator.step(solver, loop, carry.state, inputs)
-        mets = {k: a.update(carry.metrics[k], dense) for k, a in accs.items()}
-        return Carry(y1, mets), ((y1.k * h, y1.z, y1.u) if save_every else None)
+        return step_of(s, carry, inputs), None
 
-    block = checkpoint_block(n_steps)
+    def step_saved(carry: Carry, inputs: StepInputs):
+        c1 = step_of(s, carry, inputs)
+        return c1, (c1.state.k * h, c1.state.z, c1.state.u)
 
     @jax.checkpoint
     def run_block(carry: Carry, nu_pairs):
@@ -91,18 +81,60 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         # each step checkpointed too: the backward pass of a block keeps only the carries and
         # recomputes a step's intermediates where it needs them (measured 15–25 % faster than
         # storing them, and less memory)
-        return lax.scan(jax.checkpoint(step), carry, StepInputs(nu_pairs[:, 0], nu_pairs[:, 1], kicks, dus))
+        return lax.scan(jax.checkpoint(step_saved if save_every else step), carry,
+                        StepInputs(nu_pairs[:, 0], nu_pairs[:, 1], kicks, dus))
 
-    pairs = jnp.stack([nus[:-1], nus[1:]], axis=1).reshape(n_steps // block, block, 2)
-    carry, saved = lax.scan(run_block, carry0, pairs)
+    pairs = jnp.stack([s.nus[:-1], s.nus[1:]], axis=1).reshape(s.n_steps // block, block, 2)
+    carry, saved = lax.scan(run_block, s.carry0, pairs)
     last = carry.state
     fields = {}
-    for k, a in accs.items():
+    for k, a in s.accs.items():
         fields.update(a.finalize(carry.metrics[k], last))
     metrics = Metrics(**fields)
     if not save_every:
         return metrics, None
-    return metrics, _trajectory(loop, reference, y0, saved, save_every)
+    return metrics, _trajectory(s.loop, reference, s.carry0.state, saved, save_every)
+
+
+class Parts(NamedTuple):
+    """What a continuous rollout is made of once its constants are computed: the `ClosedLoop`
+    ``loop``, the integrator's constants ``solver``, the shaper's impulses ``imp``, the metric
+    accumulators ``accs`` (by name), the first ``carry0``, the noise ``nus`` at every step, the
+    step ``h`` (s) and the number of steps."""
+
+    loop: ClosedLoop
+    solver: integrator.ExponentialAB2
+    imp: Impulses
+    accs: dict
+    carry0: Carry
+    nus: jnp.ndarray
+    h: float
+    n_steps: int
+
+
+def parts(plant: Plant, design: Design, reference: Reference, options: SimOptions, *,
+          t_final: float, dt: float, observer=True) -> Parts:
+    """The `Parts` of `rollout`'s continuous loop (the benchmarks compile `step_of` alone)."""
+    n_steps, h = int(round(t_final / dt)), float(dt)
+    nus = noise(options, n_steps)
+    zero = batch_zero((plant, design, reference, options), nus[0])
+    grid_times = lax.stop_gradient(reference.shaper.times)
+    design, reference, options = spread((design, reference, options), 1.0 + zero)
+    loop = closed_loop(plant, design, reference, options, observer)
+    solver = integrator.init(loop, h, options.bound)
+    imp = shaped_step_impulses(reference, design.K[0], loop.L, loop.b, h, grid_times)
+    accs = default_metrics(loop, imp, reference, options, h, n_steps * h)
+    x0 = jnp.zeros(2 * plant.n_dof).at[1:plant.n_dof].set(options.initial_angles)
+    y0 = integrator.initial_state(solver, loop, jnp.concatenate([x0, jnp.zeros(design.K.shape[0] - 1)]) + zero,
+                                  nus[0], zero)
+    carry0 = Carry(y0, {k: a.init(y0, zero) for k, a in accs.items()})
+    return Parts(loop, solver, imp, accs, carry0, nus, h, n_steps)
+
+
+def step_of(s: Parts, carry: Carry, inputs: StepInputs) -> Carry:
+    """One step of the loop and of every accumulator."""
+    y1, dense = integrator.step(s.solver, s.loop, carry.state, inputs)
+    return Carry(y1, {k: a.update(carry.metrics[k], dense) for k, a in s.accs.items()})
 
 
 def _trajectory(loop, reference: Reference, y0: StepState, saved, every: int) -> Trajectory:
