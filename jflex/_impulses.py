@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import jax
 import jax.numpy as jnp
 from jax import lax
 
@@ -36,9 +35,14 @@ class Impulses(NamedTuple):
     u_after: jnp.ndarray
 
 
-def _gamma_b(Lcl, b, taus):
+def _gamma_b(Lcl, b, taus, on_grid, h: float):
     """``∫₀^τ e^{Ls} ds b`` for each τ of ``taus``, from exponentials of the augmented matrix
-    ``[[L, b], [0, 0]] τ``, balanced once for all τ (scaling by τ leaves the balance unchanged)."""
+    ``[[L, b], [0, 0]] τ``, balanced once for all τ (scaling by τ leaves the balance unchanged).
+    The impulses ``on_grid`` (τ = h: the padding impulses at t = 0, or one on a grid point)
+    share one exponential at h, their first derivative in τ kept (a shaper's times are
+    differentiated). Which impulses are on the grid comes from the shared grid times, so under
+    ``vmap`` over plants each impulse's branch is taken, not selected: the two-mode shaper
+    padded to 27 impulses computes 9 exponentials, not 27."""
     nz = Lcl.shape[0]
     # b enters scaled by a power of two near 1/max|b| (the zero last row leaves its column
     # outside the balancing, and a large column would cost squarings)
@@ -46,8 +50,16 @@ def _gamma_b(Lcl, b, taus):
     aug = jnp.pad(jnp.concatenate([Lcl, (b / beta)[:, None]], axis=1), ((0, 1), (0, 0)))
     d = balance(aug)
     aug_b = aug * (1.0 / d)[:, None] * d[None, :]
-    cols = jax.vmap(lambda tau: expm(aug_b * tau, max_squarings=ROLLOUT_SQUARINGS)[:nz, nz])(taus)
-    return cols * (beta * d[:nz] / d[nz])[None, :]
+    back = beta * d[:nz] / d[nz]
+    X_h = expm(aug_b * h, max_squarings=ROLLOUT_SQUARINGS)
+    at_h, rate_h = X_h[:nz, nz] * back, (X_h[:nz] @ aug_b[:, nz]) * back    # γ(h), dγ/dτ(h)
+
+    def one(tau_grid):
+        tau, grid = tau_grid
+        return lax.cond(grid, lambda t: at_h + (t - h) * rate_h,
+                        lambda t: expm(aug_b * t, max_squarings=ROLLOUT_SQUARINGS)[:nz, nz] * back, tau)
+
+    return lax.map(one, (taus, on_grid))
 
 
 def shaped_step_impulses(reference: Reference, K0, Lcl, b, h: float, grid_times) -> Impulses:
@@ -60,8 +72,9 @@ def shaped_step_impulses(reference: Reference, K0, Lcl, b, h: float, grid_times)
     A_i, t_i = reference.shaper.amplitudes[order], reference.shaper.times[order]
     dU = K0 * reference.move * A_i if reference.kind == STEP else jnp.zeros_like(A_i)
     k_i = jnp.floor(grid_times[order] / h + 1e-9)
+    on_grid = grid_times[order] - k_i * h == 0
     sigma = t_i - k_i * h
-    return Impulses(k_i, sigma, dU, dU[:, None] * _gamma_b(Lcl, b, h - sigma), jnp.cumsum(dU))
+    return Impulses(k_i, sigma, dU, dU[:, None] * _gamma_b(Lcl, b, h - sigma, on_grid, h), jnp.cumsum(dU))
 
 
 def block_inputs(imp: Impulses, k0, block: int):

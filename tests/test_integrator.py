@@ -1,6 +1,9 @@
 """The exponential AB2-PEC integrator against a tight DOP853 integration: observed order of
 convergence of the final state, fitted over a range of steps."""
 
+import dataclasses
+
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -50,3 +53,64 @@ def test_at_least_first_order_with_impulses_between_grid_points(paper):
     errors = _errors(paper, "two_mode")
     assert _order(errors) > 1.0, errors
     assert np.all(np.diff(errors) < 0) and errors[-1] < 5e-6
+
+
+def test_the_rollouts_parts_stepped_by_hand_give_the_rollouts_metrics(paper):
+    """`jflex._rollout.parts` and `step_of` are what `benchmarks/roofline.py` compiles alone: 12
+    steps of them from the first carry, past the shaper's first impulse (the kick inside a
+    step), give the rollout's own state and metrics (one sequence of the same operations, so
+    equal to the last bit save XLA's fusion of the checkpointed blocks: 1e-14 relative)."""
+    from jflex._impulses import block_inputs
+    from jflex._integrator import StepInputs
+    from jflex._rollout import parts, step_of
+
+    cfg, plant, model, d = paper
+    ref, obs = jflex.case_inputs(d, "two_mode", 1.0, model)
+    opts, dt, n = jflex.default_options(2), 1e-3, 12
+    # two half impulses, the second between grid points 5 and 6
+    ref = dataclasses.replace(ref, shaper=jflex.shaping.Shaper(jnp.array([0.5, 0.5]), jnp.array([0.0, 5.7e-3])))
+    s = parts(plant, d, ref, opts, t_final=n * dt, dt=dt, observer=obs)
+    kicks, dus = block_inputs(s.imp, s.carry0.state.k, n)
+    assert float(np.max(np.abs(np.asarray(kicks)))) > 0, "no impulse inside the 12 steps"
+    carry = s.carry0
+    for i in range(n):
+        carry = step_of(s, carry, StepInputs(s.nus[i], s.nus[i + 1], kicks[i], dus[i]))
+    fields = {}
+    for k, a in s.accs.items():
+        fields.update(a.finalize(carry.metrics[k], carry.state))
+    m, tr = jflex.rollout_jit(plant, d, ref, opts, t_final=n * dt, dt=dt, observer=obs, save_every=n)
+    np.testing.assert_allclose(np.asarray(carry.state.z[:plant.n_dof]), np.asarray(tr.q[-1]), rtol=1e-14)
+    for name, value in fields.items():
+        np.testing.assert_allclose(np.asarray(value), np.asarray(getattr(m, name)), rtol=1e-14, err_msg=name)
+
+
+def test_impulses_on_the_grid_share_one_exponential_and_keep_their_derivatives(paper):
+    """`_impulses._gamma_b`: an impulse on the grid (τ = h, as every padding impulse is) takes
+    γ(h) = ∫₀^h e^{Ls} ds b from one shared exponential, with dγ/dτ = e^{Lh} b, instead of its
+    own. Against SciPy's ``expm`` of the augmented matrix (the value) and of L (the derivative
+    in τ), and the reverse-mode derivative with respect to L against the impulse's own
+    exponential (the branch taken off the grid)."""
+    import jax
+    import scipy.linalg
+
+    from jflex._impulses import _gamma_b
+    from jflex._rollout import parts
+
+    cfg, plant, model, d = paper
+    ref, obs = jflex.case_inputs(d, "two_mode", 1.0, model)
+    h = 1e-3
+    loop = parts(plant, d, ref, jflex.default_options(2), t_final=4 * h, dt=h, observer=obs).loop
+    L, b = np.asarray(loop.L), np.asarray(loop.b)
+    nz = L.shape[0]
+    taus = jnp.array([h, 0.3 * h, h])
+    on, off = jnp.array([True, False, True]), jnp.array([False, False, False])
+    aug = np.zeros((nz + 1, nz + 1))
+    aug[:nz, :nz], aug[:nz, nz] = L, b
+    exact = np.stack([scipy.linalg.expm(aug * float(t))[:nz, nz] for t in taus])
+    scale = np.max(np.abs(exact))
+    np.testing.assert_allclose(np.asarray(_gamma_b(loop.L, loop.b, taus, on, h)), exact, rtol=0, atol=1e-14 * scale)
+    rate = jax.jacrev(lambda t: _gamma_b(loop.L, loop.b, t, on, h))(taus)
+    np.testing.assert_allclose(np.asarray(rate[0, :, 0]), scipy.linalg.expm(L * h) @ b, rtol=1e-12)
+    dL_on = jax.grad(lambda M: jnp.sum(_gamma_b(M, loop.b, taus, on, h) ** 2))(loop.L)
+    dL_off = jax.grad(lambda M: jnp.sum(_gamma_b(M, loop.b, taus, off, h) ** 2))(loop.L)
+    np.testing.assert_allclose(np.asarray(dL_on), np.asarray(dL_off), rtol=1e-10, atol=1e-12 * float(jnp.max(jnp.abs(dL_off))))
