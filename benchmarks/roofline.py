@@ -101,8 +101,10 @@ def unrolled(plants, d, ref, obs, opts, dt: float, n: int, grad: bool):
 
 
 def per_step(plants, d, ref, obs, opts, dt: float, grad: bool) -> dict:
-    """Flops, transcendentals and bytes of one plant step (the unrolled programs' differences)."""
-    batch = jax.tree.leaves(plants)[0].shape[0]
+    """Flops, transcendentals and bytes of one plant step (the unrolled programs' differences).
+    A sharded program's cost analysis is that of one device's part: its share of the batch."""
+    leaf = jax.tree.leaves(plants)[0]
+    batch = leaf.addressable_shards[0].data.shape[0]
     c = [costs(unrolled(plants, d, ref, obs, opts, dt, n, grad)) for n in (2, 3, 4)]
     out = {}
     for k in c[0]:
