@@ -37,7 +37,6 @@ import re
 import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 from jflex._devices import use_host_devices
@@ -56,7 +55,7 @@ from jflex._integrator import StepInputs  # noqa: E402
 from jflex._rollout import parts, step_of  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from throughput import machine  # noqa: E402  (this folder's)
+from throughput import machine, timed  # noqa: E402  (this folder's)
 
 
 def setup(batch: int):
@@ -113,15 +112,6 @@ def per_step(plants, d, ref, obs, opts, dt: float, grad: bool) -> dict:
     return out
 
 
-def timed(f, *args, repeat: int = 5) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        jax.block_until_ready(f(*args))
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
-
-
 def peaks() -> dict:
     """This machine's float64 peaks on the same devices, each device working on its own part."""
     nd, sh = len(jax.devices()), sharding()
@@ -129,7 +119,7 @@ def peaks() -> dict:
     a = jax.device_put(jnp.asarray(np.random.default_rng(1).standard_normal((nd, n, n))), sh)
     mm = jax.jit(lambda x: jnp.einsum("bij,bjk->bik", x, x))
     jax.block_until_ready(mm(a))
-    matmul = nd * 2 * n**3 / timed(mm, a)
+    matmul = nd * 2 * n**3 / timed(mm, a, repeat=5)
 
     # a fused elementwise chain of fused multiply-adds on data that stays in the L1/L2 caches
     m, reps, chain = 4096, 2000, 32
@@ -144,13 +134,13 @@ def peaks() -> dict:
 
     f = jax.jit(fma)
     jax.block_until_ready(f(x))
-    elementwise = nd * m * reps * chain * 2 / timed(f, x)
+    elementwise = nd * m * reps * chain * 2 / timed(f, x, repeat=5)
 
     def stream(elems: int, reps: int) -> float:
         y = jax.device_put(jnp.ones((nd, elems)), sh)
         g = jax.jit(lambda v: lax.fori_loop(0, reps, lambda i, w: w * 1.000001, v))
         jax.block_until_ready(g(y))
-        return nd * elems * 8 * 2 * reps / timed(g, y)
+        return nd * elems * 8 * 2 * reps / timed(g, y, repeat=5)
 
     return {"matmul_gflops": matmul / 1e9, "elementwise_fma_gflops": elementwise / 1e9,
             "stream_cache_gbs": stream(16384, 2000) / 1e9, "stream_memory_gbs": stream(1 << 24, 5) / 1e9}
@@ -280,10 +270,11 @@ def _exclusive(events) -> dict:
 def profile(fwd, plants, d, top: int, n_steps: int) -> dict:
     """The trace of one forward call of ``n_steps``: exclusive time per compiled instruction,
     largest first, and how many instructions a step runs on each device."""
-    jax.block_until_ready(fwd(plants, d))
+    compiled = fwd.lower(plants, d).compile()        # the program traced is the one whose text is read
+    jax.block_until_ready(compiled(plants, d))
     with tempfile.TemporaryDirectory() as tmp:
         with jax.profiler.trace(tmp):
-            jax.block_until_ready(fwd(plants, d))
+            jax.block_until_ready(compiled(plants, d))
         path = sorted(glob.glob(f"{tmp}/**/*.xplane.pb", recursive=True))[-1]
         data = jax.profiler.ProfileData.from_file(path)
     per = collections.defaultdict(lambda: [0, 0.0])
@@ -295,7 +286,7 @@ def profile(fwd, plants, d, top: int, n_steps: int) -> dict:
                 if not name.startswith("ThunkExecutor"):      # the program's own container
                     per[name][0] += c
                     per[name][1] += ns
-    where = fusion_sources(fwd.lower(plants, d).compile().as_text())
+    where = fusion_sources(compiled.as_text())
     total = sum(v[1] for v in per.values())
     rows = sorted(per.items(), key=lambda kv: -kv[1][1])
     calls = sum(v[0] for v in per.values())
@@ -329,7 +320,7 @@ def main():
 
     fwd = jax.jit(lambda ps, design: forward(ps, design, args.t_final))
     jax.block_until_ready(fwd(plants, d))
-    fwd_s = timed(fwd, plants, d)
+    fwd_s = timed(fwd, plants, d, repeat=5)
     plant_steps = args.batch * int(round(args.t_final / args.dt))
     achieved = {"forward_s": fwd_s, "ns_per_plant_step": fwd_s / plant_steps * 1e9,
                 "ns_per_plant_step_per_core": fwd_s / plant_steps * 1e9 * len(jax.devices()),
