@@ -81,10 +81,11 @@ def _fields(m) -> dict:
 
 def table4_cases(prev, cfg):
     """Per case, the largest relative difference of any Metrics field, old against new."""
+    d_old, d_new = prev.design_from_config(cfg), jflex.design_from_config(cfg)
     out = {}
     for case in jflex.CASES:
-        m_old, _ = prev.simulate_jit(prev.experiment(cfg, case, prev.design_from_config(cfg)))
-        m_new, _ = jflex.simulate_jit(jflex.experiment(cfg, case, jflex.design_from_config(cfg)))
+        m_old, _ = prev.simulate_jit(prev.experiment(cfg, case, d_old))
+        m_new, _ = jflex.simulate_jit(jflex.experiment(cfg, case, d_new))
         out[case] = max_diff(m_old, m_new)
     return out
 
@@ -166,8 +167,6 @@ def speed(fwd_progs, grad_progs, pairs: int) -> dict:
             res[name]["forward_s"].append(timed(*jobs[name]["forward"]))
             res[name]["grad_s"].append(timed(*jobs[name]["grad"]))
     ratio = {k: statistics.median(n / o for o, n in zip(res["old"][k], res["new"][k])) for k in res["new"]}
-    # the gradient's cost in forward runs of its own size: the forward of the gradient's batch
-    # and horizon, timed beside it
     return {"runs": res, "median": {n: {k: statistics.median(v) for k, v in r.items()} for n, r in res.items()},
             "first_call": first, "new_over_old": ratio, "old_over_new": {k: 1.0 / v for k, v in ratio.items()},
             "grad_over_forward": {n: _grad_over_forward(grad_progs[n]) for n in names},
