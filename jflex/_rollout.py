@@ -62,30 +62,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
         return sampled_rollout(plant, design, reference, options, sampling, t_final=t_final, dt=dt,
                                observer=observer, save_every=save_every)
     s = parts(plant, design, reference, options, t_final=t_final, dt=dt, observer=observer)
-    h, imp, block = s.h, s.imp, checkpoint_block(s.n_steps)
-
-    def step(carry: Carry, inputs: StepInputs):
-        return step_of(s, carry, inputs), None
-
-    def step_saved(carry: Carry, inputs: StepInputs):
-        c1 = step_of(s, carry, inputs)
-        return c1, (c1.state.k * h, c1.state.z, c1.state.u)
-
-    @jax.checkpoint
-    def run_block(carry: Carry, nu_pairs):
-        # The impulses' kicks are scattered into per-step inputs once a block, inside the
-        # checkpoint: in reverse mode their cotangent is gathered once a block (a loop constant
-        # read at every step would accumulate all the impulses' cotangents at every step), and
-        # the backward pass recomputes them instead of keeping a kick per step of the rollout.
-        kicks, dus = block_inputs(imp, carry.state.k, block)
-        # each step checkpointed too: the backward pass of a block keeps only the carries and
-        # recomputes a step's intermediates where it needs them (measured 15–25 % faster than
-        # storing them, and less memory)
-        return lax.scan(jax.checkpoint(step_saved if save_every else step), carry,
-                        StepInputs(nu_pairs[:, 0], nu_pairs[:, 1], kicks, dus))
-
-    pairs = jnp.stack([s.nus[:-1], s.nus[1:]], axis=1).reshape(s.n_steps // block, block, 2)
-    carry, saved = lax.scan(run_block, s.carry0, pairs)
+    carry, saved = run(s, save_every)
     last = carry.state
     fields = {}
     for k, a in s.accs.items():
@@ -114,7 +91,8 @@ class Parts(NamedTuple):
 
 def parts(plant: Plant, design: Design, reference: Reference, options: SimOptions, *,
           t_final: float, dt: float, observer=True) -> Parts:
-    """The `Parts` of `rollout`'s continuous loop (the benchmarks compile `step_of` alone)."""
+    """The `Parts` of `rollout`'s continuous loop (`run` runs them; the benchmarks also run
+    `step_of` alone, or the loop with fewer accumulators)."""
     n_steps, h = int(round(t_final / dt)), float(dt)
     nus = noise(options, n_steps)
     zero = batch_zero((plant, design, reference, options), nus[0])
@@ -129,6 +107,42 @@ def parts(plant: Plant, design: Design, reference: Reference, options: SimOption
                                   nus[0], zero)
     carry0 = Carry(y0, {k: a.init(y0, zero) for k, a in accs.items()})
     return Parts(loop, solver, imp, accs, carry0, nus, h, n_steps)
+
+
+def only_metrics(s: Parts, names) -> Parts:
+    """``s`` with only the accumulators ``names`` (the benchmarks' floor: the loop with
+    ``("divergence",)`` is the integration alone, no peak search or settling)."""
+    return s._replace(accs={k: s.accs[k] for k in names},
+                      carry0=s.carry0._replace(metrics={k: s.carry0.metrics[k] for k in names}))
+
+def run(s: Parts, save_every: int = 0):
+    """The loop of `Parts` ``s`` from its first carry: ``(the last Carry, the per-step samples
+    (t, z, u) of every step if save_every else None)``. Steps run in checkpointed blocks of
+    about √(steps) (the gradient's memory policy); saving is separate from it."""
+    h, imp, block = s.h, s.imp, checkpoint_block(s.n_steps)
+
+    def step(carry: Carry, inputs: StepInputs):
+        return step_of(s, carry, inputs), None
+
+    def step_saved(carry: Carry, inputs: StepInputs):
+        c1 = step_of(s, carry, inputs)
+        return c1, (c1.state.k * h, c1.state.z, c1.state.u)
+
+    @jax.checkpoint
+    def run_block(carry: Carry, nu_pairs):
+        # The impulses' kicks are scattered into per-step inputs once a block, inside the
+        # checkpoint: in reverse mode their cotangent is gathered once a block (a loop constant
+        # read at every step would accumulate all the impulses' cotangents at every step), and
+        # the backward pass recomputes them instead of keeping a kick per step of the rollout.
+        kicks, dus = block_inputs(imp, carry.state.k, block)
+        # each step checkpointed too: the backward pass of a block keeps only the carries and
+        # recomputes a step's intermediates where it needs them (measured 15–25 % faster than
+        # storing them, and less memory)
+        return lax.scan(jax.checkpoint(step_saved if save_every else step), carry,
+                        StepInputs(nu_pairs[:, 0], nu_pairs[:, 1], kicks, dus))
+
+    pairs = jnp.stack([s.nus[:-1], s.nus[1:]], axis=1).reshape(s.n_steps // block, block, 2)
+    return lax.scan(run_block, s.carry0, pairs)
 
 
 def step_of(s: Parts, carry: Carry, inputs: StepInputs) -> Carry:

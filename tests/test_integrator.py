@@ -84,6 +84,26 @@ def test_the_rollouts_parts_stepped_by_hand_give_the_rollouts_metrics(paper):
         np.testing.assert_allclose(np.asarray(value), np.asarray(getattr(m, name)), rtol=1e-14, err_msg=name)
 
 
+
+def test_the_loop_without_its_metrics_runs_the_same_states(paper):
+    """`jflex._rollout.only_metrics`: the benchmarks' floor (the loop with no accumulator but
+    the divergence flag, `run` of it) integrates the same states as the whole rollout — the
+    metrics only read the states — over 40 steps past both impulses of a shaped step (equal
+    but for XLA's fusion of different programs: 1e-14 relative), and keeps only that metric."""
+    from jflex._rollout import only_metrics, parts, run
+
+    cfg, plant, model, d = paper
+    ref, obs = jflex.case_inputs(d, "two_mode", 1.0, model)
+    opts, dt, n = jflex.default_options(2), 1e-3, 40
+    ref = dataclasses.replace(ref, shaper=jflex.shaping.Shaper(jnp.array([0.5, 0.5]), jnp.array([0.0, 5.7e-3])))
+    s = only_metrics(parts(plant, d, ref, opts, t_final=n * dt, dt=dt, observer=obs), ("divergence",))
+    assert set(s.accs) == {"divergence"} and set(s.carry0.metrics) == {"divergence"}
+    last = run(s)[0]
+    m, tr = jflex.rollout_jit(plant, d, ref, opts, t_final=n * dt, dt=dt, observer=obs, save_every=n)
+    np.testing.assert_allclose(np.asarray(last.state.z[:plant.n_dof]), np.asarray(tr.q[-1]), rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(last.state.u), np.asarray(tr.u[-1]), rtol=1e-14)
+    assert float(last.metrics["divergence"]) == float(m.t_diverged) == float("inf")
+
 def test_impulses_on_the_grid_share_one_exponential_and_keep_their_derivatives(paper):
     """`_impulses._gamma_b`: an impulse on the grid (τ = h, as every padding impulse is) takes
     γ(h) = ∫₀^h e^{Ls} ds b from one shared exponential, with dγ/dτ = e^{Lh} b, instead of its
