@@ -11,10 +11,13 @@ The earlier commit's ``jflex`` is unpacked from git into a temporary folder and 
   alternately old/new so that both see the same minutes of a drifting machine; the new/old
   ratio is the median of the pairs' ratios; the gradient/forward ratio of each at the
   gradient's size;
-- the size of each optimised XLA program (fusions, operations).
+- the size of each optimised XLA program (fusions, operations);
+- with ``--floor``, a third program in the alternation: this tree's loop with no metric but the
+  divergence flag (the integration alone), and the old revision's time over it
+  (``old_over_floor``): the largest speed-up that any change to the metrics' work could give.
 
     python benchmarks/against_previous.py --rev 678ded3 --json FILE [--batch 1024 --t-final 10
-        --grad-batch 256 --grad-t-final 2 --dt 0.0025 --pairs 9]
+        --grad-batch 256 --grad-t-final 2 --dt 0.0025 --pairs 9] [--floor]
 """
 
 from __future__ import annotations
@@ -126,6 +129,32 @@ def programs(prev, cfg, batch: int, t_final: float, dt: float):
     return out
 
 
+def floor_programs(cfg, batch: int, t_final: float, dt: float):
+    """``(forward, grad, args)`` of this tree's loop with its accumulators cut to the divergence
+    flag: the integration alone, no peak search and no settling (what no change to the metrics
+    can go below). Its gradient is that of the final states' sum."""
+    from jflex._rollout import only_metrics, parts, run
+
+    scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, 2)))
+    d = jflex.design_from_config(cfg)
+    plant = d.plant
+    ref, obs = jflex.case_inputs(d, "two_mode", 1.0, jflex.linearize_jit(plant))
+    opts = jflex.default_options(2)
+    plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(scale)
+
+    def one(p, design):
+        return run(only_metrics(parts(p, design, ref, opts, t_final=t_final, dt=dt, observer=obs),
+                                ("divergence",)))[0]
+
+    def forward(ps, design):
+        return jax.vmap(one, in_axes=(0, None))(ps, design)
+
+    def loss(ps, design):
+        return jnp.mean(forward(ps, design).state.z)
+
+    return jax.jit(forward), jax.jit(jax.grad(loss, argnums=(0, 1))), (plants, d)
+
+
 def timed(f, args) -> float:
     t = time.perf_counter()
     jax.block_until_ready(f(*args))
@@ -167,7 +196,9 @@ def speed(fwd_progs, grad_progs, pairs: int) -> dict:
             res[name]["forward_s"].append(timed(*jobs[name]["forward"]))
             res[name]["grad_s"].append(timed(*jobs[name]["grad"]))
     ratio = {k: statistics.median(n / o for o, n in zip(res["old"][k], res["new"][k])) for k in res["new"]}
-    return {"runs": res, "median": {n: {k: statistics.median(v) for k, v in r.items()} for n, r in res.items()},
+    floor = ({k: statistics.median(o / f for o, f in zip(res["old"][k], res["floor"][k]))
+              for k in ("forward_s", "grad_s")} if "floor" in res else None)
+    return {"runs": res, "old_over_floor": floor, "median": {n: {k: statistics.median(v) for k, v in r.items()} for n, r in res.items()},
             "first_call": first, "new_over_old": ratio, "old_over_new": {k: 1.0 / v for k, v in ratio.items()},
             "grad_over_forward": {n: _grad_over_forward(grad_progs[n]) for n in names},
             "program": {n: {k: program_size(*jobs[n][k]) for k in ("forward", "grad")} for n in names}}
@@ -194,6 +225,8 @@ def main():
     ap.add_argument("--pairs", type=int, default=9, help="alternating old/new timing pairs")
     ap.add_argument("--skip-equality", action="store_true")
     ap.add_argument("--skip-speed", action="store_true")
+    ap.add_argument("--floor", action="store_true",
+                    help="also time this tree's integration alone (no metric but divergence) in the alternation")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         prev = import_revision(args.rev, Path(tmp))
@@ -211,11 +244,16 @@ def main():
             return
         fwd = programs(prev, cfg, args.batch, args.t_final, args.dt)
         grad = programs(prev, cfg, args.grad_batch, args.grad_t_final, args.dt)
+        if args.floor:
+            fwd["floor"] = floor_programs(cfg, args.batch, args.t_final, args.dt)
+            grad["floor"] = floor_programs(cfg, args.grad_batch, args.grad_t_final, args.dt)
         out["t_final"], out["grad_batch"], out["grad_t_final"] = args.t_final, args.grad_batch, args.grad_t_final
         out["speed"] = speed(fwd, grad, args.pairs)
         print("medians:", json.dumps(out["speed"]["median"], indent=1))
         print("new / old (median of the pairs' ratios):", json.dumps(out["speed"]["new_over_old"], indent=1))
         print("programs:", json.dumps(out["speed"]["program"]))
+        if args.floor:
+            print("old / floor (the integration alone):", json.dumps(out["speed"]["old_over_floor"]))
     Path(args.json).write_text(json.dumps(out, indent=2))
 
 

@@ -4,21 +4,24 @@ the time goes.
 Runs, in one process, on one single-threaded XLA host device per core (as `jflex sweep` and
 ``benchmarks/throughput.py`` do):
 
-- **work per plant step**: XLA's cost analysis (flops, transcendentals, bytes accessed) of the
-  compiled program of 2, 3 and 4 steps of the vmapped two-mode loop, fully unrolled, built from
-  the rollout's own parts (`jflex._rollout.parts`, `step_of`). A loop body is counted once by
-  the cost analysis whatever its trip count, so one step is the difference of the unrolled
-  programs (the 4−3 and 3−2 differences are both reported: equal when the count is linear in
-  the steps; the first step is left out, XLA simplifies it from the known start). The same for
-  the gradient of a scalar of the carry (forward and backward).
+- **work per plant step**: the arithmetic of the compiled rollout's loop that runs a step
+  (`loop_step_work`: the inner loops' bodies, each elementwise operation counted once per
+  element as XLA's cost analysis counts it, the peak search's conditional with its smooth
+  branch), forward and gradient. Also XLA's cost analysis of 2, 3 and 4 steps of the vmapped
+  loop fully unrolled (`per_step`; the 4−3 and 3−2 differences), an upper bound: unrolled, XLA
+  evaluates the loop's constants' producers again inside every step's fusions.
 - **achieved**: the forward of ``--batch`` plants × ``--t-final`` s at ``--dt`` (the issue's
-  1024 × 10 s at 2.5 ms), timed (median of 5), as GFlop/s and GB/s from the step's counts.
+  1024 × 10 s at 2.5 ms), timed (median of 5), as GFlop/s (from the loop's count) and GB/s
+  (from the unrolled count's bytes).
 - **peak**, measured in the same run on the same devices: a dense float64 matmul (each device
   its own 1024² product), a fused elementwise FMA chain on cache-resident data (what a batched
-  step's loops can reach at best), and streaming copies of a cache-sized and of a memory-sized
-  array.
+  step's loops can reach at best; also on one device alone: the two cores share most of it),
+  and streaming copies of a cache-sized and of a memory-sized array.
 - **before the first step**: the forward (``--batch`` × ``--t-final``) and the gradient (a
   quarter of the batch × 2 s) against the same programs two steps long.
+- **floor**: the loop with no metric but the divergence flag — the integration alone — timed
+  alternately with the whole rollout, its work per step, and the time it would take at the
+  elementwise peak: no change to the metrics' work can make the forward faster than this.
 - **layout probe**: the integrator's 11 × 11 predictor alone, batch-major (as ``vmap`` lays a
   batch out) against batch-minor (the batch the contiguous, SIMD axis), alternately timed.
 - **profile**: ``jax.profiler`` trace of the forward over ``--profile-t-final`` s; the time of
@@ -33,6 +36,7 @@ import argparse
 import collections
 import glob
 import json
+import math
 import re
 import statistics
 import sys
@@ -52,7 +56,8 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
 import jflex  # noqa: E402
 from jflex._impulses import block_inputs  # noqa: E402
 from jflex._integrator import StepInputs  # noqa: E402
-from jflex._rollout import parts, step_of  # noqa: E402
+from jflex._rollout import only_metrics, parts, run, step_of  # noqa: E402
+from jflex._scan_parts import checkpoint_block  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from throughput import machine, timed  # noqa: E402  (this folder's)
@@ -81,11 +86,13 @@ def costs(compiled) -> dict:
     return {k: float(ca.get(k, 0.0)) for k in ("flops", "transcendentals", "bytes accessed")}
 
 
-def unrolled(plants, d, ref, obs, opts, dt: float, n: int, grad: bool):
+def unrolled(plants, d, ref, obs, opts, dt: float, n: int, grad: bool, metrics=None):
     """The compiled program of ``n`` steps of the vmapped loop from its first carry, unrolled
-    (``grad``: the gradient of the carry's sum with respect to the plants and the design)."""
+    (``grad``: the gradient of the carry's sum with respect to the plants and the design;
+    ``metrics``: only these accumulators)."""
     def one(p, design):
         s = parts(p, design, ref, opts, t_final=n * dt, dt=dt, observer=obs)
+        s = s if metrics is None else only_metrics(s, metrics)
         kicks, dus = block_inputs(s.imp, s.carry0.state.k, n)
         inputs = StepInputs(s.nus[:-1], s.nus[1:], kicks, dus)
         carry, _ = lax.scan(lambda c, i: (step_of(s, c, i), None), s.carry0, inputs, unroll=n)
@@ -99,12 +106,83 @@ def unrolled(plants, d, ref, obs, opts, dt: float, n: int, grad: bool):
     return jax.jit(f).lower(plants, d).compile()
 
 
-def per_step(plants, d, ref, obs, opts, dt: float, grad: bool) -> dict:
+_ARITH = ("add", "subtract", "multiply", "divide", "maximum", "minimum", "negate", "abs", "select", "compare",
+          "and", "or", "not", "convert", "round-nearest-even", "round-nearest-afz", "floor", "ceil", "clamp",
+          "sign", "is-finite", "remainder")
+_TRANSCENDENTAL = ("sqrt", "rsqrt", "cbrt", "exponential", "exponential-minus-one", "log", "log-plus-one",
+                   "power", "sine", "cosine", "tanh", "atan2")
+
+
+def _computations(hlo: str) -> dict:
+    """Each computation of an HLO module's text: its instruction lines."""
+    comps, current = {}, None
+    for line in hlo.splitlines():
+        head = re.match(r"^(?:ENTRY )?%([\w.\-]+) \(.*\{$", line)
+        if head:
+            current = comps.setdefault(head.group(1), [])
+        elif current is not None and line.startswith("  "):
+            current.append(line)
+    return comps
+
+
+def _work(comps: dict, name: str, branch: int | None) -> tuple[int, int]:
+    """``(flops, transcendentals)`` of one run of computation ``name`` and what it calls, each
+    elementwise operation counted once per element (as XLA's cost analysis does); of a
+    conditional only branch ``branch`` (None: every branch)."""
+    flops = trans = 0
+    for line in comps[name]:
+        m = re.match(r"\s+(?:ROOT )?%[\w.\-]+ = \w+\[([\d,]*)\]\S* ([\w\-]+)\(", line)
+        if m:
+            size = math.prod(int(x) for x in m.group(1).split(",") if x)
+            flops += size if m.group(2) in _ARITH else 0
+            trans += size if m.group(2) in _TRANSCENDENTAL else 0
+        branches = re.search(r"branch_computations=\{([^}]*)\}", line)
+        called = ([b.strip(" %") for b in branches.group(1).split(",")] if branches else
+                  re.findall(r"(?:calls|to_apply)=%([\w.\-]+)", line))
+        if branches and branch is not None:
+            called = called[branch:branch + 1]
+        for sub in called:
+            f, tr = _work(comps, sub, branch)
+            flops, trans = flops + f, trans + tr
+    return flops, trans
+
+
+def loop_step_work(compiled, n_steps: int, batch: int) -> dict:
+    """The arithmetic per plant of one step of the compiled rollout: the bodies of its inner
+    loops (those run ``checkpoint_block(n_steps)`` times inside a loop run
+    ``n_steps / block`` times; a gradient has three: the forward, the backward's recompute and
+    its transpose), over the device's ``batch``. A conditional counts once with its first
+    branch (the peak search's smooth steps, all but a handful; index 0 is the false branch of
+    ``lax.cond``) and once with every branch."""
+    text = compiled.as_text()
+    comps, block = _computations(text), checkpoint_block(n_steps)
+    loops = []
+    for name, lines in comps.items():
+        for line in lines:
+            if " while(" in line:
+                trip = re.search(r'"known_trip_count":\{"n":"(\d+)"', line)
+                loops.append((name, re.search(r"body=%([\w.\-]+)", line).group(1), int(trip.group(1)) if trip else 0))
+    outer = {body for _, body, trip in loops if trip == n_steps // block}
+    inner = [body for parent, body, trip in loops if trip == block and parent in outer]
+    smooth = [_work(comps, b, 0) for b in inner]
+    every = [_work(comps, b, None) for b in inner]
+    return {"loops": len(inner), "flops": sum(f for f, _ in smooth) / batch,
+            "transcendentals": sum(tr for _, tr in smooth) / batch,
+            "flops_every_branch": sum(f for f, _ in every) / batch}
+
+
+def _device_batch(plants) -> int:
+    """The plants on one device (a sharded program's counts are one device's part)."""
+    return jax.tree.leaves(plants)[0].addressable_shards[0].data.shape[0]
+
+
+def per_step(plants, d, ref, obs, opts, dt: float, grad: bool, metrics=None) -> dict:
     """Flops, transcendentals and bytes of one plant step (the unrolled programs' differences).
-    A sharded program's cost analysis is that of one device's part: its share of the batch."""
-    leaf = jax.tree.leaves(plants)[0]
-    batch = leaf.addressable_shards[0].data.shape[0]
-    c = [costs(unrolled(plants, d, ref, obs, opts, dt, n, grad)) for n in (2, 3, 4)]
+    A sharded program's cost analysis is that of one device's part: its share of the batch.
+    An upper bound: unrolled, XLA fuses the loop's constants' producers into every step's
+    fusions and evaluates them again there (`loop_step_work` counts the loop that runs)."""
+    batch = _device_batch(plants)
+    c = [costs(unrolled(plants, d, ref, obs, opts, dt, n, grad, metrics)) for n in (2, 3, 4)]
     out = {}
     for k in c[0]:
         out[k.replace(" ", "_")] = (c[2][k] - c[1][k]) / batch
@@ -135,6 +213,10 @@ def peaks() -> dict:
     f = jax.jit(fma)
     jax.block_until_ready(f(x))
     elementwise = nd * m * reps * chain * 2 / timed(f, x, repeat=5)
+    # the same on one device alone (`against_previous.py` runs there): these cores share it
+    x1 = jnp.linspace(0.1, 0.2, m).reshape(1, m)
+    jax.block_until_ready(f(x1))
+    elementwise_one = m * reps * chain * 2 / timed(f, x1, repeat=5)
 
     def stream(elems: int, reps: int) -> float:
         y = jax.device_put(jnp.ones((nd, elems)), sh)
@@ -143,6 +225,7 @@ def peaks() -> dict:
         return nd * elems * 8 * 2 * reps / timed(g, y, repeat=5)
 
     return {"matmul_gflops": matmul / 1e9, "elementwise_fma_gflops": elementwise / 1e9,
+            "elementwise_fma_gflops_one_device": elementwise_one / 1e9,
             "stream_cache_gbs": stream(16384, 2000) / 1e9, "stream_memory_gbs": stream(1 << 24, 5) / 1e9}
 
 
@@ -176,6 +259,41 @@ def setup_share(ref, obs, opts, dt: float, batch: int, t_final: float, grad_batc
             "grad_batch": grad_batch, "grad_t_final": grad_t_final}
 
 
+def grad_loop_work(plants, d, ref, obs, opts, dt: float, batch: int, t_final: float) -> dict:
+    """`loop_step_work` of the gradient of `setup_share`'s loss for ``batch`` plants."""
+    ps, design = setup(batch)[:2]
+
+    def loss(p_, design_):
+        m = jax.vmap(lambda p: jflex.rollout(p, design_, ref, opts, t_final=t_final, dt=dt, observer=obs)[0])(p_)
+        return jnp.mean(jnp.sum(m.q_max[:, 1:], axis=1) + 0.01 * m.u_max)
+
+    compiled = jax.jit(jax.grad(loss, argnums=(0, 1))).lower(ps, design).compile()
+    return {**loop_step_work(compiled, int(round(t_final / dt)), _device_batch(ps)), "batch": batch, "t_final": t_final}
+
+
+def floor(plants, d, ref, obs, opts, dt: float, t_final: float, full, peak_gflops: float) -> dict:
+    """The loop with no metric but the divergence flag (the integration alone) against the whole
+    rollout ``full``, timed alternately (5 pairs, medians), with its work per step and the time
+    it would take at ``peak_gflops``: what no change to the metrics' work can go below."""
+    def one(p, design):
+        return run(only_metrics(parts(p, design, ref, opts, t_final=t_final, dt=dt, observer=obs),
+                                ("divergence",)))[0]
+
+    bare = jax.jit(jax.vmap(one, in_axes=(0, None)))
+    jax.block_until_ready(bare(plants, d))
+    runs = {"floor_s": [], "full_s": []}
+    for _ in range(5):
+        runs["floor_s"].append(timed(bare, plants, d, repeat=1))
+        runs["full_s"].append(timed(full, plants, d, repeat=1))
+    n_steps = int(round(t_final / dt))
+    work = loop_step_work(bare.lower(plants, d).compile(), n_steps, _device_batch(plants))
+    plant_steps = jax.tree.leaves(plants)[0].shape[0] * n_steps
+    med = {k: statistics.median(v) for k, v in runs.items()}
+    return {"per_plant_step": work, "runs": runs, **med, "full_over_floor": med["full_s"] / med["floor_s"],
+            "floor_gflops": work["flops"] * plant_steps / med["floor_s"] / 1e9,
+            "floor_at_elementwise_peak_s": work["flops"] * plant_steps / (peak_gflops * 1e9)}
+
+
 def layout_probe(batch: int, nz: int, steps: int) -> dict:
     """The integrator's predictor alone (``z ← Eᵀz`` by `jflex._linalg.matvec`, a per-plant
     nz × nz matrix, clipped to ±1 so nothing folds away) over ``steps`` steps, in
@@ -189,12 +307,12 @@ def layout_probe(batch: int, nz: int, steps: int) -> dict:
     E = rng.standard_normal((batch, nz, nz)) * (0.9 / nz**0.5)
     z0 = rng.standard_normal((batch, nz))
 
-    def run(Et, z):
+    def predict(Et, z):
         return lax.fori_loop(0, steps, lambda i, v: jnp.clip(matvec(Et, v), -1.0, 1.0), z)
 
-    major = jax.jit(jax.vmap(run))
+    major = jax.jit(jax.vmap(predict))
     minor_sh = NamedSharding(sh.mesh, PartitionSpec(None, None, "b"))
-    minor = jax.jit(run)
+    minor = jax.jit(predict)
     args_major = (jax.device_put(jnp.asarray(E), sh), jax.device_put(jnp.asarray(z0), sh))
     args_minor = (jax.device_put(jnp.asarray(E.transpose(1, 2, 0)), minor_sh),
                   jax.device_put(jnp.asarray(z0.T), NamedSharding(sh.mesh, PartitionSpec(None, "b"))))
@@ -228,14 +346,7 @@ def _frames(hlo: str) -> dict:
 def fusion_sources(hlo: str) -> dict:
     """Each instruction of the compiled program to what it computes: the last part of its
     op_name and the commonest source lines among the operations fused into it."""
-    frames = _frames(hlo)
-    comps, current = {}, None
-    for line in hlo.splitlines():
-        head = re.match(r"^(?:ENTRY )?%([\w.\-]+) \(.*\{$", line)
-        if head:
-            current = comps.setdefault(head.group(1), [])
-        elif current is not None and line.startswith("  "):
-            current.append(line)
+    frames, comps = _frames(hlo), _computations(hlo)
     where = {}
     for body in comps.values():
         for line in body:
@@ -319,18 +430,22 @@ def main():
                                                 observer=obs)[0])(ps)
 
     fwd = jax.jit(lambda ps, design: forward(ps, design, args.t_final))
+    n_steps = int(round(args.t_final / args.dt))
+    loop = {"forward": loop_step_work(fwd.lower(plants, d).compile(), n_steps, _device_batch(plants)),
+            "grad": grad_loop_work(plants, d, ref, obs, opts, args.dt, max(args.batch // 4, 2), min(2.0, args.t_final))}
     jax.block_until_ready(fwd(plants, d))
     fwd_s = timed(fwd, plants, d, repeat=5)
-    plant_steps = args.batch * int(round(args.t_final / args.dt))
+    plant_steps = args.batch * n_steps
     achieved = {"forward_s": fwd_s, "ns_per_plant_step": fwd_s / plant_steps * 1e9,
                 "ns_per_plant_step_per_core": fwd_s / plant_steps * 1e9 * len(jax.devices()),
-                "gflops": step["flops"] * plant_steps / fwd_s / 1e9,
+                "gflops": loop["forward"]["flops"] * plant_steps / fwd_s / 1e9,
                 "gbs": step["bytes_accessed"] * plant_steps / fwd_s / 1e9,
                 "sim_s_per_s": args.batch * args.t_final / fwd_s}
     peak = peaks()
     achieved["of_matmul_peak"] = achieved["gflops"] / peak["matmul_gflops"]
     achieved["of_elementwise_peak"] = achieved["gflops"] / peak["elementwise_fma_gflops"]
     achieved["of_cache_stream"] = achieved["gbs"] / peak["stream_cache_gbs"]
+    bare = floor(plants, d, ref, obs, opts, args.dt, args.t_final, fwd, peak["elementwise_fma_gflops"])
     probe = layout_probe(args.batch, 11, 2000)
     before_loop = setup_share(ref, obs, opts, args.dt, args.batch, args.t_final, max(args.batch // 4, 2),
                               min(2.0, args.t_final))
@@ -338,16 +453,22 @@ def main():
     prof = profile(prof_fwd, plants, d, args.top, int(round(args.profile_t_final / args.dt)))
 
     out = {"machine": machine(), "devices": len(jax.devices()), "batch": args.batch, "t_final": args.t_final,
-           "dt": args.dt, "case": "two_mode", "per_plant_step": step, "grad_per_plant_step": grad_step,
-           "achieved": achieved, "peak": peak, "layout_probe": probe, "setup": before_loop, "profile_t_final": args.profile_t_final, "profile": prof}
+           "dt": args.dt, "case": "two_mode", "loop_step": loop, "per_plant_step": step, "grad_per_plant_step": grad_step,
+           "achieved": achieved, "peak": peak, "floor": bare, "layout_probe": probe, "setup": before_loop, "profile_t_final": args.profile_t_final, "profile": prof}
     Path(args.json).write_text(json.dumps(out, indent=2))
     print(f"machine: {out['machine']}")
-    print(f"per plant step: {step['flops']:.0f} flop, {step['transcendentals']:.0f} transcendentals, "
+    print(f"the loop's step per plant: forward {loop['forward']['flops']:.0f} flop "
+          f"({loop['forward']['flops_every_branch']:.0f} with every branch), gradient {loop['grad']['flops']:.0f} flop "
+          f"in {loop['grad']['loops']} loops ({loop['grad']['flops_every_branch']:.0f})")
+    print(f"unrolled, per plant step: {step['flops']:.0f} flop, {step['transcendentals']:.0f} transcendentals, "
           f"{step['bytes_accessed']:.0f} bytes (3−2: {step['flops_3_minus_2']:.0f} flop); gradient "
           f"{grad_step['flops']:.0f} flop, {grad_step['bytes_accessed']:.0f} bytes")
     print(f"achieved: {achieved['ns_per_plant_step_per_core']:.0f} ns per plant step per core, "
           f"{achieved['gflops']:.2f} GFlop/s, {achieved['gbs']:.1f} GB/s, {achieved['sim_s_per_s']:.0f} sim s/s")
     print("peak: " + ", ".join(f"{k} {v:.1f}" for k, v in peak.items()))
+    print(f"floor (the integration alone): {bare['per_plant_step']['flops']:.0f} flop a step, "
+          f"{bare['floor_s']:.3f} s against {bare['full_s']:.3f} s for the whole rollout, "
+          f"{bare['floor_gflops']:.1f} GFlop/s; at the elementwise peak {bare['floor_at_elementwise_peak_s']:.3f} s")
     print(f"before the first step: {before_loop['forward_share']:.0%} of the forward, "
           f"{before_loop['grad_share']:.0%} of the gradient ({before_loop['grad_batch']} × {before_loop['grad_t_final']} s)")
     print(f"layout probe (11 × 11 predictor): batch-major {probe['batch_major_ns_per_plant_step']:.1f}, "
