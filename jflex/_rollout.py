@@ -115,6 +115,7 @@ def only_metrics(s: Parts, names) -> Parts:
     return s._replace(accs={k: s.accs[k] for k in names},
                       carry0=s.carry0._replace(metrics={k: s.carry0.metrics[k] for k in names}))
 
+
 def run(s: Parts, save_every: int = 0):
     """The loop of `Parts` ``s`` from its first carry: ``(the last Carry, the per-step samples
     (t, z, u) of every step if save_every else None)``. Steps run in checkpointed blocks of

@@ -84,7 +84,6 @@ def test_the_rollouts_parts_stepped_by_hand_give_the_rollouts_metrics(paper):
         np.testing.assert_allclose(np.asarray(value), np.asarray(getattr(m, name)), rtol=1e-14, err_msg=name)
 
 
-
 def test_the_loop_without_its_metrics_runs_the_same_states(paper):
     """`jflex._rollout.only_metrics`: the benchmarks' floor (the loop with no accumulator but
     the divergence flag, `run` of it) integrates the same states as the whole rollout — the
@@ -103,6 +102,7 @@ def test_the_loop_without_its_metrics_runs_the_same_states(paper):
     np.testing.assert_allclose(np.asarray(last.state.z[:plant.n_dof]), np.asarray(tr.q[-1]), rtol=1e-14)
     np.testing.assert_allclose(np.asarray(last.state.u), np.asarray(tr.u[-1]), rtol=1e-14)
     assert float(last.metrics["divergence"]) == float(m.t_diverged) == float("inf")
+
 
 def test_impulses_on_the_grid_share_one_exponential_and_keep_their_derivatives(paper):
     """`_impulses._gamma_b`: an impulse on the grid (τ = h, as every padding impulse is) takes
