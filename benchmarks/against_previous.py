@@ -106,17 +106,24 @@ def sweep(prev, cfg, samples: int):
     return {k: max_diff({k: results[0][k]}, {k: results[1][k]}) for k in results[1] if k in results[0]}
 
 
+def _inputs(mod, cfg, batch: int):
+    """``(plants, design, reference, observer, options)`` of revision ``mod``'s API: the
+    two-mode case and ``batch`` plants, stiffnesses ±10 % (seed 0)."""
+    scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, 2)))
+    d = mod.design_from_config(cfg)
+    plant = d.plant
+    ref, obs = mod.case_inputs(d, "two_mode", 1.0, mod.linearize_jit(plant))
+    plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(scale)
+    return plants, d, ref, obs, mod.default_options(2)
+
+
 def programs(prev, cfg, batch: int, t_final: float, dt: float):
     """Old and new ``(forward, grad, args)``: the vmapped two-mode rollout over perturbed
     plants and the gradient of a scalar loss of it w.r.t. plants and design."""
-    scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, 2)))
     out = {}
     for name, mod in (("old", prev), ("new", jflex)):
-        d = mod.design_from_config(cfg)
-        plant = d.plant
-        ref, obs = mod.case_inputs(d, "two_mode", 1.0, mod.linearize_jit(plant))
-        opts, rollout = mod.default_options(2), mod.rollout
-        plants = jax.vmap(lambda s, p=plant: p._replace(joint_stiffness=p.joint_stiffness * s))(scale)
+        plants, d, ref, obs, opts = _inputs(mod, cfg, batch)
+        rollout = mod.rollout
 
         def forward(ps, design, rollout=rollout, ref=ref, opts=opts, obs=obs):
             return jax.vmap(lambda p: rollout(p, design, ref, opts, t_final=t_final, dt=dt, observer=obs)[0])(ps)
@@ -135,12 +142,7 @@ def floor_programs(cfg, batch: int, t_final: float, dt: float):
     can go below). Its gradient is that of the final states' sum."""
     from jflex._rollout import only_metrics, parts, run
 
-    scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, 2)))
-    d = jflex.design_from_config(cfg)
-    plant = d.plant
-    ref, obs = jflex.case_inputs(d, "two_mode", 1.0, jflex.linearize_jit(plant))
-    opts = jflex.default_options(2)
-    plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(scale)
+    plants, d, ref, obs, opts = _inputs(jflex, cfg, batch)
 
     def one(p, design):
         return run(only_metrics(parts(p, design, ref, opts, t_final=t_final, dt=dt, observer=obs),

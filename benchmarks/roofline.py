@@ -86,13 +86,11 @@ def costs(compiled) -> dict:
     return {k: float(ca.get(k, 0.0)) for k in ("flops", "transcendentals", "bytes accessed")}
 
 
-def unrolled(plants, d, ref, obs, opts, dt: float, n: int, grad: bool, metrics=None):
+def unrolled(plants, d, ref, obs, opts, dt: float, n: int, grad: bool):
     """The compiled program of ``n`` steps of the vmapped loop from its first carry, unrolled
-    (``grad``: the gradient of the carry's sum with respect to the plants and the design;
-    ``metrics``: only these accumulators)."""
+    (``grad``: the gradient of the carry's sum with respect to the plants and the design)."""
     def one(p, design):
         s = parts(p, design, ref, opts, t_final=n * dt, dt=dt, observer=obs)
-        s = s if metrics is None else only_metrics(s, metrics)
         kicks, dus = block_inputs(s.imp, s.carry0.state.k, n)
         inputs = StepInputs(s.nus[:-1], s.nus[1:], kicks, dus)
         carry, _ = lax.scan(lambda c, i: (step_of(s, c, i), None), s.carry0, inputs, unroll=n)
@@ -176,13 +174,13 @@ def _device_batch(plants) -> int:
     return jax.tree.leaves(plants)[0].addressable_shards[0].data.shape[0]
 
 
-def per_step(plants, d, ref, obs, opts, dt: float, grad: bool, metrics=None) -> dict:
+def per_step(plants, d, ref, obs, opts, dt: float, grad: bool) -> dict:
     """Flops, transcendentals and bytes of one plant step (the unrolled programs' differences).
     A sharded program's cost analysis is that of one device's part: its share of the batch.
     An upper bound: unrolled, XLA fuses the loop's constants' producers into every step's
     fusions and evaluates them again there (`loop_step_work` counts the loop that runs)."""
     batch = _device_batch(plants)
-    c = [costs(unrolled(plants, d, ref, obs, opts, dt, n, grad, metrics)) for n in (2, 3, 4)]
+    c = [costs(unrolled(plants, d, ref, obs, opts, dt, n, grad)) for n in (2, 3, 4)]
     out = {}
     for k in c[0]:
         out[k.replace(" ", "_")] = (c[2][k] - c[1][k]) / batch
@@ -229,21 +227,27 @@ def peaks() -> dict:
             "stream_cache_gbs": stream(16384, 2000) / 1e9, "stream_memory_gbs": stream(1 << 24, 5) / 1e9}
 
 
+def _programs(ref, obs, opts, dt: float, batch: int, t_final: float):
+    """``(forward, grad, (plants, design))`` of ``batch`` plants of `setup` over ``t_final``:
+    the vmapped rollout and the gradient of a scalar loss of it (plants and design)."""
+    plants, d = setup(batch)[:2]
+
+    def forward(ps, design):
+        return jax.vmap(lambda p: jflex.rollout(p, design, ref, opts, t_final=t_final, dt=dt, observer=obs)[0])(ps)
+
+    def loss(ps, design):
+        m = forward(ps, design)
+        return jnp.mean(jnp.sum(m.q_max[:, 1:], axis=1) + 0.01 * m.u_max)
+
+    return jax.jit(forward), jax.jit(jax.grad(loss, argnums=(0, 1))), (plants, d)
+
+
 def setup_share(ref, obs, opts, dt: float, batch: int, t_final: float, grad_batch: int, grad_t_final: float) -> dict:
     """What a rollout costs before its first step (the loop's exponentials, the impulses' kicks,
     the design's checks): the forward and the gradient at their horizons against the same
     programs two steps long, timed alternately."""
     def programs(n, t):
-        plants, d = setup(n)[:2]
-
-        def forward(ps, design):
-            return jax.vmap(lambda p: jflex.rollout(p, design, ref, opts, t_final=t, dt=dt, observer=obs)[0])(ps)
-
-        def loss(ps, design):
-            m = forward(ps, design)
-            return jnp.mean(jnp.sum(m.q_max[:, 1:], axis=1) + 0.01 * m.u_max)
-
-        return jax.jit(forward), jax.jit(jax.grad(loss, argnums=(0, 1))), (plants, d)
+        return _programs(ref, obs, opts, dt, n, t)
 
     jobs = {"forward": programs(batch, t_final)[0::2], "forward_2_steps": programs(batch, 2 * dt)[0::2],
             "grad": programs(grad_batch, grad_t_final)[1:], "grad_2_steps": programs(grad_batch, 2 * dt)[1:]}
@@ -259,16 +263,11 @@ def setup_share(ref, obs, opts, dt: float, batch: int, t_final: float, grad_batc
             "grad_batch": grad_batch, "grad_t_final": grad_t_final}
 
 
-def grad_loop_work(plants, d, ref, obs, opts, dt: float, batch: int, t_final: float) -> dict:
-    """`loop_step_work` of the gradient of `setup_share`'s loss for ``batch`` plants."""
-    ps, design = setup(batch)[:2]
-
-    def loss(p_, design_):
-        m = jax.vmap(lambda p: jflex.rollout(p, design_, ref, opts, t_final=t_final, dt=dt, observer=obs)[0])(p_)
-        return jnp.mean(jnp.sum(m.q_max[:, 1:], axis=1) + 0.01 * m.u_max)
-
-    compiled = jax.jit(jax.grad(loss, argnums=(0, 1))).lower(ps, design).compile()
-    return {**loop_step_work(compiled, int(round(t_final / dt)), _device_batch(ps)), "batch": batch, "t_final": t_final}
+def grad_loop_work(ref, obs, opts, dt: float, batch: int, t_final: float) -> dict:
+    """`loop_step_work` of the gradient of `_programs`' loss for ``batch`` plants."""
+    _, grad, args = _programs(ref, obs, opts, dt, batch, t_final)
+    return {**loop_step_work(grad.lower(*args).compile(), int(round(t_final / dt)), _device_batch(args[0])),
+            "batch": batch, "t_final": t_final}
 
 
 def floor(plants, d, ref, obs, opts, dt: float, t_final: float, full, peak_gflops: float) -> dict:
@@ -279,14 +278,14 @@ def floor(plants, d, ref, obs, opts, dt: float, t_final: float, full, peak_gflop
         return run(only_metrics(parts(p, design, ref, opts, t_final=t_final, dt=dt, observer=obs),
                                 ("divergence",)))[0]
 
-    bare = jax.jit(jax.vmap(one, in_axes=(0, None)))
+    bare = jax.jit(jax.vmap(one, in_axes=(0, None))).lower(plants, d).compile()   # timed and counted
     jax.block_until_ready(bare(plants, d))
     runs = {"floor_s": [], "full_s": []}
     for _ in range(5):
         runs["floor_s"].append(timed(bare, plants, d, repeat=1))
         runs["full_s"].append(timed(full, plants, d, repeat=1))
     n_steps = int(round(t_final / dt))
-    work = loop_step_work(bare.lower(plants, d).compile(), n_steps, _device_batch(plants))
+    work = loop_step_work(bare, n_steps, _device_batch(plants))
     plant_steps = jax.tree.leaves(plants)[0].shape[0] * n_steps
     med = {k: statistics.median(v) for k, v in runs.items()}
     return {"per_plant_step": work, "runs": runs, **med, "full_over_floor": med["full_s"] / med["floor_s"],
@@ -429,10 +428,11 @@ def main():
         return jax.vmap(lambda p: jflex.rollout(p, design, ref, opts, t_final=t_final, dt=args.dt,
                                                 observer=obs)[0])(ps)
 
-    fwd = jax.jit(lambda ps, design: forward(ps, design, args.t_final))
+    # one compilation, timed and counted
+    fwd = jax.jit(lambda ps, design: forward(ps, design, args.t_final)).lower(plants, d).compile()
     n_steps = int(round(args.t_final / args.dt))
-    loop = {"forward": loop_step_work(fwd.lower(plants, d).compile(), n_steps, _device_batch(plants)),
-            "grad": grad_loop_work(plants, d, ref, obs, opts, args.dt, max(args.batch // 4, 2), min(2.0, args.t_final))}
+    loop = {"forward": loop_step_work(fwd, n_steps, _device_batch(plants)),
+            "grad": grad_loop_work(ref, obs, opts, args.dt, max(args.batch // 4, 2), min(2.0, args.t_final))}
     jax.block_until_ready(fwd(plants, d))
     fwd_s = timed(fwd, plants, d, repeat=5)
     plant_steps = args.batch * n_steps
