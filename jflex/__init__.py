@@ -122,6 +122,9 @@ from ._reference import step_reference as step_reference
 from ._report import design_report as design_report
 from ._rollout import Trajectory as Trajectory
 from ._sampling import Sampling as Sampling
+from ._compensation import Compensation as Compensation
+from ._compensation import compensation as compensation
+from ._compensation import nominal_velocity as nominal_velocity
 from ._sampling import instability as sampling_instability  # noqa: F401  (public: jflex.sampling_instability)
 from ._sampling import sampled_closed_loop as sampled_closed_loop
 from ._sampling import sampled_radius as sampled_radius

@@ -46,8 +46,8 @@ def peaks(loop: ClosedLoop, imp: Impulses, h: float, is_step: bool) -> Accumulat
         s_kink = jnp.clip(s_kink, 0.0, 1.0)
         qp = hermite_absmax(y0.z[:n], y1.z[:n], y0.z[n:nx], y1.z[n:nx], h)    # q̈ jumps: no quintic
         dqp = kinked_hermite_absmax(y0.z[n:nx], y1.z[n:nx], y0.ddq, y1.ddq, h, jump_u * loop.b[n:nx], s_kink)
-        fb0 = ctrl.feedback(ctrl.estimate(y0.z, d.nu)[1])
-        fb1 = ctrl.feedback(ctrl.estimate(y1.z, d.nu)[1])
+        fb0 = ctrl.feedback(ctrl.estimate(y0.z, d.nu)[1], y0.z[-1])
+        fb1 = ctrl.feedback(ctrl.estimate(y1.z, d.nu)[1], y1.z[-1])
         # the feedback's rate jumps with the input: by (u_x·b_x + u_w·b_w)·ΔU
         fb_jump = (dot(ctrl.u_x, loop.b[:nx]) + dot(ctrl.u_w, loop.b[nx:])) * jump_u
         u_imp = imp.u_after + kinked_hermite_at(fb0, fb1, y0.fb_rate, y1.fb_rate, h, fb_jump, s_kink,

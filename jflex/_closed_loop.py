@@ -2,9 +2,10 @@
 
 ``L`` is the closed loop linearised at the upright rest point (plant, feedback and observer),
 ``u_s`` the piecewise-constant part of the reference input (the shaped step through the gain),
-``ν`` the measurement noise, and ``N`` the rest — the plant's nonlinearity, saturation and any
-smooth reference. ``N`` is nonzero only in the accelerations and, through ``δu = u − u_lin``,
-along the observer's input vector, so it is carried as the ``n + 1`` numbers of the *remainder*
+``ν`` the measurement noise, and ``N`` the rest — the plant's nonlinearity, saturation, any
+smooth reference and any friction compensation. ``N`` is nonzero only in the accelerations and,
+through ``δu = u_obs − u_lin`` (``u_obs`` the force the observer is fed), along the observer's
+input vector, so it is carried as the ``n + 1`` numbers of the *remainder*
 (`ClosedLoop.evaluate`), and the integrator treats it as the only non-linear part.
 """
 
@@ -16,7 +17,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ._controller import Controller, closed_loop_linear, controller
+from ._controller import Controller, closed_loop_linear, controller, controller_state
 from ._linalg import matvec
 from ._linear import linearize
 from ._plant import Plant, dynamics_constants, forward_dynamics, forward_dynamics_scalar
@@ -43,7 +44,8 @@ class ClosedLoop:
     """The plant under the hybrid controller, split into its linear part and the remainder.
 
     ``L`` (nz, nz), ``b`` the input vector of ``u_s``, ``b_nu`` the noise's, ``h_ext`` the
-    observer's input vector (where ``δu`` enters); ``A_acc_t``, ``B_acc`` the acceleration rows
+    observer's input vector (where ``δu`` enters), ``xi_dir`` ξ's (with integral action, else
+    None); ``A_acc_t``, ``B_acc`` the acceleration rows
     of the linear plant (``A_acc`` transposed for `matvec`); ``dynamics`` the plant's constants
     (`dynamics_constants`) or the plant itself beyond `SCALAR_DYNAMICS_MAX_LINKS`.
     """
@@ -52,6 +54,7 @@ class ClosedLoop:
     b: jnp.ndarray
     b_nu: jnp.ndarray
     h_ext: jnp.ndarray
+    xi_dir: jnp.ndarray | None
     A_acc_t: jnp.ndarray
     B_acc: jnp.ndarray
     controller: Controller
@@ -70,12 +73,16 @@ class ClosedLoop:
         ctrl = self.controller
         x = z[:2 * self.n]
         y, x_hat = ctrl.estimate(z, nu)
-        fb = ctrl.feedback(x_hat)
+        fb = ctrl.feedback(x_hat, z[-1])
         u_lin = us + fb
-        u = ctrl.saturate(ctrl.reference_input(t, us) + fb)
-        ddq = self.accelerations(x, u)
-        rem = jnp.concatenate([ddq - matvec(self.A_acc_t, x) - self.B_acc * u_lin, (u - u_lin)[None]])
-        return Evaluation(ddq, u, rem, ctrl.feedback_rate(z, ddq, y, u))
+        out = ctrl.applied(ctrl.reference_input(t, us) + fb, t, x_hat)
+        ddq = self.accelerations(x, out.u)
+        rem = [ddq - matvec(self.A_acc_t, x) - self.B_acc * u_lin, (out.u_obs - u_lin)[None]]
+        if ctrl.ki is None:
+            return Evaluation(ddq, out.u, jnp.concatenate(rem), ctrl.feedback_rate(z, ddq, y, out.u))
+        r = us / ctrl.K[0]      # the shaped step (a smooth reference is refused with integral action)
+        rem.append(jnp.where(out.saturated, r - y, 0.0)[None])
+        return Evaluation(ddq, out.u, jnp.concatenate(rem), ctrl.feedback_rate(z, ddq, y, out.u, r))
 
     def jerk(self, x, ev: Evaluation, rem_before, h: float):
         """d³q/dt³ from the linear part and the remainder's backward difference over ``h``."""
@@ -84,17 +91,19 @@ class ClosedLoop:
                 + (ev.rem[:n] - rem_before[:n]) / h)
 
 
-def closed_loop(plant: Plant, design, reference, options, observer) -> ClosedLoop:
-    """The `ClosedLoop` of ``design`` on the true ``plant`` with ``reference`` and ``options``."""
+def closed_loop(plant: Plant, design, reference, options, observer, compensation=None) -> ClosedLoop:
+    """The `ClosedLoop` of ``design`` on the true ``plant`` with ``reference``, ``options`` and
+    the friction ``compensation`` (None: none)."""
     n = plant.n_dof
     nx = 2 * n
     lin = linearize(plant)
     Lcl, b, u_x, u_w = closed_loop_linear(plant, design, observer, lin)
-    obs = design.observer
-    # the measurement noise ν enters linearly: y = x₀ + ν, so u moves by u_x[0]·ν
-    b_nu = b * u_x[0] + jnp.concatenate([jnp.zeros(nx), obs.G])
-    h_ext = jnp.concatenate([jnp.zeros(nx), obs.H])
+    cs = controller_state(design)
+    # the measurement noise ν enters linearly: y = x₀ + ν, so u moves by u_x[0]·ν (and ξ̇ by ν)
+    h_ext = jnp.concatenate([jnp.zeros(nx), cs.H])
+    b_nu = jnp.concatenate([lin.B[:, 0], cs.H]) * u_x[0] + jnp.concatenate([jnp.zeros(nx), cs.G])
+    xi_dir = None if design.Ki is None else jnp.zeros(Lcl.shape[0]).at[-1].set(1.0)
     scalar = plant.n_links <= SCALAR_DYNAMICS_MAX_LINKS
-    return ClosedLoop(Lcl, b, b_nu, h_ext, lin.A[n:].T, lin.B[n:, 0],
-                      controller(plant, design, reference, options, observer, u_x, u_w),
+    return ClosedLoop(Lcl, b, b_nu, h_ext, xi_dir, lin.A[n:].T, lin.B[n:, 0],
+                      controller(plant, design, reference, options, observer, u_x, u_w, compensation),
                       dynamics_constants(plant) if scalar else plant, n, scalar)

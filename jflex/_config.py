@@ -19,10 +19,14 @@ import numpy as np
 
 from ._plant import Plant, make_plant
 from ._budget import steps_of
+from ._compensation import compensation_from_config
 from ._input_files import read_text
 from ._sampling import check_controller
 from .schema import Section, integer, number, number_list
 from .shaping import Shaper, checked_shaper
+
+# the cart's friction law (`jflex.Plant`): viscous, Coulomb and its smoothing, the Stribeck term
+FRICTION_KEYS = ("cart_friction", "cart_coulomb", "coulomb_velocity", "cart_stiction", "stribeck_velocity")
 
 PAPER_OBSERVER_POLES = ["-20", "-22+60j", "-22-60j", "-60+69j", "-60-69j"]
 
@@ -37,8 +41,11 @@ DEFAULTS: dict = {
         "cart_friction": 0.0,      # N·s/m, viscous
         "cart_coulomb": 0.0,       # N, Coulomb friction (nonlinear plant only)
         "coulomb_velocity": 0.01,  # m/s, the Coulomb law's smoothing: F_c·tanh(ẋ / v_s)
+        "cart_stiction": 0.0,      # N, breakaway force of the Stribeck term (≥ cart_coulomb); 0 = none
+        "stribeck_velocity": 0.02,  # m/s, the Stribeck velocity v_st: F_c + (F_s − F_c)·exp(−(ẋ/v_st)²)
     },
-    "lqr": {"Q": [5000.0, 500.0, 0.0, 20.0, 0.0, 0.0], "R": 50.0},
+    # integral: the weight W on ξ = ∫ (x − r) dt (the LQR on the plant augmented by ξ); 0 = none
+    "lqr": {"Q": [5000.0, 500.0, 0.0, 20.0, 0.0, 0.0], "R": 50.0, "integral": 0.0},
     "observer": {"poles": list(PAPER_OBSERVER_POLES)},
     "simulation": {
         "t_final": 10.0,       # s
@@ -65,6 +72,14 @@ DEFAULTS: dict = {
         # "emulation": the continuous design run at the rate; "discrete": designed for it
         # (dlqr on the sampled plant with the delay, a sampled observer; jflex._discrete_design)
         "design": "emulation",
+        # friction compensation u_c = g·(ĉ_v·v + F̂_c·tanh(v / v̂_s)) (jflex._compensation):
+        # "none", "estimate" (v the estimated cart velocity) or "nominal" (the design model's)
+        "friction_compensation": "none",
+        "compensation_gain": 1.0,   # g
+        # the controller's belief of the friction; unset: the plant's value at design time
+        "viscous": None,            # ĉ_v, N·s/m
+        "coulomb": None,            # F̂_c, N
+        "coulomb_velocity": None,   # v̂_s, m/s
     },
 }
 
@@ -175,7 +190,7 @@ def resolve_config(path=None, sets=(), base: dict | None = None, designs: bool =
 def plant_from_config(cfg: dict) -> Plant:
     """The `Plant` of a resolved config's ``[plant]`` section."""
     p = cfg["plant"]
-    friction = {key: number(p[key], f"plant.{key}") for key in ("cart_friction", "cart_coulomb", "coulomb_velocity")}
+    friction = {key: number(p[key], f"plant.{key}") for key in FRICTION_KEYS}
     damping = number_list(p["joint_damping"], "plant.joint_damping") or None
     _check_plant_range(p)
     if "beam" in p:
@@ -252,6 +267,16 @@ def weight_matrix(value, n: int, where: str, definite: bool) -> np.ndarray:
     if not definite and np.min(eig) < -1e-12 * scale:
         raise ValueError(f"{where} = {value!r} is not positive semi-definite (smallest eigenvalue {np.min(eig):.3g})")
     return arr
+
+
+def integral_weight(cfg: dict) -> float | None:
+    """``lqr.integral``: the weight on the integral of the cart position's error, None for 0 (no
+    integral action); a negative, non-finite or out-of-range weight is refused."""
+    W = number(cfg["lqr"]["integral"], "lqr.integral", "a number ≥ 0 (0: no integral action)", lo=0)
+    if W > WEIGHT_RANGE[1] or 0 < W < WEIGHT_RANGE[0]:
+        raise ValueError(f"lqr.integral = {W!r} is out of range: a weight's magnitude lies within "
+                         f"{WEIGHT_RANGE[0]:g} … {WEIGHT_RANGE[1]:g} (the Riccati solve multiplies them), or 0")
+    return W or None
 
 
 AUTO = "auto"
@@ -343,6 +368,7 @@ def validate_config(cfg: dict, designs: bool = True) -> None:
     n = 2 * plant.n_dof
     lqr_Q(cfg, n if designs else _own_size(cfg["lqr"]["Q"], n))
     weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)
+    integral_weight(cfg)
     observer_poles(cfg, n - 1 if designs else _own_size(cfg["observer"]["poles"], n - 1))
     sim = cfg["simulation"]
     for key in ("t_final", "dt", "bound"):
@@ -366,6 +392,7 @@ def validate_config(cfg: dict, designs: bool = True) -> None:
     shaper_from_config(cfg)
     sensors_from_config(cfg)
     check_controller(cfg["controller"], float(sim["dt"]))
+    compensation_from_config(cfg["controller"], plant)
     if cfg["controller"]["sample_period"] > sim["t_final"]:
         raise ValueError(f"controller.sample_period = {cfg['controller']['sample_period']!r} is longer than "
                          f"simulation.t_final = {sim['t_final']!r}: the controller would never sample")

@@ -22,7 +22,10 @@ class Design(NamedTuple):
 
     ``K`` (n,) the LQR gain, ``S`` the Riccati solution, ``observer`` the reduced-order
     observer, ``Q`` and ``R`` the weights used, ``plant`` the nominal plant it was designed on
-    (the feedforward inverts its dynamics).
+    (the feedforward inverts its dynamics). With integral action, ``Ki`` is the gain on
+    ``ξ = ∫ (y − r) dt`` and ``W`` its weight: the LQR is designed on the plant augmented by
+    ``ξ̇ = x`` (`integral_plant`), ``K = [K, Ki]`` its gain and ``S`` its Riccati solution;
+    both are None without.
     """
 
     K: jnp.ndarray
@@ -31,27 +34,53 @@ class Design(NamedTuple):
     Q: jnp.ndarray
     R: jnp.ndarray
     plant: Plant
+    Ki: jnp.ndarray | None = None
+    W: jnp.ndarray | None = None
 
 
-def design(plant: Plant, Q, R, poles, model: LinearModel | None = None) -> Design:
+def integral_plant(A, B):
+    """``(A_a, B_a)``: the plant augmented by the integral of its cart position, ``ξ̇ = x``
+    (python-control's ``integral_action`` form with ``C = e₁ᵀ``)."""
+    nx = A.shape[0]
+    A_a = jnp.zeros((nx + 1, nx + 1)).at[:nx, :nx].set(A).at[nx, 0].set(1.0)
+    return A_a, jnp.concatenate([B, jnp.zeros((1, B.shape[1]))])
+
+
+def integral_weights(Q, W):
+    """``blockdiag(Q, W)``: the weights of the augmented plant."""
+    nx = Q.shape[0]
+    return jnp.zeros((nx + 1, nx + 1)).at[:nx, :nx].set(Q).at[nx, nx].set(W)
+
+
+def design(plant: Plant, Q, R, poles, model: LinearModel | None = None, integral=None) -> Design:
     """LQR gain and reduced-order observer for ``plant`` about its upright rest point.
 
-    **Arguments:** ``Q`` (2n, 2n), ``R`` (1, 1) weights, ``poles`` the 2n−1 observer poles.
-    Validation of the values is the caller's (see `jflex.design_from_config`); this function
-    traces.
+    **Arguments:** ``Q`` (2n, 2n), ``R`` (1, 1) weights, ``poles`` the 2n−1 observer poles,
+    ``integral`` the weight ``W`` on the integral of the cart position's error (None: no
+    integral action). Validation of the values is the caller's (see
+    `jflex.design_from_config`); this function traces.
     """
     model = linearize(plant) if model is None else model
     Q = jnp.asarray(Q, dtype=float)
     R = jnp.atleast_2d(jnp.asarray(R, dtype=float))
-    K, S = lqr_gain(model.A, model.B, Q, R)
     obs = reduced_order_observer(model.A, model.B, poles)
-    return Design(K[0], S, obs, Q, R, plant)
+    if integral is None:
+        K, S = lqr_gain(model.A, model.B, Q, R)
+        return Design(K[0], S, obs, Q, R, plant)
+    W = jnp.asarray(integral, dtype=float)
+    K, S = lqr_gain(*integral_plant(model.A, model.B), integral_weights(Q, W), R)
+    nx = Q.shape[0]
+    return Design(K[0, :nx], S, obs, Q, R, plant, K[0, nx], W)
 
 
 def closed_loop_matrix(d: Design, model: LinearModel | None = None):
-    """``A − B K`` of full-state feedback (``model`` is ``linearize(d.plant)`` when given)."""
+    """``A − B K`` of full-state feedback (``model`` is ``linearize(d.plant)`` when given); with
+    integral action, that of the augmented plant on ``(x, ξ)``."""
     model = linearize(d.plant) if model is None else model
-    return model.A - model.B @ d.K[None, :]
+    if d.Ki is None:
+        return model.A - model.B @ d.K[None, :]
+    A_a, B_a = integral_plant(model.A, model.B)
+    return A_a - B_a @ jnp.concatenate([d.K, d.Ki[None]])[None, :]
 
 
 def _lowest_modes(e, n_modes: int | None, xp):

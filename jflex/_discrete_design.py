@@ -13,6 +13,10 @@ form as the continuous one on the sampled plant, ``w⁺ = F w + G y + H u + H₁
 ``e^{pT}``, and it is fed both forces the plant receives. The control is
 ``u = u_ref − K x̂ − K_u u₋``. The shapers are designed on the sampled loop's modes
 (``s = ln z / T`` of ``Φ − Γ K``).
+
+With integral action the regulator's state is ``(x, u₋, ξ)`` with the sampled integrator
+``ξ⁺ = ξ + T x₀`` (the controller sums ``T (y − r)`` at its samples), its weight ``W T``, and
+the law gains ``−K_i ξ``.
 """
 
 from __future__ import annotations
@@ -44,13 +48,15 @@ class HeldPlant(NamedTuple):
 class DiscreteLaw(NamedTuple):
     """The controller designed for the rate: ``K`` (nx,) on the estimate, ``Ku`` on the force
     still applied, ``observer`` the sampled reduced-order observer (its ``H`` the new force's
-    input) and ``H1`` (nx − 1,) the previous force's; ``plant`` the sampled plant."""
+    input) and ``H1`` (nx − 1,) the previous force's; ``plant`` the sampled plant; ``Ki`` the
+    gain on the sampled integral ξ (None without integral action)."""
 
     K: jnp.ndarray
     Ku: jnp.ndarray
     observer: Observer
     H1: jnp.ndarray
     plant: HeldPlant
+    Ki: jnp.ndarray | None = None
 
 
 def held_plant(A, B, period, delay) -> HeldPlant:
@@ -69,6 +75,31 @@ def held_plant(A, B, period, delay) -> HeldPlant:
     return HeldPlant(E_late @ E_early, G_late, E_late @ G_early)
 
 
+def regulated_plant(hp: HeldPlant, period, integral: bool, xp=jnp):
+    """``(Φ_a, Γ_a)`` of the regulator's state ``(x, u₋)``, or ``(x, u₋, ξ)`` with the sampled
+    integrator ``ξ⁺ = ξ + T x₀`` (``xp`` NumPy or jax.numpy)."""
+    nx = hp.Phi.shape[0]
+    na = nx + 1 + integral
+    Phi_a = xp.zeros((na, na), dtype=float)
+    G_a = xp.zeros((na, 1), dtype=float)
+    if xp is np:
+        Phi_a[:nx, :nx], Phi_a[:nx, nx], G_a[:nx, 0], G_a[nx, 0] = hp.Phi, hp.G1, hp.G0, 1.0
+        if integral:
+            Phi_a[nx + 1, 0], Phi_a[nx + 1, nx + 1] = period, 1.0
+        return Phi_a, G_a
+    Phi_a = Phi_a.at[:nx, :nx].set(hp.Phi).at[:nx, nx].set(hp.G1)
+    G_a = G_a.at[:nx, 0].set(hp.G0).at[nx, 0].set(1.0)
+    if integral:
+        Phi_a = Phi_a.at[nx + 1, 0].set(period).at[nx + 1, nx + 1].set(1.0)
+    return Phi_a, G_a
+
+
+def law_gains(law: DiscreteLaw) -> np.ndarray:
+    """The regulator's gain on ``(x, u₋[, ξ])`` (NumPy, a row)."""
+    Ki = [] if law.Ki is None else [float(law.Ki)]
+    return np.concatenate([np.asarray(law.K, float), [float(law.Ku)], Ki])[None, :]
+
+
 def discrete_law(design, period, delay, A=None, B=None) -> DiscreteLaw:
     """The `DiscreteLaw` of ``design``'s weights and observer poles at this rate, on its plant's
     linear model ``(A, B)`` (computed when not given). Traceable."""
@@ -77,14 +108,16 @@ def discrete_law(design, period, delay, A=None, B=None) -> DiscreteLaw:
         A, B = model.A, model.B
     hp = held_plant(A, B, period, delay)
     nx = hp.Phi.shape[0]
-    Phi_a = jnp.block([[hp.Phi, hp.G1[:, None]], [jnp.zeros((1, nx + 1))]])
-    G_a = jnp.concatenate([hp.G0, jnp.ones(1)])[:, None]
-    Q_a = jnp.zeros((nx + 1, nx + 1)).at[:nx, :nx].set(design.Q * period)
+    integral = design.Ki is not None
+    Phi_a, G_a = regulated_plant(hp, period, integral)
+    Q_a = jnp.zeros(Phi_a.shape).at[:nx, :nx].set(design.Q * period)
+    if integral:
+        Q_a = Q_a.at[nx + 1, nx + 1].set(design.W * period)
     K_a, _ = dlqr_gain(Phi_a, G_a, Q_a, design.R * period)
     z_poles = jnp.exp(jnp.linalg.eigvals(design.observer.F) * period)
     obs = reduced_order_observer(hp.Phi, hp.G0, z_poles)
     H1 = hp.G1[1:] - obs.L * hp.G1[0]
-    return DiscreteLaw(K_a[0, :nx], K_a[0, nx], obs, H1, hp)
+    return DiscreteLaw(K_a[0, :nx], K_a[0, nx], obs, H1, hp, K_a[0, nx + 1] if integral else None)
 
 
 _discrete_law_jit = jax.jit(discrete_law)
@@ -100,11 +133,10 @@ def checked_discrete_law(design, period: float, delay: float, A=None, B=None) ->
     T, tau = float(period), float(delay)
     law = _discrete_law_jit(design, T, tau, A, B)
     where = f"controller.design = \"discrete\" at controller.sample_period = {T:g} s"
-    Phi, G0, G1 = (np.asarray(v, float) for v in law.plant)
-    nx = Phi.shape[0]
-    Phi_a = np.block([[Phi, G1[:, None]], [np.zeros((1, nx + 1))]])
-    G_a = np.concatenate([G0, [1.0]])[:, None]
-    K_a = np.concatenate([np.asarray(law.K), [float(law.Ku)]])[None, :]
+    hp = HeldPlant(*(np.asarray(v, float) for v in law.plant))
+    Phi = hp.Phi
+    Phi_a, G_a = regulated_plant(hp, T, law.Ki is not None, np)
+    K_a = law_gains(law)
     rho = np.max(np.abs(np.linalg.eigvals(Phi_a - G_a @ K_a)))
     if not (np.all(np.isfinite(K_a)) and rho < 1):
         raise ValueError(f"{where}: the sampled regulator failed its check (closed-loop spectral radius {rho:.6g}, "
@@ -119,9 +151,22 @@ def checked_discrete_law(design, period: float, delay: float, A=None, B=None) ->
     return law
 
 
-def law_closed_loop(law: DiscreteLaw, observer: bool = True) -> np.ndarray:
-    """The sampled loop from one sample to the next on ``(x, w, u₋)`` (NumPy): its spectral
-    radius below 1 is the loop's stability."""
+def with_sampled_integral(M, force, Ki, period, xp=np):
+    """The sampled loop ``M`` on ``(x, w, u₋)`` with ξ appended (integral action): the force,
+    entering each row along ``force``, gains ``−K_i ξ``, and ``ξ⁺ = ξ + T x₀`` (``M`` itself when
+    ``Ki`` is None; ``xp`` NumPy or jax.numpy)."""
+    if Ki is None:
+        return M
+    n = M.shape[0]
+    row = xp.zeros((1, n + 1)).at[0, 0].set(period).at[0, n].set(1.0) if xp is not np else \
+        np.eye(1, n + 1, n) + period * np.eye(1, n + 1, 0)
+    return xp.concatenate([xp.concatenate([M, -Ki * force[:, None]], axis=1), row], axis=0)
+
+
+def law_closed_loop(law: DiscreteLaw, observer: bool = True, period: float | None = None) -> np.ndarray:
+    """The sampled loop from one sample to the next on ``(x, w, u₋)`` (NumPy), with integral
+    action on ``(x, w, u₋, ξ)`` (``period`` then needed): its spectral radius below 1 is the
+    loop's stability."""
     Phi, G0, G1 = (np.asarray(v, float) for v in law.plant)
     K, Ku = np.asarray(law.K, float), float(law.Ku)
     o = law.observer
@@ -137,18 +182,16 @@ def law_closed_loop(law: DiscreteLaw, observer: bool = True) -> np.ndarray:
     top = np.hstack([Phi + G0[:, None] @ Ux, G0[:, None] @ Uw, G1[:, None] + G0[:, None] @ Uu])
     mid = np.hstack([G[:, None] @ C + H[:, None] @ Ux, F + H[:, None] @ Uw, H1[:, None] + H[:, None] @ Uu])
     bot = np.hstack([Ux, Uw, Uu])
-    return np.vstack([top, mid, bot])
+    Ki = None if law.Ki is None else float(law.Ki)
+    return with_sampled_integral(np.vstack([top, mid, bot]), np.concatenate([G0, H, [1.0]]), Ki, period)
 
 
 def sampled_modes(law: DiscreteLaw, period: float):
     """``(ω_n, ζ)`` of the oscillatory modes of the sampled full-state loop ``Φ − Γ K`` on
-    ``(x, u₋)``, as continuous equivalents ``s = ln z / T``, ω_n ascending (NumPy)."""
-    Phi, G0, G1 = (np.asarray(v, float) for v in law.plant)
-    nx = Phi.shape[0]
-    Phi_a = np.block([[Phi, G1[:, None]], [np.zeros((1, nx + 1))]])
-    G_a = np.concatenate([G0, [1.0]])[:, None]
-    K_a = np.concatenate([np.asarray(law.K, float), [float(law.Ku)]])[None, :]
-    z = np.linalg.eigvals(Phi_a - G_a @ K_a)
+    ``(x, u₋[, ξ])``, as continuous equivalents ``s = ln z / T``, ω_n ascending (NumPy)."""
+    hp = HeldPlant(*(np.asarray(v, float) for v in law.plant))
+    Phi_a, G_a = regulated_plant(hp, float(period), law.Ki is not None, np)
+    z = np.linalg.eigvals(Phi_a - G_a @ law_gains(law))
     z = z[np.abs(z) > 1e-300]
     s = np.log(z.astype(complex)) / float(period)
     osc = s[s.imag > 1e-9 * np.maximum(1.0, np.abs(s))]

@@ -11,8 +11,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._cases import Case, case_inputs, parse_case
-from ._config import lqr_Q, observer_poles, plant_from_config, weight_matrix
-from ._design import Design, design
+from ._compensation import Compensation, compensation_from_config
+from ._config import integral_weight, lqr_Q, observer_poles, plant_from_config, weight_matrix
+from ._design import Design, design, integral_plant, integral_weights
 from ._discrete_design import shaping_modes
 from ._linear import check_stabilisable, linearize_jit
 from ._lqr import lqr, riccati_accepted
@@ -35,7 +36,8 @@ class Experiment:
     ``reference`` the shaped command, ``options`` the real-world options, ``observer`` whether
     the reduced-order observer runs (an array, so both kinds of feedback share a compilation);
     ``t_final`` and ``dt`` (s, static) the horizon and the step; ``sampling`` the digital
-    controller (`jflex.Sampling`), None for the continuous one.
+    controller (`jflex.Sampling`), None for the continuous one; ``compensation`` the
+    controller's friction compensation (`jflex.Compensation`), None for none.
     """
 
     plant: Plant
@@ -46,6 +48,7 @@ class Experiment:
     t_final: float = dataclasses.field(metadata=dict(static=True))
     dt: float = dataclasses.field(metadata=dict(static=True))
     sampling: Sampling | None = None
+    compensation: Compensation | None = None
 
     def replace(self, **changes) -> "Experiment":
         return dataclasses.replace(self, **changes)
@@ -57,14 +60,19 @@ def design_from_config(cfg: dict) -> Design:
     n = 2 * plant.n_dof
     Q = lqr_Q(cfg, n)
     R = weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)
+    W = integral_weight(cfg)
     poles = observer_poles(cfg, n - 1)
     model = linearize_jit(plant)
     check_stabilisable(model.A, model.B, "the plant (A, B)")
-    d = _design_jit(plant, Q, R, jnp.asarray(poles), model)
-    if not riccati_accepted(model.A, model.B, Q, R, d.S):   # the jitted solver's result failed: the checked path
-        K, S, _ = lqr(model.A, model.B, Q, R)       # (Newton polish, Schur) or LqrError
-        d = d._replace(K=K[0], S=S)
+    d = _design_jit(plant, Q, R, jnp.asarray(poles), model, W)
+    A, B, Qa = (model.A, model.B, Q) if W is None else (*integral_plant(model.A, model.B), integral_weights(Q, W))
+    if not riccati_accepted(A, B, Qa, R, d.S):     # the jitted solver's result failed: the checked path
+        K, S, _ = lqr(A, B, Qa, R)                 # (Newton polish, Schur) or LqrError
+        d = d._replace(K=K[0, :n], S=S, Ki=None if W is None else K[0, n])
     A = np.asarray(model.A)
+    if W is not None and not abs(float(d.K[0])) > 0:
+        raise ValueError("lqr.integral: the design's gain on the cart position is 0, so the reference cannot "
+                         "enter the integral (ξ̇ = x − u_s / K₀); weight the cart position in lqr.Q")
     try:        # the observer's error poles are the eigenvalues of F = A22 − L A12
         check_placement(A[1:, 1:].T, A[0:1, 1:].T, np.asarray(d.observer.L)[None, :], poles)
     except ValueError as e:
@@ -76,7 +84,8 @@ def experiment(cfg: dict, case: str | Case, design: Design | None = None, *,
                t_final: float | None = None) -> Experiment:
     """The `Experiment` of a resolved config and a case (a `jflex.CASES` name, ``tuned`` for the
     config's ``[shaper]``, or a shaper file):
-    the config's plant under ``design`` (default: designed from the config), over
+    the config's plant under ``design`` (default: designed from the config) with the config's
+    friction compensation (its beliefs from the design's plant), over
     ``simulation.t_final`` or the given ``t_final`` (s)."""
     d = design_from_config(cfg) if design is None else design
     sim = cfg["simulation"]
@@ -87,13 +96,15 @@ def experiment(cfg: dict, case: str | Case, design: Design | None = None, *,
     if not observer and d.K.shape[0] != 2 * plant.n_dof:
         raise ValueError("the unshaped case is full-state feedback and needs a design of the plant's own size")
     return Experiment(plant, d, ref, options_from_config(sim, plant.n_links), jnp.asarray(observer),
-                      float(sim["t_final"] if t_final is None else t_final), float(sim["dt"]), samp)
+                      float(sim["t_final"] if t_final is None else t_final), float(sim["dt"]), samp,
+                      compensation_from_config(cfg["controller"], d.plant))
 
 
 def simulate(exp: Experiment, save_every: int = 0):
     """`jflex.rollout` of an `Experiment`: ``(Metrics, Trajectory | None)``."""
     return rollout(exp.plant, exp.design, exp.reference, exp.options, t_final=exp.t_final, dt=exp.dt,
-                   observer=exp.observer, save_every=save_every, sampling=exp.sampling)
+                   observer=exp.observer, save_every=save_every, sampling=exp.sampling,
+                   compensation=exp.compensation)
 
 
 def simulate_jit(exp: Experiment, save_every: int = 0):
@@ -104,5 +115,7 @@ def simulate_jit(exp: Experiment, save_every: int = 0):
     extra = {"save_every": save_every} if save_every else {}
     if exp.sampling is not None:
         extra["sampling"] = exp.sampling
+    if exp.compensation is not None:
+        extra["compensation"] = exp.compensation
     return rollout_jit(exp.plant, exp.design, exp.reference, exp.options, t_final=exp.t_final, dt=exp.dt,
                        observer=exp.observer, **extra)

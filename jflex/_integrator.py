@@ -89,11 +89,13 @@ def _phi_blocks(Lcl, V, h):
 def init(loop: ClosedLoop, h: float, bound) -> ExponentialAB2:
     """The exponentials of ``loop``'s linear part for steps of ``h`` (s)."""
     n, nz = loop.n, loop.L.shape[0]
-    V = jnp.concatenate([jnp.eye(nz)[:, n:2 * n], loop.h_ext[:, None], loop.b[:, None],
-                         loop.b_nu[:, None]], axis=1)
+    rem_dirs = [jnp.eye(nz)[:, n:2 * n], loop.h_ext[:, None]]     # where the remainder's entries act
+    if loop.xi_dir is not None:
+        rem_dirs.append(loop.xi_dir[:, None])
+    V = jnp.concatenate(rem_dirs + [loop.b[:, None], loop.b_nu[:, None]], axis=1)
     E, Phi1, Phi2 = _phi_blocks(loop.L, V, h)
-    return ExponentialAB2(E.T, (Phi1[:, :n + 1] + Phi2[:, :n + 1]).T, Phi2[:, :n + 1].T,
-                          Phi1[:, n + 1], Phi1[:, n + 2], h, bound)
+    r = V.shape[1] - 2
+    return ExponentialAB2(E.T, (Phi1[:, :r] + Phi2[:, :r]).T, Phi2[:, :r].T, Phi1[:, r], Phi1[:, r + 1], h, bound)
 
 
 def initial_state(s: ExponentialAB2, loop: ClosedLoop, z0, nu0, zero) -> StepState:

@@ -45,7 +45,7 @@ def linearize(plant: Plant, q_n=None, dq_n=None, ddq_n=None) -> LinearModel:
         q_n = zero if q_n is None else jnp.asarray(q_n, dtype=float)
         dq_n = zero if dq_n is None else jnp.asarray(dq_n, dtype=float)
         ddq_n = zero if ddq_n is None else jnp.asarray(ddq_n, dtype=float)
-        viscous = plant._replace(cart_coulomb=None)
+        viscous = plant._replace(cart_coulomb=None, cart_stiction=None)
         G_L, N_L, M_L = jax.jacfwd(lambda q, dq, ddq: inverse_dynamics(viscous, q, dq, ddq),
                                    argnums=(0, 1, 2))(q_n, dq_n, ddq_n)
     # one solve for all three right-hand sides

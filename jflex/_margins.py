@@ -21,6 +21,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.optimize
 
+from ._design import integral_plant
 from ._linear import linearize
 from ._loop_margins import as_loop, closed_loop_stable, crossings, response, select
 from ._sampling import zoh_observer_matrices
@@ -44,19 +45,32 @@ class StateMatrices(NamedTuple):
     D: np.ndarray
 
 
+def _with_integral(c: StateMatrices, force, Ki, step: float, integrator: float) -> StateMatrices:
+    """The controller ``c`` with integral action: the state ξ appended, ``ξ̇ = y − r`` (or
+    ``ξ⁺ = ξ + T (y − r)``: ``step`` 1 or T, ``integrator`` 0 or 1 on its diagonal), the force,
+    which enters the state along ``force``, gaining ``−K_i ξ``. The inputs are ``(r, y)`` or ``y``."""
+    if Ki is None:
+        return c
+    m, n_in = c.A.shape[0], c.B.shape[1]
+    A = np.block([[c.A, -force * Ki], [np.zeros((1, m)), np.full((1, 1), integrator)]])
+    B = np.vstack([c.B, [[-step, step]] if n_in == 2 else [[step]]])
+    return StateMatrices(A, B, np.hstack([c.C, [[-Ki]]]), c.D)
+
+
 def _controller_matrices(design, model=None, sample_period: float | None = None) -> StateMatrices:
     """The controller from ``(r, y)`` to ``u`` (see `controller_statespace`)."""
     A, B, K, L, F, G, H = _matrices(design, model)
     K0, Ku = K[0], K[1:].reshape(1, -1)
     ky = K0 + float(Ku[0] @ L)
     D = np.array([[K0, -ky]])
+    Ki = None if design.Ki is None else float(design.Ki)
     if sample_period is None:
-        return StateMatrices(F - H @ Ku, np.hstack([H * K0, G - H * ky]), -Ku, D)
+        return _with_integral(StateMatrices(F - H @ Ku, np.hstack([H * K0, G - H * ky]), -Ku, D), H, Ki, 1.0, 0.0)
     T = float(sample_period)
     if not (np.isfinite(T) and T > 0):
         raise ValueError(f"sample_period = {sample_period!r} is invalid: a positive number of seconds")
     Phi, Gy, Gu = zoh_observer_matrices(F, G, H, T)
-    return StateMatrices(Phi - Gu @ Ku, np.hstack([Gu * K0, Gy - Gu * ky]), -Ku, D)
+    return _with_integral(StateMatrices(Phi - Gu @ Ku, np.hstack([Gu * K0, Gy - Gu * ky]), -Ku, D), Gu, Ki, T, 1.0)
 
 
 def controller_statespace(design, model=None, sample_period: float | None = None):
@@ -72,6 +86,9 @@ def controller_statespace(design, model=None, sample_period: float | None = None
 def _loop_matrices(design, model=None, observer: bool = True) -> StateMatrices:
     """The loop broken at the plant input (see `loop_transfer`)."""
     A, B, K, L, F, G, H = _matrices(design, model)
+    if not observer and design.Ki is not None:      # the integral is the controller's: full-state on (x, ξ)
+        A_a, B_a = (np.asarray(v) for v in integral_plant(A, B))
+        return StateMatrices(A_a, B_a, np.append(K, float(design.Ki)).reshape(1, -1), np.zeros((1, 1)))
     if not observer:
         return StateMatrices(A, B, K.reshape(1, -1), np.zeros((1, 1)))
     Ac, Bc, Cc, Dc = _controller_matrices(design, model)
@@ -199,7 +216,8 @@ def _sampled_controller(design, model, period: float, delay: float, method: str)
     Cc, Dc = np.hstack([-kw, [[-Ku]]]), np.array([[-ky]])          # u = Cc (w, u₋) + Dc y
     Ac = np.vstack([np.hstack([F, H1]) + H @ Cc, Cc])
     Bc = np.vstack([G + H @ Dc, Dc])
-    return StateMatrices(Ac, Bc, Cc, Dc)
+    Ki = None if law.Ki is None else float(law.Ki)       # the force enters w along H and u₋ itself
+    return _with_integral(StateMatrices(Ac, Bc, Cc, Dc), np.vstack([H, [[1.0]]]), Ki, period, 1.0)
 
 
 def sampled_loop_transfer(design, model=None, period: float = 0.0, delay: float = 0.0,

@@ -7,14 +7,16 @@ convention for N = 2). Each link is a massless rod of length ``l_i`` carrying a 
 links i-1 and i. The only input is the horizontal force on the cart, ``τ = (f, 0, …, 0)``.
 
 **Damping and friction.** The non-conservative generalised forces are exactly
-``[f − c_v ẋ − F_c tanh(ẋ / v_s), −c_1 θ̇_1, …, −c_N θ̇_N]``: viscous cart friction ``c_v``, a
-smoothed Coulomb friction ``F_c`` (``v_s`` the velocity over which it turns), and a viscous damper
+``[f − c_v ẋ − F(ẋ) tanh(ẋ / v_s), −c_1 θ̇_1, …, −c_N θ̇_N]``: viscous cart friction ``c_v``, a
+smoothed Coulomb friction of level ``F(ẋ) = F_c + (F_s − F_c) exp(−(ẋ / v_st)²)`` (``v_s`` the
+velocity over which it turns; the Stribeck term raises the level to the breakaway force ``F_s``
+near rest, ``v_st`` the Stribeck velocity; ``F_s = 0`` is none, ``F = F_c``), and a viscous damper
 on each joint, acting on the same relative angle as its spring. A term that is zero is stored as
 None (`make_plant` does so): it is then absent from every program, and results are bit-identical
 to the undamped model's (zeros added inside a fused loop change how XLA contracts its products,
 and with them the last bits). `with_terms` gives a plant whose terms are all arrays, for callers
 that vary or fit them. The linear model (`jflex.linearize`) keeps the
-viscous terms only: Coulomb friction has no linearisation at rest and stays in the nonlinear plant.
+viscous terms only: Coulomb friction and stiction have no linearisation at rest and stays in the nonlinear plant.
 
 The closed form is written in absolute angles ``φ = cumsum(θ)``, where the kinetic energy of the
 point masses is ``T = ½ M_tot ẋ² + ẋ Σ c_j cos φ_j φ̇_j + ½ Σ D_jk cos(φ_j − φ_k) φ̇_j φ̇_k`` with
@@ -48,6 +50,9 @@ class Plant(NamedTuple):
     - `cart_friction`: viscous friction of the cart, N·s/m (scalar); None = none.
     - `cart_coulomb`: Coulomb friction force of the cart, N (scalar); None = none.
     - `coulomb_velocity`: velocity scale ``v_s`` of the smoothed Coulomb law, m/s (scalar, > 0).
+    - `cart_stiction`: the breakaway force ``F_s`` of the Stribeck term, N (scalar, ≥ `cart_coulomb`);
+      None = none.
+    - `stribeck_velocity`: the Stribeck velocity ``v_st``, m/s (scalar, > 0).
     """
 
     cart_mass: jnp.ndarray
@@ -59,6 +64,8 @@ class Plant(NamedTuple):
     cart_friction: jnp.ndarray | None = None
     cart_coulomb: jnp.ndarray | None = None
     coulomb_velocity: jnp.ndarray = 0.01
+    cart_stiction: jnp.ndarray | None = None
+    stribeck_velocity: jnp.ndarray = 0.02
 
     @property
     def n_links(self) -> int:
@@ -70,7 +77,8 @@ class Plant(NamedTuple):
 
 
 def make_plant(cart_mass, link_masses, link_lengths, joint_stiffness, gravity=9.8, joint_damping=None,
-               cart_friction=0.0, cart_coulomb=0.0, coulomb_velocity=0.01) -> Plant:
+               cart_friction=0.0, cart_coulomb=0.0, coulomb_velocity=0.01, cart_stiction=0.0,
+               stribeck_velocity=0.02) -> Plant:
     """Build a validated `Plant` (float64 arrays); raises `ValueError` naming a bad value.
     ``joint_damping`` None is no damping; the friction terms default to none. A term that is zero
     is stored as None (see the module docstring)."""
@@ -86,7 +94,8 @@ def make_plant(cart_mass, link_masses, link_lengths, joint_stiffness, gravity=9.
         raise ValueError(f"plant.joint_damping has {c.size} values, expected {k.size} (one per joint)")
     scalars = {name: np.atleast_1d(float(v)) for name, v in (
         ("cart_mass", cart_mass), ("gravity", gravity), ("cart_friction", cart_friction),
-        ("cart_coulomb", cart_coulomb), ("coulomb_velocity", coulomb_velocity))}
+        ("cart_coulomb", cart_coulomb), ("coulomb_velocity", coulomb_velocity), ("cart_stiction", cart_stiction),
+        ("stribeck_velocity", stribeck_velocity))}
     checks = [("cart_mass", scalars["cart_mass"], "positive", lambda v: v > 0),
               ("link_masses", m, "positive", lambda v: v > 0),
               ("link_lengths", l, "positive", lambda v: v > 0),
@@ -95,19 +104,25 @@ def make_plant(cart_mass, link_masses, link_lengths, joint_stiffness, gravity=9.
               ("joint_damping", c, "non-negative", lambda v: v >= 0),
               ("cart_friction", scalars["cart_friction"], "non-negative", lambda v: v >= 0),
               ("cart_coulomb", scalars["cart_coulomb"], "non-negative", lambda v: v >= 0),
-              ("coulomb_velocity", scalars["coulomb_velocity"], "positive", lambda v: v > 0)]
+              ("coulomb_velocity", scalars["coulomb_velocity"], "positive", lambda v: v > 0),
+              ("cart_stiction", scalars["cart_stiction"], "non-negative", lambda v: v >= 0),
+              ("stribeck_velocity", scalars["stribeck_velocity"], "positive", lambda v: v > 0)]
     for name, v, what, ok in checks:
         if not np.all(np.isfinite(v)) or not np.all(ok(v)):
             shown = v.tolist() if v.size > 1 else float(v[0])
             raise ValueError(f"plant.{name} = {shown} is invalid: every value must be finite and {what}")
+    stiction, coulomb = float(scalars["cart_stiction"][0]), float(scalars["cart_coulomb"][0])
+    if 0 < stiction < coulomb:
+        raise ValueError(f"plant.cart_stiction = {stiction:g} is below plant.cart_coulomb = {coulomb:g}: the "
+                         f"breakaway force is at least the Coulomb force (or 0 for no Stribeck term)")
     s = {name: jnp.asarray(float(v[0])) for name, v in scalars.items()}
     nonzero = lambda name: s[name] if float(s[name]) != 0 else None
     return Plant(s["cart_mass"], jnp.asarray(m), jnp.asarray(l), jnp.asarray(k), s["gravity"],
                  jnp.asarray(c) if np.any(c != 0) else None, nonzero("cart_friction"), nonzero("cart_coulomb"),
-                 s["coulomb_velocity"])
+                 s["coulomb_velocity"], nonzero("cart_stiction"), s["stribeck_velocity"])
 
 
-OPTIONAL_TERMS = ("joint_damping", "cart_friction", "cart_coulomb")
+OPTIONAL_TERMS = ("joint_damping", "cart_friction", "cart_coulomb", "cart_stiction")
 
 
 def with_terms(plant: Plant) -> Plant:
@@ -117,7 +132,9 @@ def with_terms(plant: Plant) -> Plant:
         joint_damping=jnp.zeros_like(plant.joint_stiffness) if plant.joint_damping is None else plant.joint_damping,
         cart_friction=zero if plant.cart_friction is None else plant.cart_friction,
         cart_coulomb=zero if plant.cart_coulomb is None else plant.cart_coulomb,
-        coulomb_velocity=jnp.asarray(plant.coulomb_velocity, dtype=float))
+        coulomb_velocity=jnp.asarray(plant.coulomb_velocity, dtype=float),
+        cart_stiction=zero if plant.cart_stiction is None else plant.cart_stiction,
+        stribeck_velocity=jnp.asarray(plant.stribeck_velocity, dtype=float))
 
 
 def _levers(plant: Plant):
@@ -195,12 +212,19 @@ def damping_matrix(plant: Plant) -> jnp.ndarray:
 
 
 def cart_friction_force(plant: Plant, dx):
-    """``c_v ẋ + F_c tanh(ẋ / v_s)`` (N, opposing the motion), or None without friction."""
+    """``c_v ẋ + F(ẋ) tanh(ẋ / v_s)`` (N, opposing the motion), ``F`` the Coulomb level with
+    its Stribeck term (the module docstring), or None without friction. A stiction of 0 (an
+    array, from `with_terms`) adds nothing: the breakaway force is then the Coulomb force."""
     terms = []
     if plant.cart_friction is not None:
         terms.append(plant.cart_friction * dx)
-    if plant.cart_coulomb is not None:
-        terms.append(plant.cart_coulomb * jnp.tanh(dx / plant.coulomb_velocity))
+    level = plant.cart_coulomb
+    if plant.cart_stiction is not None:
+        coulomb = 0.0 if level is None else level
+        excess = jnp.where(plant.cart_stiction > 0, plant.cart_stiction - coulomb, 0.0)
+        level = coulomb + excess * jnp.exp(-jnp.square(dx / plant.stribeck_velocity))
+    if level is not None:
+        terms.append(level * jnp.tanh(dx / plant.coulomb_velocity))
     return sum(terms[1:], terms[0]) if terms else None
 
 

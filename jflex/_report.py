@@ -36,26 +36,30 @@ def table1(cfg: dict) -> str:
             ("Joint stiffness (N·m/rad)", p["joint_stiffness"], _paper.TABLE1["joint_stiffness"]),
             ("Gravity (m/s²)", p["gravity"], "9.8 (not printed; docs/paper-notes.md)")]
     extra = [("Joint damping (N·m·s/rad)", p.get("joint_damping")), ("Cart friction (N·s/m)", p.get("cart_friction")),
-             ("Cart Coulomb friction (N)", p.get("cart_coulomb"))]
+             ("Cart Coulomb friction (N)", p.get("cart_coulomb")), ("Cart stiction (N)", p.get("cart_stiction"))]
     rows += [(name, v, "0 (none)") for name, v in extra if v and any(x != 0 for x in np.atleast_1d(v))]
     out = ["TABLE I — system parameters", f"  {'parameter':<28}{'used':<26}paper"]
     out += [f"  {name:<28}{str(v):<26}{ref}" for name, v, ref in rows]
-    if p.get("cart_coulomb"):
-        out.append(f"  Coulomb friction ({p['cart_coulomb']} N, v_s = {p['coulomb_velocity']} m/s) acts in the "
-                   f"nonlinear plant only: the design is for the viscous terms")
+    if p.get("cart_coulomb") or p.get("cart_stiction"):
+        stiction = f", stiction {p['cart_stiction']} N at v_st = {p['stribeck_velocity']} m/s" if p.get("cart_stiction") else ""
+        out.append(f"  Coulomb friction ({p.get('cart_coulomb', 0)} N, v_s = {p['coulomb_velocity']} m/s{stiction}) acts in "
+                   f"the nonlinear plant only: the design is for the viscous terms")
     return "\n".join(out)
 
 
-def table2(cfg: dict, K, L) -> str:
+def table2(cfg: dict, K, L, Ki=None) -> str:
     K, L = np.asarray(K), np.asarray(L)
+    integral = f"   integral = {cfg['lqr']['integral']}" if Ki is not None else ""
     out = ["TABLE II — controller parameters",
-           f"  Q = {cfg['lqr']['Q']}   R = {cfg['lqr']['R']}",
+           f"  Q = {cfg['lqr']['Q']}   R = {cfg['lqr']['R']}{integral}",
            f"  observer poles = [{', '.join(str(p) for p in cfg['observer']['poles'])}]",
            f"  {'':<10}{'computed':>12}{'Section VI':>12}{'Table II':>10}"]
     for i, k in enumerate(K):
         s6 = _paper.SECTION6_K[i] if i < len(_paper.SECTION6_K) else float("nan")
         t2 = _paper.TABLE2_K[i] if i < len(_paper.TABLE2_K) else float("nan")
         out.append(f"  {'K[' + str(i) + ']':<10}{fixed(k, 4, 12)}{fixed(s6, 4, 12)}{fixed(t2, 2, 10)}")
+    if Ki is not None:
+        out.append(f"  {'K_i':<10}{fixed(float(Ki), 4, 12)}{'(on ∫(x − r) dt)':>22}")
     out.append(f"  {'':<10}{'computed':>12}{'paper':>12}")
     for i, v in enumerate(L):
         ref = _paper.OBSERVER_L[i] if i < len(_paper.OBSERVER_L) else float("nan")
@@ -131,6 +135,7 @@ def design_report(cfg: dict, d: Design) -> dict:
             "ctrb_rank": matrix_rank(ctrb(model.A, model.B)),
             "obsv_rank": matrix_rank(obsv(model.A, model.C)),
             "lqr_gain": np.asarray(d.K).tolist(),
+            **({} if d.Ki is None else {"integral_gain": float(d.Ki)}),
             "observer_gain": np.asarray(d.observer.L).tolist(),
             "observer_error_eigs": _pairs(_eigs(d.observer.F)),
             "shapers": shapers, "n_states": int(model.A.shape[0]),

@@ -19,26 +19,31 @@ from jax import lax
 from . import _integrator as integrator
 from ._accumulators import default_metrics
 from ._closed_loop import ClosedLoop, closed_loop
+from ._compensation import with_nominal_velocity
 from ._design import Design
 from ._impulses import Impulses, block_inputs, shaped_step_impulses
 from ._integrator import StepInputs, StepState
 from ._metrics import Metrics
 from ._options import SimOptions
 from ._plant import Plant
-from ._reference import Reference, command
+from ._reference import STEP, Reference, command
 from ._sampled_rollout import sampled_rollout
 from ._sampling import Sampling, check_sampling
 from ._scan_parts import Carry, Trajectory, batch_zero, checkpoint_block, noise, spread
 
 
-def _check(plant: Plant, design: Design, observer) -> None:
+def _check(plant: Plant, design: Design, reference: Reference, observer) -> None:
     if design.K.shape[0] != 2 * plant.n_dof and isinstance(observer, bool) and not observer:
         raise ValueError(f"full-state feedback needs a design of the plant's own size: the gain has "
                          f"{design.K.shape[0]} entries, the plant {2 * plant.n_dof} states (use the observer)")
+    if design.Ki is not None and reference.kind != STEP:
+        raise ValueError(f"integral action integrates the error to a shaped step; a {reference.kind} reference "
+                         f"is not one (design without lqr.integral, or use a step)")
 
 
 def rollout(plant: Plant, design: Design, reference: Reference, options: SimOptions, *,
-            t_final: float, dt: float, observer=True, save_every: int = 0, sampling: Sampling | None = None):
+            t_final: float, dt: float, observer=True, save_every: int = 0, sampling: Sampling | None = None,
+            compensation=None):
     """Simulate the hybrid controller (eq. (18)) on the nonlinear plant from rest.
 
     **Arguments:** the true ``plant``; the ``design`` (gain, observer and the nominal plant of
@@ -47,7 +52,8 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     traced boolean, so both kinds of feedback share one compilation;
     ``save_every`` — keep every k-th step in a `Trajectory` (0: metrics only); ``sampling`` —
     a digital controller (`jflex.Sampling`; its period and delay whole numbers of ``dt``), None
-    for the continuous one.
+    for the continuous one; ``compensation`` — the controller's friction compensation
+    (`jflex.Compensation`), None for none.
 
     The design may come from a different model than ``plant`` (say a two-link design on a
     twenty-link pole): the hybrid controller sees the plant only through the measured cart
@@ -56,12 +62,13 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
 
     **Returns:** ``(Metrics, Trajectory | None)``. Pure: ``jit``, ``vmap`` and ``grad`` apply.
     """
-    _check(plant, design, observer)
+    _check(plant, design, reference, observer)
     if sampling is not None:
         check_sampling(sampling, dt)
         return sampled_rollout(plant, design, reference, options, sampling, t_final=t_final, dt=dt,
-                               observer=observer, save_every=save_every)
-    s = parts(plant, design, reference, options, t_final=t_final, dt=dt, observer=observer)
+                               observer=observer, save_every=save_every, compensation=compensation)
+    s = parts(plant, design, reference, options, t_final=t_final, dt=dt, observer=observer,
+              compensation=compensation)
     carry, saved = run(s, save_every)
     last = carry.state
     fields = {}
@@ -90,20 +97,22 @@ class Parts(NamedTuple):
 
 
 def parts(plant: Plant, design: Design, reference: Reference, options: SimOptions, *,
-          t_final: float, dt: float, observer=True) -> Parts:
+          t_final: float, dt: float, observer=True, compensation=None) -> Parts:
     """The `Parts` of `rollout`'s continuous loop (`run` runs them; the benchmarks also run
     `step_of` alone, or the loop with fewer accumulators)."""
     n_steps, h = int(round(t_final / dt)), float(dt)
     nus = noise(options, n_steps)
-    zero = batch_zero((plant, design, reference, options), nus[0])
+    comp = with_nominal_velocity(compensation, design, reference, h, n_steps)
+    zero = batch_zero((plant, design, reference, options, comp), nus[0])
     grid_times = lax.stop_gradient(reference.shaper.times)
-    design, reference, options = spread((design, reference, options), 1.0 + zero)
-    loop = closed_loop(plant, design, reference, options, observer)
+    design, reference, options, comp = spread((design, reference, options, comp), 1.0 + zero)
+    loop = closed_loop(plant, design, reference, options, observer, comp)
     solver = integrator.init(loop, h, options.bound)
     imp = shaped_step_impulses(reference, design.K[0], loop.L, loop.b, h, grid_times)
     accs = default_metrics(loop, imp, reference, options, h, n_steps * h)
     x0 = jnp.zeros(2 * plant.n_dof).at[1:plant.n_dof].set(options.initial_angles)
-    y0 = integrator.initial_state(solver, loop, jnp.concatenate([x0, jnp.zeros(design.K.shape[0] - 1)]) + zero,
+    controller_states = design.K.shape[0] - 1 + (design.Ki is not None)      # the observer's, and ξ
+    y0 = integrator.initial_state(solver, loop, jnp.concatenate([x0, jnp.zeros(controller_states)]) + zero,
                                   nus[0], zero)
     carry0 = Carry(y0, {k: a.init(y0, zero) for k, a in accs.items()})
     return Parts(loop, solver, imp, accs, carry0, nus, h, n_steps)

@@ -23,6 +23,7 @@ from jax import lax
 
 from ._accumulators import held_peaks, shared_metrics
 from ._closed_loop import SCALAR_DYNAMICS_MAX_LINKS
+from ._compensation import with_nominal_velocity
 from ._controller import Controller, controller
 from ._integrator import Dense, _phi_blocks
 from ._linalg import matvec
@@ -39,7 +40,8 @@ class SampledState(NamedTuple):
     """The loop at ``t_k = k h`` just after its controller acted: ``z`` (2n,) the plant's state,
     ``ddq``, ``dddq`` (n,) accelerations and jerks, ``u`` the force held over the next step,
     ``rem`` the remainder (`jflex._closed_loop`) and ``rem_prev`` the previous one as the next
-    step's slope needs it, ``w`` the observer's state for the next sample, ``pending`` the force
+    step's slope needs it, ``w`` the controller's state for the next sample (the observer's, then
+    ξ with integral action), ``pending`` the force
     waiting out its delay, ``diverged``, ``k`` the step count."""
 
     z: jnp.ndarray
@@ -98,23 +100,33 @@ class SampledLoop:
 
     def act(self, x, w, pending, u, k, nu):
         """At step ``k``: ``(w, pending, u)`` after sampling (every m-th step) and applying the
-        force whose delay ends now."""
+        force whose delay ends now. ``w`` is the controller's state: the observer's, then ξ with
+        integral action, summed at the samples (``ξ⁺ = ξ + T (y − r)``, not while saturated)."""
+        ctrl, comp = self.ctrl, self.ctrl.compensation
+        nw = ctrl.K.shape[0] - 1
         sample = (k % self.m) == 0
         ends = (k >= self.d) & (((k - self.d) % self.m) == 0)
         y = quantise(x[0] + nu, self.resolution)
-        _, x_hat = self.ctrl.estimate(jnp.concatenate([x, w]), y - x[0])
+        _, x_hat = ctrl.estimate(jnp.concatenate([x, w]), y - x[0])
         j = (k // self.m).astype(self.impulse_at.dtype)
         us = jnp.sum(jnp.where(self.impulse_at <= j, self.dU, 0.0))
-        u_fb = self.ctrl.feedback(x_hat)
+        u_fb = ctrl.feedback(x_hat, w[-1])
+        # the design model sees the force net of the believed Coulomb force (jflex._compensation);
+        # the one still pending is taken net of it at this sample's velocity
+        held = pending if comp is None else pending - comp.believed_coulomb(
+            comp.velocity_at(k * self.h, x_hat[ctrl.design_plant.n_dof]))
         if self.Ku is not None:            # pending is the force computed at the last sample
-            u_fb = u_fb - self.Ku * pending
-        u_cmd = self.ctrl.saturate(self.ctrl.reference_input(k * self.h, us) + u_fb)
-        w_new = matvec(self.Phi.T, w) + self.Gy * y + self.Gu * u_cmd
+            u_fb = u_fb - self.Ku * held
+        out = ctrl.applied(ctrl.reference_input(k * self.h, us) + u_fb, k * self.h, x_hat)
+        w_new = matvec(self.Phi.T, w[:nw]) + self.Gy * y + self.Gu * out.u_obs
         if self.H1 is not None:
-            w_new = w_new + self.H1 * pending
+            w_new = w_new + self.H1 * held
+        if ctrl.ki is not None:
+            xi = w[-1] + jnp.where(out.saturated, 0.0, self.m * self.h * (y - us / ctrl.K[0]))
+            w_new = jnp.concatenate([w_new, xi[None]])
         w_next = jnp.where(sample, w_new, w)
-        u_next = jnp.where(ends, jnp.where(self.d == 0, u_cmd, pending), u)
-        return w_next, jnp.where(sample, u_cmd, pending), u_next
+        u_next = jnp.where(ends, jnp.where(self.d == 0, out.u, pending), u)
+        return w_next, jnp.where(sample, out.u, pending), u_next
 
 
 def m_period(sampling: Sampling, h: float):
@@ -141,8 +153,10 @@ def on_samples(reference: Reference, period) -> Reference:
     return dataclasses.replace(reference, shaper=shaper)
 
 
-def sampled_loop(plant, design, reference: Reference, options, sampling: Sampling, observer, h: float) -> SampledLoop:
-    """The `SampledLoop` of ``design`` on the true ``plant`` with steps of ``h`` (s)."""
+def sampled_loop(plant, design, reference: Reference, options, sampling: Sampling, observer, h: float,
+                 compensation=None) -> SampledLoop:
+    """The `SampledLoop` of ``design`` on the true ``plant`` with steps of ``h`` (s) and the friction
+    ``compensation`` (None: none; its nominal table, if any, filled)."""
     n, nx = plant.n_dof, 2 * plant.n_dof
     lin = linearize(plant)
     V = jnp.concatenate([jnp.eye(nx)[:, n:], lin.B], axis=1)
@@ -156,12 +170,13 @@ def sampled_loop(plant, design, reference: Reference, options, sampling: Samplin
     Ku = H1 = None
     if sampling.design == "discrete":      # designed for the rate, on the design's own plant
         law = discrete_law(design, period, m_delay(sampling, h), *linearize(design.plant)[3:5])
-        design = design._replace(K=law.K, observer=law.observer)
+        design = design._replace(K=law.K, observer=law.observer, Ki=law.Ki)
         Phi, Gy, Gu = law.observer.F, law.observer.G, law.observer.H
         Ku, H1 = law.Ku, law.H1
     else:
         Phi, Gy, Gu = zoh_observer(design.observer, period)
-    ctrl = controller(plant, design, ref, options, observer, jnp.zeros(nx), jnp.zeros(nw))
+    ctrl = controller(plant, design, ref, options, observer, jnp.zeros(nx), jnp.zeros(nw + (design.Ki is not None)),
+                      compensation)
     dU = design.K[0] * ref.move * ref.shaper.amplitudes if ref.kind == STEP else jnp.zeros_like(at)
     scalar = plant.n_links <= SCALAR_DYNAMICS_MAX_LINKS
     return SampledLoop(E.T, (Phi1[:, :n] + Phi2[:, :n]).T, Phi2[:, :n].T, Phi1[:, n], lin.A[n:].T, lin.B[n:, 0],
@@ -212,16 +227,17 @@ def step(loop: SampledLoop, y: SampledState, nus) -> tuple[SampledState, Dense]:
 
 
 def sampled_rollout(plant, design, reference: Reference, options, sampling: Sampling, *, t_final: float,
-                    dt: float, observer=True, save_every: int = 0):
+                    dt: float, observer=True, save_every: int = 0, compensation=None):
     """`jflex.rollout` with a digital controller: ``(Metrics, Trajectory | None)``."""
     n_steps, h = int(round(t_final / dt)), float(dt)
     nus = noise(options, n_steps)
-    zero = batch_zero((plant, design, reference, options, sampling), nus[0])
-    design, reference, options, sampling = spread((design, reference, options, sampling), 1.0 + zero)
-    loop = sampled_loop(plant, design, reference, options, sampling, observer, h)
+    comp = with_nominal_velocity(compensation, design, reference, h, n_steps)
+    zero = batch_zero((plant, design, reference, options, sampling, comp), nus[0])
+    design, reference, options, sampling, comp = spread((design, reference, options, sampling, comp), 1.0 + zero)
+    loop = sampled_loop(plant, design, reference, options, sampling, observer, h, comp)
     accs = {"peaks": held_peaks(plant.n_dof, h), **shared_metrics(plant.n_dof, reference, options, h, n_steps * h)}
     x0 = jnp.zeros(2 * plant.n_dof).at[1:plant.n_dof].set(options.initial_angles) + zero
-    y0 = initial_state(loop, x0, nus[0], zero, design.K.shape[0] - 1)
+    y0 = initial_state(loop, x0, nus[0], zero, design.K.shape[0] - 1 + (design.Ki is not None))
     carry0 = Carry(y0, {k: a.init(y0, zero) for k, a in accs.items()})
 
     def one(carry: Carry, pair):

@@ -16,7 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.linalg
 
-from ._discrete_design import DESIGNS, checked_discrete_law, discrete_law, held_plant, law_closed_loop
+from ._discrete_design import (DESIGNS, checked_discrete_law, discrete_law, held_plant, law_closed_loop,
+                               with_sampled_integral)
 from ._impulses import ROLLOUT_SQUARINGS
 from ._linalg import expm_balanced
 from .schema import choice, number
@@ -140,7 +141,7 @@ def sampled_closed_loop(A, B, design, period: float, delay: float = 0.0, observe
     sample (the delay). Its spectral radius below 1 is the sampled loop's stability. ``method``
     "discrete": the controller designed for the rate (`jflex._discrete_design`) on ``(A, B)``."""
     if choice(method, "method", DESIGNS) == "discrete":
-        return law_closed_loop(checked_discrete_law(design, period, delay, A, B), observer)
+        return law_closed_loop(checked_discrete_law(design, period, delay, A, B), observer, float(period))
     A, B = np.asarray(A, float), np.asarray(B, float).reshape(-1, 1)
     nx, T, tau = A.shape[0], float(period), float(delay)
     K = np.asarray(design.K, float).reshape(1, -1)
@@ -167,7 +168,8 @@ def sampled_closed_loop(A, B, design, period: float, delay: float = 0.0, observe
     top = np.hstack([Phi + G_late @ Ux, G_late @ Uw, G_prev])
     mid = np.hstack([Gy @ C + Gu @ Ux, Po + Gu @ Uw, np.zeros((m, 1))])
     bot = np.hstack([Ux, Uw, np.zeros((1, 1))])
-    return np.vstack([top, mid, bot])
+    Ki = None if design.Ki is None else float(design.Ki)
+    return with_sampled_integral(np.vstack([top, mid, bot]), np.concatenate([G_late[:, 0], Gu[:, 0], [1.0]]), Ki, T)
 
 
 def sampled_radius(A, B, design, period: float, delay: float = 0.0, observer: bool = True,
@@ -202,10 +204,10 @@ def sampled_loop_radius(A, B, design, period, delay, observer: bool = True, meth
     hp = held_plant(A, B, period, delay)
     if method == "discrete":
         law = discrete_law(design, period, delay)
-        K, Ku, obs, H1 = law.K, law.Ku, law.observer, law.H1
+        K, Ku, obs, H1, Ki = law.K, law.Ku, law.observer, law.H1, law.Ki
         Po, Gy, Gu = obs.F, obs.G, obs.H
     else:
-        K, Ku, obs = design.K, 0.0, design.observer
+        K, Ku, obs, Ki = design.K, 0.0, design.observer, design.Ki
         Po, Gy, Gu = zoh_observer(obs, period)
         H1 = jnp.zeros_like(Gy)
     nx, m = hp.Phi.shape[0], Po.shape[0]
@@ -217,4 +219,6 @@ def sampled_loop_radius(A, B, design, period, delay, observer: bool = True, meth
     top = jnp.concatenate([hp.Phi + jnp.outer(hp.G0, Ux), jnp.outer(hp.G0, Uw), (hp.G1 - hp.G0 * Ku)[:, None]], axis=1)
     mid = jnp.concatenate([jnp.outer(Gy, e1) + jnp.outer(Gu, Ux), Po + jnp.outer(Gu, Uw), (H1 - Gu * Ku)[:, None]], axis=1)
     bot = jnp.concatenate([Ux, Uw, -jnp.atleast_1d(Ku)])[None, :]
-    return jnp.max(jnp.abs(jnp.linalg.eigvals(jnp.concatenate([top, mid, bot], axis=0))))
+    M = with_sampled_integral(jnp.concatenate([top, mid, bot], axis=0), jnp.concatenate([hp.G0, Gu, jnp.ones(1)]),
+                              Ki, period, jnp)
+    return jnp.max(jnp.abs(jnp.linalg.eigvals(M)))

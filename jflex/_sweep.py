@@ -38,8 +38,9 @@ from ._sampled_rollout import m_delay, m_period
 from ._sampling import CONTROLLER_KEYS, Sampling, check_controller, sampled_loop_radius
 
 ARRAY_KEYS = ("link_masses", "link_lengths", "joint_stiffness", "joint_damping")
-SCALAR_KEYS = ("cart_mass", "gravity", "cart_friction", "cart_coulomb", "coulomb_velocity")
-_POSITIVE = ("cart_mass", "link_masses", "link_lengths", "coulomb_velocity")
+SCALAR_KEYS = ("cart_mass", "gravity", "cart_friction", "cart_coulomb", "coulomb_velocity", "cart_stiction",
+               "stribeck_velocity")
+_POSITIVE = ("cart_mass", "link_masses", "link_lengths", "coulomb_velocity", "stribeck_velocity")
 _VARY = re.compile(r"^plant\.([a-z_]+)(?:\[(-?\d+)\])?=([^:]+):([^:]+)$")
 _VARY_CONTROLLER = re.compile(r"^controller\.([a-z_]+)=([^:]+):([^:]+)$")
 # the controller's instants, drawn on the integration grid (whole steps of simulation.dt)

@@ -8,7 +8,9 @@ Plant (SI units, radians): q = (x, θ1, …, θN); x the cart position (m), θ1 
 from the upward vertical, θi (i ≥ 2) the angle of link i relative to link i−1; absolute angles
 φi = θ1 + … + θi. Link i is a massless rod of length l_i with a point mass m_i at its midpoint;
 torsional spring k_i on θi; gravity g downward; a horizontal force u (N) on the cart of mass M.
-Non-conservative generalised forces: [u − c_v ẋ − F_c tanh(ẋ/v_s), −c_1 θ̇1, …, −c_N θ̇N].
+Non-conservative generalised forces: [u − c_v ẋ − F(ẋ) tanh(ẋ/v_s), −c_1 θ̇1, …, −c_N θ̇N], with the
+Coulomb level F(ẋ) = F_c + (F_s − F_c) exp(−(ẋ/v_st)²) raised near rest to the breakaway force F_s
+(the Stribeck term; F_s = 0: none, F = F_c).
 """
 from __future__ import annotations
 
@@ -30,6 +32,8 @@ class RigParams(NamedTuple):
     cart_friction: float = 0.0  # viscous c_v (N·s/m)
     cart_coulomb: float = 0.0  # Coulomb level F_c (N)
     coulomb_velocity: float = 0.01  # tanh smoothing velocity v_s (m/s)
+    cart_stiction: float = 0.0  # breakaway force F_s (N); 0: no Stribeck term
+    stribeck_velocity: float = 0.02  # v_st (m/s)
 
 
 PAPER = RigParams(1.0, np.array([0.05, 0.05]), np.array([1.0, 1.0]), np.array([5.0, 500.0]), 9.8)
@@ -82,7 +86,10 @@ class _Rig:
         h = jac.T @ (self.m2 * (vel_products + self.weight))
         h[1:] += self.k * q[1:]
         q_nc = np.empty(self.n + 1)
-        q_nc[0] = u - p.cart_friction * dq[0] - p.cart_coulomb * np.tanh(dq[0] / p.coulomb_velocity)
+        level = p.cart_coulomb
+        if p.cart_stiction:
+            level += (p.cart_stiction - p.cart_coulomb) * np.exp(-((dq[0] / p.stribeck_velocity) ** 2))
+        q_nc[0] = u - p.cart_friction * dq[0] - level * np.tanh(dq[0] / p.coulomb_velocity)
         q_nc[1:] = -self.c * dq[1:]
         return np.linalg.solve(self.mass(jac), q_nc - h)
 

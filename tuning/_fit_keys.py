@@ -12,7 +12,8 @@ import numpy as np
 
 import jflex
 
-SCALARS = ("cart_mass", "gravity", "cart_friction", "cart_coulomb", "coulomb_velocity")
+SCALARS = ("cart_mass", "gravity", "cart_friction", "cart_coulomb", "coulomb_velocity", "cart_stiction",
+           "stribeck_velocity")
 ARRAYS = ("link_masses", "link_lengths", "joint_stiffness", "joint_damping")
 _KEY = re.compile(r"^plant\.([a-z_]+)(?:\[(0|[1-9]\d*)\])?$")
 
@@ -30,13 +31,16 @@ class FitKey(NamedTuple):
 def _start_heuristic(field: str, index, plant, records) -> float:
     """Where a value that is 0 in the config starts: a joint damper of 10⁻⁴ s times its stiffness
     (ζ ≈ 3 % for the paper's 639 rad/s mode), cart friction of 0.1 N·s/m per kg, Coulomb
-    friction of 2 % of the records' largest force."""
+    friction of 2 % of the records' largest force, a breakaway force 1.5 times the Coulomb force."""
     if field == "joint_damping":
         return 1e-4 * float(np.asarray(plant.joint_stiffness)[index]) or 1e-4
     if field == "cart_friction":
         return 0.1 * float(plant.cart_mass + jnp.sum(plant.link_masses))
     if field == "cart_coulomb":
         return 0.02 * max(float(np.max(np.abs(r.u))) for r in records)
+    if field == "cart_stiction":
+        coulomb = plant.cart_coulomb
+        return 1.5 * (float(coulomb) if coulomb is not None else _start_heuristic("cart_coulomb", None, plant, records))
     raise ValueError(f"--fit plant.{field} starts at 0, and a fit runs in the logarithm of a positive value: "
                      f"give a start as --fit plant.{field}=START")
 

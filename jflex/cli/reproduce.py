@@ -10,6 +10,7 @@ from .. import _paper, _report
 from .._accuracy import step_error
 from .._budget import LONG_RUN_S, check_budget, estimate
 from .._cases import CASES, TUNED
+from .._compensation import compensation_from_config
 from .._config import plant_from_config, resolve_config, shaper_from_config
 from .._experiment import design_from_config, experiment, simulate_jit
 from .._metrics import summary, table4_names
@@ -33,7 +34,7 @@ def add_arguments(p) -> None:
 
 def _print_design(cfg: dict, res: dict, d) -> None:
     print(_report.table1(cfg), "\n")
-    print(_report.table2(cfg, d.K, d.observer.L), "\n")
+    print(_report.table2(cfg, d.K, d.observer.L, d.Ki), "\n")
     print(_report.eigen_block([complex(*z) for z in res["open_loop_eigs"]],
                               [complex(*z) for z in res["closed_loop_eigs"]],
                               res["ctrb_rank"], res["obsv_rank"], res["n_states"]), "\n")
@@ -82,6 +83,14 @@ def _controller_block(cfg: dict, d, res: dict) -> dict | None:
     one, the sampled loop's largest eigenvalue modulus with and without the observer."""
     c = cfg["controller"]
     res["controller"] = {k: float(c[k]) for k in CONTROLLER_KEYS}
+    comp = compensation_from_config(c, d.plant)
+    if comp is not None:
+        res["controller"]["friction_compensation"] = {"mode": comp.mode, "gain": float(comp.gain),
+                                                      "viscous": float(comp.viscous), "coulomb": float(comp.coulomb),
+                                                      "coulomb_velocity": float(comp.velocity)}
+        print(f"FRICTION COMPENSATION — {comp.mode}: u_c = {float(comp.gain):g}·({float(comp.viscous):g}·v + "
+              f"{float(comp.coulomb):g}·tanh(v / {float(comp.velocity):g})), v the "
+              f"{'estimated' if comp.mode == 'estimate' else 'design model' + chr(39) + 's nominal'} cart velocity (m/s)")
     if sampling_from_config(cfg) is None:
         print("CONTROLLER — continuous (controller.sample_period = 0)\n")
         return None
