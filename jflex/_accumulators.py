@@ -141,6 +141,19 @@ def soft_settling(target, x_tol, theta_tol, rate, width, h: float, t_end: float)
     return Accumulator(lambda y0, zero: (jnp.exp(-rate * t_end) + zero, zero), update, finalize)
 
 
+def band_excess(errors, x_tol, theta_tol, h: float, t_end: float) -> Accumulator:
+    """``band_excess`` (see `jflex.Metrics`) by the trapezoid on the steps' ends."""
+    def excess(z):
+        ex, eth = errors(z)
+        return jnp.maximum(ex, 0.0) / x_tol + jnp.maximum(eth, 0.0) / theta_tol
+
+    def update(total, d: Dense):
+        e0, e1 = excess(d.y0.z), jnp.where(d.y1.diverged, excess(d.y0.z), excess(d.y1.z))
+        return total + 0.5 * h * (d.y0.k * h * e0 + d.y1.k * h * e1) / t_end
+
+    return Accumulator(lambda y0, zero: zero, update, lambda total, last: {"band_excess": total})
+
+
 def residual(n: int, start, h: float) -> Accumulator:
     """``residual`` (N,): peak |θ_i| over the steps ending at or after ``start`` (s)."""
     def update(res, d: Dense):
@@ -187,6 +200,7 @@ def shared_metrics(n: int, reference, options, h: float, t_end: float) -> dict:
     return {"settling": settling(errors, h),
             "soft_settling": soft_settling(reference.move, options.settle_x_tol, options.settle_theta_tol,
                                            options.soft_rate, options.soft_width, h, t_end),
+            "band_excess": band_excess(errors, options.settle_x_tol, options.settle_theta_tol, h, t_end),
             "residual": residual(n, options.residual_start, h),
             "divergence": divergence(h)}
 

@@ -26,6 +26,9 @@ class Metrics(NamedTuple):
     the bands (rising over ±``soft_width`` of each tolerance) and β = ``soft_rate``. If ``s`` is 1 up to
     ``t_s`` and 0 after, it equals ``t_s`` exactly; earlier excursions count with weight
     ``e^{−β(t_s − t)}``, so it tracks the *last* exit, and every term is differentiable.
+    ``band_excess`` (s) is the time-weighted excess over the bands, ``∫₀ᵀ (t/T)·(e_x + e_θ) dt``
+    with ``e = max(0, |error| / tol − 1)``: zero inside both, and its gradient does not vanish
+    while the loop is outside them, also past a horizon the loop does not settle within.
     """
 
     q_max: jnp.ndarray
@@ -37,6 +40,7 @@ class Metrics(NamedTuple):
     diverged: jnp.ndarray
     t_diverged: jnp.ndarray
     t_settle_soft: jnp.ndarray
+    band_excess: jnp.ndarray
 
 
 FLAGS = ("settled", "diverged")

@@ -17,10 +17,13 @@ def excess(value, bound):
 
 def settle_objective(m: Metrics, spec: TuningSpec):
     """Move the cart and settle: the smooth settling time ``t_settle_soft`` (s) plus penalties
-    ``weight_u · excess(u_max, u_max_bound) + weight_theta · Σ_i excess(|θ_i|max, θ bound)``."""
+    ``weight_u · excess(u_max, u_max_bound) + weight_theta · Σ_i excess(|θ_i|max, θ bound)``,
+    plus ``weight_tail · band_excess`` where that weight is set (a gradient that does not vanish
+    when the loop does not settle within the horizon)."""
     theta_bound = jnp.deg2rad(spec.theta_max_deg)
-    return (m.t_settle_soft + spec.weight_u * excess(m.u_max, spec.u_max)
-            + spec.weight_theta * jnp.sum(excess(m.q_max[1:], theta_bound)))
+    out = (m.t_settle_soft + spec.weight_u * excess(m.u_max, spec.u_max)
+           + spec.weight_theta * jnp.sum(excess(m.q_max[1:], theta_bound)))
+    return out + spec.weight_tail * m.band_excess if spec.weight_tail else out
 
 
 def aggregate(values, mode: str, temperature: float):

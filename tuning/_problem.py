@@ -11,7 +11,7 @@ import numpy as np
 
 import jflex
 
-from ._chain import design_chain, initial_params
+from ._chain import compensation_of, design_chain, initial_params
 from ._fit_keys import FitKey, plant_at
 from ._objective import aggregate, settle_objective
 from ._shaper import initial_shaper, shaper_params
@@ -23,7 +23,8 @@ class Problem(NamedTuple):
     design is replaced by each iterate's), ``model`` its plant's linear model, ``q_diag``, ``r``
     and ``poles`` the config's weights and observer poles, ``plants`` the perturbed batch
     (robust tuning) or None, ``n_modes`` the shaped modes, ``shaper0`` the start of the tuned
-    shaper (None when the shaper follows the modes)."""
+    shaper (None when the shaper follows the modes), ``integral`` the config's integral weight
+    (None: no integral action); the experiment holds the config's friction compensation."""
 
     cfg: dict
     spec: TuningSpec
@@ -35,6 +36,7 @@ class Problem(NamedTuple):
     plants: jflex.Plant | None
     n_modes: int
     shaper0: jflex.Shaper | None = None
+    integral: float | None = None
 
     @property
     def plant(self) -> jflex.Plant:
@@ -74,12 +76,14 @@ def identified_plants(plant: jflex.Plant, dist, samples: int, seed: int):
     return jax.vmap(lambda v: plant_at(plant, keys, v))(values)
 
 
-def make_problem(cfg: dict, seed: int | None = None) -> Problem:
+def make_problem(cfg: dict, seed: int | None = None, t_final: float | None = None) -> Problem:
     """Validate ``cfg`` (``[tuning]`` included) and build the `Problem`; ``seed`` overrides
-    ``tuning.seed`` (the robust batch's draw)."""
+    ``tuning.seed`` (the robust batch's draw), ``t_final`` the tuning horizon (s; a grown one)."""
     spec = tuning_spec(cfg)
     if seed is not None:
         spec = spec._replace(seed=int(seed))
+    if t_final is not None:
+        spec = spec._replace(t_final=float(t_final))
     exp = jflex.experiment(cfg, spec.case, t_final=spec.t_final)
     d = exp.design
     q, r = diagonal_weights(d)
@@ -100,13 +104,15 @@ def make_problem(cfg: dict, seed: int | None = None) -> Problem:
         sh = spec.shaper
         shaper0 = initial_shaper(sh.init, d, n_modes, sh.impulses, sh.max_duration, model)
         shaper_params(shaper0, sh.max_duration)   # refuses a start longer than the bound
-    return Problem(cfg, spec, exp, model, q, r, poles, plants, n_modes, shaper0)
+    return Problem(cfg, spec, exp, model, q, r, poles, plants, n_modes, shaper0, jflex.integral_weight(cfg))
 
 
 def start_params(problem: Problem) -> dict:
     """The parameters of the start: the config's weights (and the start shaper, if tuned)."""
     s = problem.spec
-    params = initial_params(problem.q_diag, problem.r, s.tune, s.zero_floor)
+    comp = problem.experiment.compensation
+    params = initial_params(problem.q_diag, problem.r, s.tune, s.zero_floor, problem.integral,
+                            None if comp is None else float(comp.gain))
     if problem.shaper0 is not None:
         params.update(shaper_params(problem.shaper0, s.shaper.max_duration))
     return params
@@ -129,8 +135,8 @@ def make_loss(problem: Problem, objective: Objective | None = None, t_final: flo
 
     def loss(params):
         d, ref = design_chain(params, exp.design.plant, problem.model, problem.q_diag, problem.r,
-                              problem.poles, problem.n_modes, move, spec.shaper.max_duration)
-        tuned = exp.replace(design=d, reference=ref)
+                              problem.poles, problem.n_modes, move, spec.shaper.max_duration, problem.integral)
+        tuned = exp.replace(design=d, reference=ref, compensation=compensation_of(params, exp.compensation))
         if problem.plants is None:
             m = jflex.simulate(tuned)[0]
             return obj(m), m

@@ -18,8 +18,14 @@ DEFAULTS = {
     "warmup": 0,             # steps of a linear rise of the rate from 0 before the schedule
     "seed": 0,               # robust-batch draw (--seed overrides)
     "case": "two_mode",      # shaping of the tuned loop: unshaped, one_mode, two_mode, three_mode
-    "tune": ["Q", "R"],      # parameters: Q (its diagonal), R, observer (one log-scale of the poles), shaper
+    # parameters: Q (its diagonal), R, observer (one log-scale of the poles), shaper, integral
+    # (lqr.integral), compensation (controller.compensation_gain)
+    "tune": ["Q", "R"],
     "t_final": 5.0,          # s, horizon of the tuning rollouts (before/after use simulation.t_final)
+    # "grow": a start that does not settle within t_final lengthens the horizon to 1.5 t_s (at
+    # most simulation.t_final), said in one line; "fixed": never
+    "horizon": "grow",
+    "weight_tail": 0.0,      # weight on band_excess, the time-weighted excess over the settling bands
     "u_max": 10.0,           # N, bound on the peak |u|
     "theta_max_deg": 10.0,   # bound on every peak |θ_i|
     "weight_u": 100.0,       # penalty weights on the relative excess over the bounds, squared
@@ -45,7 +51,8 @@ DEFAULTS = {
 }
 OPTIMIZERS = ("adam", "sgd")
 SCHEDULES = ("cosine", "constant")
-PARAMETERS = ("Q", "R", "observer", "shaper")
+PARAMETERS = ("Q", "R", "observer", "shaper", "integral", "compensation")
+HORIZONS = ("grow", "fixed")
 IMPULSES = (2, 32)
 ROBUST_MODES = ("none", "mean", "worst")
 DISTRIBUTIONS = ("box", "identified")
@@ -82,6 +89,8 @@ class TuningSpec(NamedTuple):
     case: str
     tune: tuple[str, ...]
     t_final: float
+    horizon: str
+    weight_tail: float
     u_max: float
     theta_max_deg: float
     weight_u: float
@@ -104,6 +113,7 @@ def tuning_spec(cfg: dict) -> TuningSpec:
     if not isinstance(tune, list) or not tune or any(p not in PARAMETERS for p in tune) or len(set(tune)) != len(tune):
         raise ValueError(f"tuning.tune = {tune!r} is invalid: a non-empty list of distinct names from "
                          f"{', '.join(PARAMETERS)} is accepted")
+    _check_tunable(tune, cfg)
     t_final = num(t, "t_final", " > 0 (s)", lo=0.0, lo_open=True)
     dt = cfg["simulation"]["dt"]
     steps = t_final / dt
@@ -132,6 +142,8 @@ def tuning_spec(cfg: dict) -> TuningSpec:
         case=choice(t["case"], "tuning.case", tuple(jflex.CASES)),
         tune=tuple(tune),
         t_final=t_final,
+        horizon=choice(t["horizon"], "tuning.horizon", HORIZONS),
+        weight_tail=num(t, "weight_tail", " ≥ 0", lo=0.0),
         u_max=num(t, "u_max", " > 0 (N)", lo=0.0, lo_open=True),
         theta_max_deg=num(t, "theta_max_deg", " > 0 (degrees)", lo=0.0, lo_open=True),
         weight_u=num(t, "weight_u", " ≥ 0", lo=0.0),
@@ -141,6 +153,20 @@ def tuning_spec(cfg: dict) -> TuningSpec:
         zero_floor=num(t, "zero_floor", " in (0, 1]", lo=0.0, hi=1.0, lo_open=True),
         robust=robust,
         shaper=_shaper_spec(t, tuple(tune)))
+
+
+def _check_tunable(tune: list, cfg: dict) -> None:
+    """``integral`` and ``compensation`` tune what the config has: a weight to start from, a
+    compensation whose gain to scale."""
+    if "integral" in tune and not cfg["lqr"]["integral"]:
+        raise ValueError("tuning.tune holds \"integral\" but lqr.integral = 0 (no integral action): give its "
+                         "starting weight, e.g. lqr.integral = 1e4")
+    if "compensation" in tune and cfg["controller"]["friction_compensation"] == "none":
+        raise ValueError("tuning.tune holds \"compensation\" but controller.friction_compensation = \"none\": "
+                         "choose \"estimate\" or \"nominal\"")
+    if "compensation" in tune and not cfg["controller"]["compensation_gain"] > 0:
+        raise ValueError("tuning.tune holds \"compensation\", which tunes the gain's logarithm, but "
+                         "controller.compensation_gain = 0: start it above 0")
 
 
 def _distribution(r: dict, cfg: dict) -> dict:

@@ -45,7 +45,9 @@ class TuneResult(NamedTuple):
     ``shaper`` the tuned loop's shaper (``amplitudes``, ``times`` sorted, ``duration``): the
     tuned one, or the modes' shaper of the tuned design. ``stopped`` is ``(k, what)`` when the
     run stopped at step ``k`` (0: the start) because its ``what`` (``"objective"`` or
-    ``"gradient"``) was not finite, None when it ran every step.
+    ``"gradient"``) was not finite, None when it ran every step. ``horizon`` is the tuning
+    rollouts' horizon (s); ``grown`` is ``(t_s, horizon)`` when the start settled only at
+    ``t_s`` ≥ ``tuning.t_final`` and the horizon grew (``tuning.horizon = "grow"``), else None.
     """
 
     config: dict
@@ -62,6 +64,8 @@ class TuneResult(NamedTuple):
     design: jflex.Design | None = None
     shaper: dict | None = None
     stopped: tuple[int, str] | None = None
+    horizon: float | None = None
+    grown: tuple[float, float] | None = None
 
 
 def _all_finite(*trees) -> jnp.ndarray:
@@ -100,6 +104,10 @@ def tuned_config(problem: Problem, params: dict) -> dict:
     q, r, poles = weights(params, problem.q_diag, problem.r, problem.poles)
     start = start_params(problem)
     cfg = copy.deepcopy(problem.cfg)
+    if _moved(params, start, "log_integral").any():
+        cfg["lqr"]["integral"] = float(np.exp(params["log_integral"]))
+    if _moved(params, start, "log_compensation").any():
+        cfg["controller"]["compensation_gain"] = float(np.exp(params["log_compensation"]))
     moved_q = _moved(params, start, "log_q")
     if moved_q.any():
         cfg["lqr"]["Q"] = [float(v) for v in np.where(moved_q, np.asarray(q), problem.q_diag)]
@@ -176,8 +184,14 @@ class Tuner:
         self.fingerprint = jflex.fingerprint(self.problem.cfg, spec.seed, spec.optimizer if optimizer is None
                                              else "custom", self.steps, start, drawn, jflex.run_identity())
         self.traces = 0
-        loss = make_loss(self.problem, objective)
-        opt = self.optimizer
+        self.objective = objective
+        self.grown = None
+        self._compile()
+
+    def _compile(self) -> None:
+        """The jitted optimiser step of the problem (compiled at its first call)."""
+        loss = make_loss(self.problem, self.objective)
+        opt, spec = self.optimizer, self.problem.spec
 
         def update(state: TuneState):
             self.traces += 1  # runs only while tracing: counts compilations
@@ -191,6 +205,22 @@ class Tuner:
             return state, value, m, _all_finite(grad, state.params)
 
         self._update = jax.jit(update)
+
+    def _grow_horizon(self, before: dict, robust: dict | None) -> None:
+        """``tuning.horizon = "grow"``: a start whose (worst) settling time in ordinary rollouts is
+        at or past the tuning horizon, where the smooth settling time saturates and its gradient
+        vanishes, gets the horizon ``1.5 t_s`` (whole steps, at most ``simulation.t_final``)."""
+        spec = self.problem.spec
+        t_s = max(before["t_s"], robust["worst"]["t_s"] if robust else 0.0)
+        if spec.horizon != "grow" or t_s < spec.t_final or self.grown is not None:
+            return
+        dt, t_max = float(self.cfg["simulation"]["dt"]), float(self.cfg["simulation"]["t_final"])
+        horizon = min(t_max, dt * np.ceil(1.5 * t_s / dt - 1e-9))
+        if horizon <= spec.t_final:
+            return
+        self.problem = make_problem(self.cfg, spec.seed, t_final=horizon)
+        self.grown = (float(t_s), float(horizon))
+        self._compile()
 
     def initial_state(self):
         params = start_params(self.problem)
@@ -254,6 +284,11 @@ class Tuner:
         t0 = time.perf_counter()
         if resume and checkpoint is None:
             raise ValueError("resume needs a checkpoint folder (the folder of the interrupted run)")
+        before = rb = None
+        if evaluate_result or self.problem.spec.horizon == "grow":     # the start, in ordinary rollouts
+            before, rb = evaluate(self.cfg, self.problem.spec.case, self.problem.plants,
+                                  self.problem.experiment.design)
+            self._grow_horizon(before, rb)
         if checkpoint is None:
             state, history, stop = self._steps(None, False, progress, callback)
         else:
@@ -266,15 +301,16 @@ class Tuner:
         found = int(state.best_step) >= 0
         params, best_step = (state.best, int(state.best_step)) if found else (start_params(problem), -1)
         tuned = tuned_config(problem, params)
-        before = after = rb = ra = design = shaper = None
+        after = ra = design = shaper = None
         if evaluate_result:
-            before, rb = evaluate(self.cfg, spec.case, problem.plants, problem.experiment.design)
             design = jflex.design_from_config(tuned)      # the design that the written config replays
             after, ra = evaluate(tuned, tuned_case(problem), problem.plants, design)
             shaper = shaper_record(jflex.experiment(tuned, tuned_case(problem), design).reference.shaper)
+        if not evaluate_result:
+            before = rb = None
         return TuneResult(tuned, jax.tree_util.tree_map(np.asarray, params), history, before, after,
                           rb, ra, self.steps, best_step, self.traces, time.perf_counter() - t0, design, shaper,
-                          stop)
+                          stop, spec.t_final, self.grown)
 
 
 def tune_lqr(cfg: dict | None = None, *, steps: int | None = None, seed: int | None = None,

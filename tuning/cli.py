@@ -139,6 +139,10 @@ def run(args) -> int:
     res = tune_lqr(cfg, steps=args.steps, seed=args.seed, checkpoint=args.checkpoint,
                    resume=args.resume, progress=not args.no_progress)
     case = cfg["tuning"]["case"]
+    if res.grown is not None:
+        print(f"the start settles at t_s = {res.grown[0]:.3f} s, at or past tuning.t_final = "
+              f"{cfg['tuning']['t_final']:g} s, where the smooth settling time is flat: tuned over "
+              f"{res.grown[1]:g} s instead (tuning.horizon = \"grow\")")
     _report_divergence(res, case)
     failed = _report_stop(res, cfg)
     _report_unsettled(res, cfg)
@@ -169,7 +173,12 @@ def run(args) -> int:
         "history": res.history, "before": res.before, "after": res.after,
         "robust_before": res.robust_before, "robust_after": res.robust_after,
         "traces": res.traces, "wall_s": res.wall_s, "config": res.config,
+        "tuning_horizon": res.horizon, "grown": None if res.grown is None else dict(zip(("t_s", "horizon"), res.grown)),
     }
+    if res.design.Ki is not None:
+        out["integral"], out["Ki"] = res.config["lqr"]["integral"], float(res.design.Ki)
+    if res.config["controller"]["friction_compensation"] != "none":
+        out["compensation_gain"] = res.config["controller"]["compensation_gain"]
     if sampled is not None:
         out["sampled_loop"] = sampled
     if args.write_config:
