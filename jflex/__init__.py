@@ -29,6 +29,7 @@ from ._cases import parse_case as parse_case
 from ._cases import shaper_from_file as shaper_from_file
 from ._config import DEFAULTS as DEFAULTS
 from ._config import config_defaults as config_defaults
+from ._config import integral_band as integral_band
 from ._config import integral_weight as integral_weight
 from ._config import observer_poles as observer_poles
 from ._config import plant_from_config as plant_from_config

@@ -29,8 +29,9 @@ SCALAR_DYNAMICS_MAX_LINKS = 5
 
 class Evaluation(NamedTuple):
     """The closed loop at one instant: accelerations ``ddq`` (n,), input ``u`` (N), the
-    remainder ``rem`` (n + 1,) ``= (q̈ − A x − B u_lin, δu)`` of the loop over its linear part,
-    and ``fb_rate`` the rate of the feedback (N/s)."""
+    remainder ``rem`` (n + 1,) ``= (q̈ − A x − B u_lin, δu)`` of the loop over its linear part
+    (with integral action one more: ξ̇ beyond ``y − r``, its gate and its stop while the force is
+    saturated), and ``fb_rate`` the rate of the feedback (N/s)."""
 
     ddq: jnp.ndarray
     u: jnp.ndarray
@@ -81,7 +82,7 @@ class ClosedLoop:
         if ctrl.ki is None:
             return Evaluation(ddq, out.u, jnp.concatenate(rem), ctrl.feedback_rate(z, ddq, y, out.u))
         r = us / ctrl.K[0]      # the shaped step (a smooth reference is refused with integral action)
-        rem.append(jnp.where(out.saturated, r - y, 0.0)[None])
+        rem.append((ctrl.integrand(y - r, out.saturated) - (y - r))[None])      # ξ̇ beyond its linear part
         return Evaluation(ddq, out.u, jnp.concatenate(rem), ctrl.feedback_rate(z, ddq, y, out.u, r))
 
     def jerk(self, x, ev: Evaluation, rem_before, h: float):

@@ -8,7 +8,7 @@ the controller's own belief of the cart's viscous friction, Coulomb force and sm
   the state's under full-state feedback);
 - ``"nominal"``: the cart's velocity in the design model's nominal response to the shaped
   reference (full-state feedback ``A − BK`` from rest, which the observer-based loop equals in
-  the linear model; with integral action on ``(x, ξ)``), tabled once on the integration grid and replayed, so it cannot chatter on
+  the linear model; without the integral, whose slow return is not the move's), tabled once on the integration grid and replayed, so it cannot chatter on
   sensor noise. For a smooth reference it is the reference's own velocity ``ṙ``, which the
   feedforward makes the design model follow.
 
@@ -80,7 +80,7 @@ def compensation(mode: str, viscous, coulomb, velocity, gain=1.0) -> Compensatio
 
 def nominal_velocity(design, reference: Reference, h: float, n_steps: int):
     """The cart's velocity (m/s) at ``t_k = k h``, k = 0 … n_steps, in the design model's
-    full-state closed loop ``ż = (A − BK) z + B u_s(t)`` from rest, ``u_s`` the shaped step through
+    full-state closed loop ``ż = (A − BK) z + B u_s(t)`` from rest (integral action left out), ``u_s`` the shaped step through
     the gain; integrated exactly (each impulse inside its step as `jflex._impulses` places it).
     For a smooth reference, ``ṙ(t_k)``."""
     ts = jnp.arange(n_steps + 1) * h
@@ -88,8 +88,8 @@ def nominal_velocity(design, reference: Reference, h: float, n_steps: int):
         return jax.vmap(lambda t: command(reference, t)[1])(ts)
     model = linearize(design.plant)
     n = design.plant.n_dof
-    A_cl = closed_loop_matrix(design, model)
-    b = model.B[:, 0] if design.Ki is None else jnp.concatenate([model.B[:, 0], -1.0 / design.K[:1]])
+    A_cl = closed_loop_matrix(design._replace(Ki=None), model)      # the move, without the integral's return
+    b = model.B[:, 0]
     imp = shaped_step_impulses(reference, design.K[0], A_cl, b, h, lax.stop_gradient(reference.shaper.times))
     E, Phi1, _ = _phi_blocks(A_cl, b[:, None], h)
     inside = imp.k < n_steps

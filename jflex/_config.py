@@ -45,7 +45,8 @@ DEFAULTS: dict = {
         "stribeck_velocity": 0.02,  # m/s, the Stribeck velocity v_st: F_c + (F_s − F_c)·exp(−(ẋ/v_st)²)
     },
     # integral: the weight W on ξ = ∫ (x − r) dt (the LQR on the plant augmented by ξ); 0 = none
-    "lqr": {"Q": [5000.0, 500.0, 0.0, 20.0, 0.0, 0.0], "R": 50.0, "integral": 0.0},
+    # integral_band (m): ξ̇ = e·exp(−(e/band)²), the integration fading out beyond it; 0 = ξ̇ = e
+    "lqr": {"Q": [5000.0, 500.0, 0.0, 20.0, 0.0, 0.0], "R": 50.0, "integral": 0.0, "integral_band": 0.0},
     "observer": {"poles": list(PAPER_OBSERVER_POLES)},
     "simulation": {
         "t_final": 10.0,       # s
@@ -279,6 +280,14 @@ def integral_weight(cfg: dict) -> float | None:
     return W or None
 
 
+def integral_band(cfg: dict) -> float | None:
+    """``lqr.integral_band`` (m), None for 0 (the integrand ungated); refused without integral action."""
+    b = number(cfg["lqr"]["integral_band"], "lqr.integral_band", "a number ≥ 0 (m; 0: ungated)", lo=0)
+    if b and not integral_weight(cfg):
+        raise ValueError(f"lqr.integral_band = {b!r} gates an integral action, but lqr.integral = 0 (none)")
+    return b or None
+
+
 AUTO = "auto"
 
 
@@ -369,6 +378,7 @@ def validate_config(cfg: dict, designs: bool = True) -> None:
     lqr_Q(cfg, n if designs else _own_size(cfg["lqr"]["Q"], n))
     weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)
     integral_weight(cfg)
+    integral_band(cfg)
     observer_poles(cfg, n - 1 if designs else _own_size(cfg["observer"]["poles"], n - 1))
     sim = cfg["simulation"]
     for key in ("t_final", "dt", "bound"):

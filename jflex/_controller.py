@@ -6,7 +6,7 @@ the measured cart position (`jflex._observer`), or the true state with full-stat
 inverse-dynamics feedforward of the design model plus ``K₀ r + K_n ṙ``. The loop state is
 ``z = (x, w)``: the plant's state and the controller's, the observer's and, with integral action,
 ``ξ = ∫ (y − r) dt`` after it (``u_fb = −K x̂ − K_i ξ``; the integration stops while the force is
-saturated).
+saturated, and with ``lqr.integral_band`` fades out for errors beyond the band).
 """
 
 from __future__ import annotations
@@ -108,6 +108,7 @@ class Controller:
     mismatched: bool = dataclasses.field(metadata=dict(static=True))
     compensation: object = None
     ki: jnp.ndarray | None = None
+    integral_band: jnp.ndarray | None = None
 
     def estimate(self, z, nu):
         """``(y, x̂)``: the measurement ``y = x₀ + ν`` and the state estimate."""
@@ -161,6 +162,13 @@ class Controller:
         rate = dot(self.u_x[:n], x[n:]) + dot(self.u_x[n:], ddq) + dot(r_w, w) + r_y * y + r_u * u
         return rate if self.ki is None else rate + r_r * r
 
+    def integrand(self, e, saturated):
+        """ξ̇ for the error ``e = y − r``: ``e``, gated by ``exp(−(e/band)²)`` with a band, 0
+        while the force is saturated."""
+        if self.integral_band is not None:
+            e = e * jnp.exp(-jnp.square(e / self.integral_band))
+        return jnp.where(saturated, 0.0, e)
+
 
 def controller(plant: Plant, design, reference: Reference, options, observer, u_x, u_w,
                compensation=None) -> Controller:
@@ -170,4 +178,4 @@ def controller(plant: Plant, design, reference: Reference, options, observer, u_
     w_rate = (cs.F.T @ u_w, u_w @ cs.G, u_w @ cs.H, u_w @ cs.R)
     return Controller(design.K, design.observer, u_x, u_w, w_rate, observer, options.saturation,
                       options.feedforward, reference, design.plant, nx, design.K.shape[0] != nx, compensation,
-                      design.Ki)
+                      design.Ki, design.integral_band)

@@ -25,7 +25,8 @@ class Design(NamedTuple):
     (the feedforward inverts its dynamics). With integral action, ``Ki`` is the gain on
     ``ξ = ∫ (y − r) dt`` and ``W`` its weight: the LQR is designed on the plant augmented by
     ``ξ̇ = x`` (`integral_plant`), ``K = [K, Ki]`` its gain and ``S`` its Riccati solution;
-    both are None without.
+    both are None without. ``integral_band`` (m) gates the integration to errors within about
+    that band, ``ξ̇ = e·exp(−(e/band)²)`` (None: ``ξ̇ = e``).
     """
 
     K: jnp.ndarray
@@ -36,6 +37,7 @@ class Design(NamedTuple):
     plant: Plant
     Ki: jnp.ndarray | None = None
     W: jnp.ndarray | None = None
+    integral_band: jnp.ndarray | None = None
 
 
 def integral_plant(A, B):
@@ -52,12 +54,13 @@ def integral_weights(Q, W):
     return jnp.zeros((nx + 1, nx + 1)).at[:nx, :nx].set(Q).at[nx, nx].set(W)
 
 
-def design(plant: Plant, Q, R, poles, model: LinearModel | None = None, integral=None) -> Design:
+def design(plant: Plant, Q, R, poles, model: LinearModel | None = None, integral=None,
+           integral_band=None) -> Design:
     """LQR gain and reduced-order observer for ``plant`` about its upright rest point.
 
     **Arguments:** ``Q`` (2n, 2n), ``R`` (1, 1) weights, ``poles`` the 2n−1 observer poles,
     ``integral`` the weight ``W`` on the integral of the cart position's error (None: no
-    integral action). Validation of the values is the caller's (see
+    integral action), ``integral_band`` its gate (m; None: none). Validation of the values is the caller's (see
     `jflex.design_from_config`); this function traces.
     """
     model = linearize(plant) if model is None else model
@@ -70,7 +73,8 @@ def design(plant: Plant, Q, R, poles, model: LinearModel | None = None, integral
     W = jnp.asarray(integral, dtype=float)
     K, S = lqr_gain(*integral_plant(model.A, model.B), integral_weights(Q, W), R)
     nx = Q.shape[0]
-    return Design(K[0, :nx], S, obs, Q, R, plant, K[0, nx], W)
+    band = None if integral_band is None else jnp.asarray(integral_band, dtype=float)
+    return Design(K[0, :nx], S, obs, Q, R, plant, K[0, nx], W, band)
 
 
 def closed_loop_matrix(d: Design, model: LinearModel | None = None):

@@ -12,7 +12,7 @@ import numpy as np
 
 from ._cases import Case, case_inputs, parse_case
 from ._compensation import Compensation, compensation_from_config
-from ._config import integral_weight, lqr_Q, observer_poles, plant_from_config, weight_matrix
+from ._config import integral_band, integral_weight, lqr_Q, observer_poles, plant_from_config, weight_matrix
 from ._design import Design, design, integral_plant, integral_weights
 from ._discrete_design import shaping_modes
 from ._linear import check_stabilisable, linearize_jit
@@ -64,7 +64,7 @@ def design_from_config(cfg: dict) -> Design:
     poles = observer_poles(cfg, n - 1)
     model = linearize_jit(plant)
     check_stabilisable(model.A, model.B, "the plant (A, B)")
-    d = _design_jit(plant, Q, R, jnp.asarray(poles), model, W)
+    d = _design_jit(plant, Q, R, jnp.asarray(poles), model, W, integral_band(cfg))
     A, B, Qa = (model.A, model.B, Q) if W is None else (*integral_plant(model.A, model.B), integral_weights(Q, W))
     if not riccati_accepted(A, B, Qa, R, d.S):     # the jitted solver's result failed: the checked path
         K, S, _ = lqr(A, B, Qa, R)                 # (Newton polish, Schur) or LqrError

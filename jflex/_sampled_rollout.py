@@ -101,7 +101,7 @@ class SampledLoop:
     def act(self, x, w, pending, u, k, nu):
         """At step ``k``: ``(w, pending, u)`` after sampling (every m-th step) and applying the
         force whose delay ends now. ``w`` is the controller's state: the observer's, then ξ with
-        integral action, summed at the samples (``ξ⁺ = ξ + T (y − r)``, not while saturated)."""
+        integral action, summed at the samples (``ξ⁺ = ξ + T (y − r)``, gated as the continuous one)."""
         ctrl, comp = self.ctrl, self.ctrl.compensation
         nw = ctrl.K.shape[0] - 1
         sample = (k % self.m) == 0
@@ -122,7 +122,7 @@ class SampledLoop:
         if self.H1 is not None:
             w_new = w_new + self.H1 * held
         if ctrl.ki is not None:
-            xi = w[-1] + jnp.where(out.saturated, 0.0, self.m * self.h * (y - us / ctrl.K[0]))
+            xi = w[-1] + self.m * self.h * ctrl.integrand(y - us / ctrl.K[0], out.saturated)
             w_new = jnp.concatenate([w_new, xi[None]])
         w_next = jnp.where(sample, w_new, w)
         u_next = jnp.where(ends, jnp.where(self.d == 0, out.u, pending), u)

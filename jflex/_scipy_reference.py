@@ -34,18 +34,11 @@ def _compensator(compensation):
 
 
 def _full_state_loop(design):
-    """``(A − BK, b)`` of the design model under full-state feedback, ``b`` the input of the shaped
-    step through the gain; with integral action on ``(x, ξ)``, ``ξ̇ = x − u_s / K₀``."""
+    """``(A − BK, b)`` of the design model under full-state feedback (without any integral
+    action), ``b`` the input of the shaped step through the gain."""
     model = linearize(design.plant)
     A, b, K = np.asarray(model.A), np.asarray(model.B)[:, 0], np.asarray(design.K)
-    if design.Ki is None:
-        return A - np.outer(b, K), b
-    nx = A.shape[0]
-    A_cl = np.zeros((nx + 1, nx + 1))
-    A_cl[:nx, :nx] = A - np.outer(b, K)
-    A_cl[:nx, nx] = -b * float(design.Ki)
-    A_cl[nx, 0] = 1.0
-    return A_cl, np.concatenate([b, [-1.0 / K[0]]])
+    return A - np.outer(b, K), b
 
 
 def reference_rollout(plant, design, reference: Reference, *, t_final: float, observer: bool = True,
@@ -58,7 +51,8 @@ def reference_rollout(plant, design, reference: Reference, *, t_final: float, ob
     its numbers read here) adds ``g·(ĉ_v v + F̂_c tanh(v / v̂_s))`` to the force, ``v`` the estimated
     cart velocity or, in "nominal", that of the design model's full-state loop, integrated here
     as six more states; the observer is fed the force less ``F̂_c tanh(v / v̂_s)``. A design
-    with integral action (``design.Ki``) adds ``−K_i ξ``, ``ξ̇ = x − r``. ``saturation`` (N, 0 =
+    with integral action (``design.Ki``) adds ``−K_i ξ``, ``ξ̇ = e = x − r`` (gated by
+    ``exp(−(e/band)²)`` with ``design.integral_band``). ``saturation`` (N, 0 =
     none) clips the force, and ξ stands still while it does.
 
     Keys: ``q_max`` (n,), ``dq_max`` (n,), ``u_max``, ``t_settle``, ``nfev``, ``z_final`` (the
@@ -112,7 +106,9 @@ def reference_rollout(plant, design, reference: Reference, *, t_final: float, ob
         u, u_obs, saturated = forces(t, z, after)
         ddq = np.asarray(fd(x[:n], x[n:], u))
         dw = F @ w + G * x[0] + H * u_obs
-        dxi = [] if ki is None else [0.0 if saturated else x[0] - r_step(t, after)]
+        e = x[0] - r_step(t, after)
+        gate = 1.0 if design.integral_band is None else np.exp(-(e / float(design.integral_band)) ** 2)
+        dxi = [] if ki is None else [0.0 if saturated else e * gate]
         if not nominal:
             return np.concatenate([x[n:], ddq, dw, dxi])
         return np.concatenate([x[n:], ddq, dw, dxi, A_cl @ z[nz:] + b_n * u_ref(t, after)])

@@ -49,12 +49,13 @@ def test_the_design_equals_python_controls_integral_action():
     np.testing.assert_allclose(wn, np.sort(np.abs(osc)), rtol=1e-8)
 
 
-@pytest.mark.parametrize("mode, case", [("none", "unshaped"), ("none", "two_mode"), ("estimate", "two_mode"),
-                                        ("nominal", "two_mode")])
-def test_the_integrating_loop_equals_an_independent_integration_of_the_rig(mode, case):
+@pytest.mark.parametrize("mode, case, band", [("none", "unshaped", 0), ("none", "two_mode", 0), ("estimate", "two_mode", 0),
+                                              ("nominal", "two_mode", 0), ("nominal", "two_mode", 0.01)])
+def test_the_integrating_loop_equals_an_independent_integration_of_the_rig(mode, case, band):
     """1.2 s of the move on the rig: every Table IV cell within 0.1 % of DOP853 (measured ≤ 4e-4,
-    full-state feedback's unshaped dθ2)."""
-    exp = jflex.experiment(_cfg(*RIG, f'controller.friction_compensation="{mode}"', "simulation.t_final=1.2"), case)
+    full-state feedback's unshaped dθ2); with a 1 cm gate on the integrand too."""
+    exp = jflex.experiment(_cfg(*RIG, f'controller.friction_compensation="{mode}"', "simulation.t_final=1.2",
+                                f"lqr.integral_band={band}"), case)
     assert exp.design.Ki is not None
     m = jflex.simulate_jit(exp)[0]
     rig = _rig(exp.plant)
@@ -113,7 +114,7 @@ def _sampled_here(exp, law, T, t_final, grid=2e-5):
     """The digital integrating loop: at each sample x̂ = (y, L y + w), the compensation's velocity
     v and Coulomb belief c (none without compensation), p = u₋ − c,
     u = K₀ r − K x̂ − K_u p − K_i ξ + g(ĉ_v v + c), w⁺ = F w + G y + H₀ (u − c) + H₁ p,
-    ξ⁺ = ξ + T (y − r); DOP853 on the rig between samples. The shaper is the experiment's
+    ξ⁺ = ξ + T (y − r) (times exp(−((y − r)/band)²) with a band); DOP853 on the rig between samples. The shaper is the experiment's
     (its own test checks it)."""
     plant, comp, d = exp.plant, exp.compensation, exp.design
     n, nx = plant.n_dof, 2 * plant.n_dof
@@ -125,9 +126,8 @@ def _sampled_here(exp, law, T, t_final, grid=2e-5):
     move = float(exp.reference.move)
     model = jflex.linearize(d.plant)
     A_n, b_n = np.asarray(model.A), np.asarray(model.B)[:, 0]
-    K_c, Ki_c = np.asarray(d.K), float(d.Ki)
-    A_cl = np.block([[A_n - np.outer(b_n, K_c), -b_n[:, None] * Ki_c], [np.eye(1, nx), np.zeros((1, 1))]])
-    b_cl = np.append(b_n, -1.0 / K_c[0])
+    K_c = np.asarray(d.K)
+    A_cl, b_cl = A_n - np.outer(b_n, K_c), b_n         # the nominal move leaves the integral out
 
     def hold(x, a, b, u):
         sol = solve_ivp(lambda t, x: np.concatenate([x[n:], rig_accelerations(rig, x[:n], x[n:], u)]), (a, b), x,
@@ -152,21 +152,24 @@ def _sampled_here(exp, law, T, t_final, grid=2e-5):
         p = u_prev - c
         u_new -= law["Ku"] * p
         w = law["F"] @ w + law["G"] * y + law["H0"] * (u_new - c) + law["H1"] * p
-        xi += T * (y - r)
+        band = exp.design.integral_band
+        xi += T * (y - r) * (1.0 if band is None else np.exp(-((y - r) / float(band)) ** 2))
         x = hold(x, t, min(t + T, t_final), u_new)
         u_prev = u_new
         out["u_max"] = max(out["u_max"], abs(u_new))
     return out
 
 
-@pytest.mark.parametrize("method, mode", [("emulation", "none"), ("discrete", "none"), ("discrete", "estimate"),
-                                          ("discrete", "nominal")])
-def test_the_digital_integrating_loop_equals_an_independent_sampled_data_simulation(method, mode):
+@pytest.mark.parametrize("method, mode, band", [("emulation", "none", 0), ("discrete", "none", 0),
+                                                ("discrete", "estimate", 0), ("discrete", "nominal", 0),
+                                                ("discrete", "nominal", 0.01)])
+def test_the_digital_integrating_loop_equals_an_independent_sampled_data_simulation(method, mode, band):
     """At 5 ms, 2 s of the two-mode move on the rig: every Table IV cell within 0.1 % of the loop
-    written out here (measured ≤ 1e-4)."""
+    written out here (measured ≤ 1e-4); with a 1 cm gate on the integrand too."""
     T = 0.005
     exp = jflex.experiment(_cfg(*RIG, f"controller.sample_period={T}", f'controller.design="{method}"',
-                                f'controller.friction_compensation="{mode}"', "simulation.t_final=2"), "two_mode")
+                                f'controller.friction_compensation="{mode}"', "simulation.t_final=2",
+                                f"lqr.integral_band={band}"), "two_mode")
     law = _laws_here(exp.design, jflex.linearize(exp.design.plant), T, method)
     m = jflex.simulate_jit(exp)[0]
     ref = _sampled_here(exp, law, T, 2.0)
@@ -221,11 +224,15 @@ def test_the_integrator_removes_the_steady_state_error_of_coulomb_friction():
     assert abs(ends[True] - 1.0) < 1e-4
 
 
-@pytest.mark.parametrize("value", ["-1", "nan", "inf", "1e60", "true", '"auto"'])
-def test_a_bad_weight_is_one_line_naming_the_key(cli_error, tmp_path, value):
+@pytest.mark.parametrize("sets, key", [(["lqr.integral=-1"], "lqr.integral"), (["lqr.integral=nan"], "lqr.integral"),
+                                       (["lqr.integral=inf"], "lqr.integral"), (["lqr.integral=1e60"], "lqr.integral"),
+                                       (["lqr.integral=true"], "lqr.integral"), (['lqr.integral="auto"'], "lqr.integral"),
+                                       (["lqr.integral_band=0.01"], "lqr.integral_band"),
+                                       (["lqr.integral=1e4", "lqr.integral_band=-0.01"], "lqr.integral_band")])
+def test_a_bad_weight_is_one_line_naming_the_key(cli_error, tmp_path, sets, key):
     out = tmp_path / "r.json"
-    line = cli_error(["reproduce", "--no-plots", "--json", str(out), "--set", f"lqr.integral={value}"])
-    assert "lqr.integral" in line, line
+    line = cli_error(["reproduce", "--no-plots", "--json", str(out), *[a for s in sets for a in ("--set", s)]])
+    assert key in line, line
     assert not out.exists()
 
 

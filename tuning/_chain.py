@@ -68,13 +68,13 @@ def compensation_of(params: dict, comp):
 
 
 def design_chain(params: dict, plant, model, q_diag, r, poles, n_modes: int, move: float,
-                 max_duration: float | None = None, integral=None):
+                 max_duration: float | None = None, integral=None, integral_band=None):
     """``(design, reference)`` of ``params`` — the whole chain, traceable and differentiable.
     The reference's shaper is the tuned one if ``params`` hold it (``max_duration`` its bound
     in s), else the ZVD shapers of the design's ``n_modes`` lowest modes; ``integral`` the
-    config's integral weight (None: no integral action) unless it is tuned."""
+    config's integral weight (None: no integral action) unless it is tuned, ``integral_band`` its gate."""
     q, rr, p = weights(params, q_diag, r, poles)
-    d = jflex.design(plant, jnp.diag(q), rr, p, model, integral_of(params, integral))
+    d = jflex.design(plant, jnp.diag(q), rr, p, model, integral_of(params, integral), integral_band)
     if "shaper_logits" in params and not max_duration:
         raise ValueError("a tuned shaper needs its bound max_duration (s) > 0")
     shaper = (params_shaper(params, max_duration) if "shaper_logits" in params

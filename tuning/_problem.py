@@ -24,7 +24,7 @@ class Problem(NamedTuple):
     and ``poles`` the config's weights and observer poles, ``plants`` the perturbed batch
     (robust tuning) or None, ``n_modes`` the shaped modes, ``shaper0`` the start of the tuned
     shaper (None when the shaper follows the modes), ``integral`` the config's integral weight
-    (None: no integral action); the experiment holds the config's friction compensation."""
+    (None: no integral action) and ``integral_band`` its gate; the experiment holds the config's friction compensation."""
 
     cfg: dict
     spec: TuningSpec
@@ -37,6 +37,7 @@ class Problem(NamedTuple):
     n_modes: int
     shaper0: jflex.Shaper | None = None
     integral: float | None = None
+    integral_band: float | None = None
 
     @property
     def plant(self) -> jflex.Plant:
@@ -68,6 +69,15 @@ def perturbed_plants(plant: jflex.Plant, samples: int, stiffness_error: float, m
                                                 link_masses=plant.link_masses * b))(fk, fm)
 
 
+def with_coulomb_spread(plants: jflex.Plant, error: float, seed: int) -> jflex.Plant:
+    """The batch ``plants`` with each cart's Coulomb force scaled by a uniform factor in
+    ``[1 − error, 1 + error]`` (seeded apart from the batch's own draw)."""
+    n = plants.joint_stiffness.shape[0]
+    f = jax.random.uniform(jax.random.fold_in(jax.random.PRNGKey(seed), 7), (n,), minval=1 - error, maxval=1 + error)
+    coulomb = jnp.broadcast_to(plants.cart_coulomb, (n,)) * f
+    return plants._replace(cart_coulomb=coulomb)
+
+
 def identified_plants(plant: jflex.Plant, dist, samples: int, seed: int):
     """``samples`` plants with the identified values drawn from their Gaussian (in their
     logarithms, seeded; a batched `Plant`), every other value nominal."""
@@ -94,6 +104,8 @@ def make_problem(cfg: dict, seed: int | None = None, t_final: float | None = Non
         plants = (identified_plants(exp.plant, rb.identified, rb.samples, spec.seed) if rb.distribution == "identified"
                   else perturbed_plants(exp.plant, rb.samples, rb.stiffness_error, rb.mass_error, spec.seed,
                                         rb.vertices))
+        if rb.coulomb_error:
+            plants = with_coulomb_spread(plants, rb.coulomb_error, spec.seed)
     opts = exp.options._replace(soft_rate=jnp.asarray(spec.soft_rate), soft_width=jnp.asarray(spec.soft_width))
     # the observer as a python bool: the tuning program holds one kind of feedback
     exp = exp.replace(options=opts, observer=bool(exp.observer))
@@ -104,7 +116,8 @@ def make_problem(cfg: dict, seed: int | None = None, t_final: float | None = Non
         sh = spec.shaper
         shaper0 = initial_shaper(sh.init, d, n_modes, sh.impulses, sh.max_duration, model)
         shaper_params(shaper0, sh.max_duration)   # refuses a start longer than the bound
-    return Problem(cfg, spec, exp, model, q, r, poles, plants, n_modes, shaper0, jflex.integral_weight(cfg))
+    return Problem(cfg, spec, exp, model, q, r, poles, plants, n_modes, shaper0, jflex.integral_weight(cfg),
+                   jflex.integral_band(cfg))
 
 
 def start_params(problem: Problem) -> dict:
@@ -135,7 +148,8 @@ def make_loss(problem: Problem, objective: Objective | None = None, t_final: flo
 
     def loss(params):
         d, ref = design_chain(params, exp.design.plant, problem.model, problem.q_diag, problem.r,
-                              problem.poles, problem.n_modes, move, spec.shaper.max_duration, problem.integral)
+                              problem.poles, problem.n_modes, move, spec.shaper.max_duration, problem.integral,
+                              problem.integral_band)
         tuned = exp.replace(design=d, reference=ref, compensation=compensation_of(params, exp.compensation))
         if problem.plants is None:
             m = jflex.simulate(tuned)[0]

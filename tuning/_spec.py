@@ -42,6 +42,9 @@ DEFAULTS = {
         "vertices": False,       # add the 2^(2·links) corners of the error box to the batch
         "distribution": "box",   # box: the ± fractions above | identified: the Gaussian of an identification
         "identified": "",        # with "identified": the jflex identify --json file
+        # ± fraction of the cart's Coulomb force, drawn for each plant of either distribution
+        # (friction the controller's belief misses); 0 = the distribution's own value
+        "coulomb_error": 0.0,
     },
     "shaper": {                  # the input shaper's impulses, when tune holds "shaper"
         "impulses": 7,           # number of impulses, 2 to 32
@@ -67,6 +70,7 @@ class RobustSpec(NamedTuple):
     vertices: bool
     distribution: str = "box"
     identified: object = None      # a jflex.Identified with distribution "identified"
+    coulomb_error: float = 0.0
 
 
 class ShaperSpec(NamedTuple):
@@ -131,7 +135,8 @@ def tuning_spec(cfg: dict) -> TuningSpec:
         samples=integer(r["samples"], f"{wr}.samples", 1),
         stiffness_error=float(r["stiffness_error"]), mass_error=float(r["mass_error"]),
         worst_temperature=num(r, "worst_temperature", " ≥ 0 (s)", wr, lo=0.0),
-        vertices=_vertices(r["vertices"], cfg), **_distribution(r, cfg))
+        vertices=_vertices(r["vertices"], cfg), **_distribution(r, cfg),
+        coulomb_error=_coulomb_error(r, cfg))
     return TuningSpec(
         steps=integer(t["steps"], "tuning.steps", 0),
         optimizer=choice(t["optimizer"], "tuning.optimizer", OPTIMIZERS),
@@ -153,6 +158,15 @@ def tuning_spec(cfg: dict) -> TuningSpec:
         zero_floor=num(t, "zero_floor", " in (0, 1]", lo=0.0, hi=1.0, lo_open=True),
         robust=robust,
         shaper=_shaper_spec(t, tuple(tune)))
+
+
+def _coulomb_error(r: dict, cfg: dict) -> float:
+    e = number(r["coulomb_error"], "tuning.robust.coulomb_error", "a number in [0, 1) (a fraction)", lo=0.0, hi=1.0)
+    if e >= 1.0:
+        raise ValueError(f"tuning.robust.coulomb_error = {e!r} is invalid: expected a number in [0, 1) (a fraction)")
+    if e > 0 and not cfg["plant"]["cart_coulomb"]:
+        raise ValueError("tuning.robust.coulomb_error varies the cart's Coulomb force, but plant.cart_coulomb = 0")
+    return e
 
 
 def _check_tunable(tune: list, cfg: dict) -> None:
