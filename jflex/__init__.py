@@ -34,6 +34,7 @@ from ._config import integral_weight as integral_weight
 from ._config import observer_poles as observer_poles
 from ._config import plant_from_config as plant_from_config
 from ._config import sensors_from_config as sensors_from_config
+from ._config import shaper_from_config as shaper_from_config
 from ._config import resolve_config as resolve_config
 from ._config import to_toml as to_toml
 from ._controller import closed_loop_linear as closed_loop_linear

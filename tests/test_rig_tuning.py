@@ -79,3 +79,26 @@ def test_a_tuning_of_what_the_config_lacks_is_one_line(cli_error, tmp_path, sets
     line = cli_error(["tune", "--steps", "1", "--json", str(out), *[a for s in RIG + sets for a in ("--set", s)]])
     assert key in line, line
     assert not out.exists()
+
+
+def test_the_batch_spreads_the_coulomb_force_and_a_start_from_the_config_shaper():
+    cfg = jflex.resolve_config(sets=RIG + ['tuning.robust.mode="worst"', "tuning.robust.samples=8",
+                                           "tuning.robust.coulomb_error=0.5", 'tuning.tune=["R", "shaper"]',
+                                           "shaper.amplitudes=[0.5, 0.5]", "shaper.times=[0.0, 0.3]",
+                                           'tuning.shaper.init="config"', "tuning.shaper.impulses=4"])
+    problem = tuning.make_problem(cfg)
+    f = np.asarray(problem.plants.cart_coulomb) / 0.2
+    assert f.shape == (8,) and np.all((f >= 0.5) & (f <= 1.5)) and np.ptp(f) > 0.3
+    A, t = (np.asarray(v) for v in (problem.shaper0.amplitudes, problem.shaper0.times))
+    assert np.isclose(np.sum(A[t == 0.0]), 0.5) and np.isclose(np.sum(A[np.isclose(t, 0.3)]), 0.5)
+
+
+@pytest.mark.parametrize("sets, key", [
+    (["tuning.robust.coulomb_error=1.5"], "tuning.robust.coulomb_error"),
+    (['tuning.tune=["R", "shaper"]', 'tuning.shaper.init="config"'], "tuning.shaper.init"),
+])
+def test_a_bad_spread_or_an_empty_start_shaper_is_one_line(cli_error, tmp_path, sets, key):
+    out = tmp_path / "t.json"
+    line = cli_error(["tune", "--steps", "1", "--json", str(out), *[a for s in RIG + sets for a in ("--set", s)]])
+    assert key in line, line
+    assert not out.exists()

@@ -71,7 +71,9 @@ def perturbed_plants(plant: jflex.Plant, samples: int, stiffness_error: float, m
 
 def with_coulomb_spread(plants: jflex.Plant, error: float, seed: int) -> jflex.Plant:
     """The batch ``plants`` with each cart's Coulomb force scaled by a uniform factor in
-    ``[1 − error, 1 + error]`` (seeded apart from the batch's own draw)."""
+    ``[1 − error, 1 + error]`` (seeded apart from the batch's own draw); none to scale, none scaled."""
+    if plants.cart_coulomb is None:
+        return plants
     n = plants.joint_stiffness.shape[0]
     f = jax.random.uniform(jax.random.fold_in(jax.random.PRNGKey(seed), 7), (n,), minval=1 - error, maxval=1 + error)
     coulomb = jnp.broadcast_to(plants.cart_coulomb, (n,)) * f
@@ -114,7 +116,7 @@ def make_problem(cfg: dict, seed: int | None = None, t_final: float | None = Non
     shaper0 = None
     if "shaper" in spec.tune:
         sh = spec.shaper
-        shaper0 = initial_shaper(sh.init, d, n_modes, sh.impulses, sh.max_duration, model)
+        shaper0 = initial_shaper(sh.init, d, n_modes, sh.impulses, sh.max_duration, model, cfg)
         shaper_params(shaper0, sh.max_duration)   # refuses a start longer than the bound
     return Problem(cfg, spec, exp, model, q, r, poles, plants, n_modes, shaper0, jflex.integral_weight(cfg),
                    jflex.integral_band(cfg))

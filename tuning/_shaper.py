@@ -77,11 +77,14 @@ def pad_to(A: np.ndarray, t: np.ndarray, impulses: int) -> jflex.Shaper:
 
 
 def initial_shaper(init: str, design: jflex.Design, n_modes: int, impulses: int, max_duration: float,
-                   model=None) -> jflex.Shaper:
+                   model=None, cfg: dict | None = None) -> jflex.Shaper:
     """The start of the tuned shaper: ``init = "modes"`` (ZVD/ZV on the ``n_modes`` lowest
-    closed-loop modes of ``design``, convolved) or a shaper file's path, padded to ``impulses``."""
+    closed-loop modes of ``design``, convolved), ``"config"`` (the config ``cfg``'s ``[shaper]``)
+    or a shaper file's path, padded to ``impulses``."""
     if init == "modes":
         shaper = jflex.convolve(*_modes_shapers(design, n_modes, impulses, max_duration, model))
+    elif init == "config":
+        shaper = jflex.shaper_from_config(cfg, horizon=False)
     else:
         shaper = jflex.shaper_from_file(init, f"tuning.shaper.init = '{init}'")
     return pad_to(*merged(shaper), impulses)

@@ -48,7 +48,7 @@ DEFAULTS = {
     },
     "shaper": {                  # the input shaper's impulses, when tune holds "shaper"
         "impulses": 7,           # number of impulses, 2 to 32
-        "init": "modes",         # modes (ZVD/ZV on the case's lowest modes) | a jflex shaper JSON file
+        "init": "modes",         # modes (ZVD/ZV on the case's lowest modes) | config (the [shaper]) | a jflex shaper JSON file
         "max_duration": None,    # s, bound on the shaper's duration (optional; absent: the tuning horizon)
     },
 }
@@ -157,15 +157,13 @@ def tuning_spec(cfg: dict) -> TuningSpec:
         soft_width=num(t, "soft_width", " in (0, 0.5]", lo=0.0, hi=0.5, lo_open=True),
         zero_floor=num(t, "zero_floor", " in (0, 1]", lo=0.0, hi=1.0, lo_open=True),
         robust=robust,
-        shaper=_shaper_spec(t, tuple(tune)))
+        shaper=_shaper_spec(t, tuple(tune), cfg))
 
 
 def _coulomb_error(r: dict, cfg: dict) -> float:
     e = number(r["coulomb_error"], "tuning.robust.coulomb_error", "a number in [0, 1) (a fraction)", lo=0.0, hi=1.0)
     if e >= 1.0:
         raise ValueError(f"tuning.robust.coulomb_error = {e!r} is invalid: expected a number in [0, 1) (a fraction)")
-    if e > 0 and not cfg["plant"]["cart_coulomb"]:
-        raise ValueError("tuning.robust.coulomb_error varies the cart's Coulomb force, but plant.cart_coulomb = 0")
     return e
 
 
@@ -215,14 +213,27 @@ def _vertices(value, cfg: dict) -> bool:
     return value
 
 
-def _shaper_spec(t: dict, tune: tuple[str, ...]) -> ShaperSpec:
+def _start_shaper(init: str, cfg: dict, where: str, horizon: float) -> jflex.Shaper:
+    """The start of a tuned shaper read from the config's ``[shaper]`` or from a shaper file."""
+    if init != "config":
+        return jflex.shaper_from_file(init, where, horizon, "tuning.t_final")
+    shaper = jflex.shaper_from_config(cfg, horizon=False)
+    if shaper is None:
+        raise ValueError(f"{where}: the config's [shaper] is empty (give its amplitudes and times, or init = \"modes\")")
+    if float(max(shaper.times)) >= horizon:
+        raise ValueError(f"{where}: the config's [shaper] reaches t = {float(max(shaper.times)):.6g} s, at or beyond "
+                         f"tuning.t_final = {horizon:g} s")
+    return shaper
+
+
+def _shaper_spec(t: dict, tune: tuple[str, ...], cfg: dict) -> ShaperSpec:
     s, w = t["shaper"], "tuning.shaper"
     impulses = integer(s["impulses"], f"{w}.impulses", IMPULSES[0])
     if impulses > IMPULSES[1]:
         raise ValueError(f"{w}.impulses = {impulses} is invalid: expected an integer in {IMPULSES[0]}…{IMPULSES[1]}")
     init = s["init"]
-    if not isinstance(init, str) or not (init == "modes" or init.endswith(".json")):
-        raise ValueError(f"{w}.init = {init!r} is invalid: \"modes\" or the path of a jflex shaper .json file "
+    if not isinstance(init, str) or not (init in ("modes", "config") or init.endswith(".json")):
+        raise ValueError(f"{w}.init = {init!r} is invalid: \"modes\", \"config\" or the path of a jflex shaper .json file "
                          f"is accepted")
     if "shaper" in tune and t["case"] == "unshaped":
         raise ValueError("tuning.case = 'unshaped' is full-state feedback, but a tuned shaper runs with the "
@@ -231,8 +242,7 @@ def _shaper_spec(t: dict, tune: tuple[str, ...]) -> ShaperSpec:
              number(s["max_duration"], f"{w}.max_duration", "a number > 0 (s)", lo=0.0, lo_open=True))
     if "shaper" in tune and init != "modes":    # read the file now, before anything is computed
         # an impulse at or beyond the tuning horizon never acts in the objective's rollouts
-        A, times = merged(jflex.shaper_from_file(init, f"{w}.init = '{init}'", float(t["t_final"]),
-                                                 "tuning.t_final"))
+        A, times = merged(_start_shaper(init, cfg, f"{w}.init = '{init}'", float(t["t_final"])))
         if A.size > impulses:
             raise ValueError(f"{w}.impulses = {impulses} is fewer than the {A.size} impulses of {w}.init = '{init}'")
         if times[-1] >= bound:

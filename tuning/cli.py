@@ -123,7 +123,7 @@ def _check_outputs_against_config(args, cfg: dict) -> None:
     """No output names a file the config reads (the shaper's start, the identified distribution)."""
     t = cfg["tuning"]
     init = t["shaper"]["init"]
-    inputs = [("tuning.shaper.init", init if init != "modes" else None),
+    inputs = [("tuning.shaper.init", init if init not in ("modes", "config") else None),
               ("tuning.robust.identified", t["robust"].get("identified"))]
     outputs = [(flag, getattr(args, attr)) for attr, flag in (("json", "--json"), ("plot", "--plot"),
                                                              ("write_config", "--write-config"))]
