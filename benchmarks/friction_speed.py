@@ -23,7 +23,6 @@ from jflex._devices import use_host_devices
 use_host_devices()
 
 import jax  # noqa: E402
-import numpy as np  # noqa: E402
 
 import jflex  # noqa: E402
 from jflex import _sweep  # noqa: E402

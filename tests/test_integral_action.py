@@ -4,7 +4,6 @@ saturated, and digital in both designs) equals independent integrations of the t
 and the analyses (modes, sampled loop, margins) see the augmented loop."""
 
 import control
-import jax
 import numpy as np
 import pytest
 import scipy.linalg
@@ -16,7 +15,7 @@ from jflex._sampling import sampled_closed_loop
 from jflex._scipy_reference import reference_rollout
 
 from _rig import accelerations as rig_accelerations
-from test_rig_control import RIG, _cells, _nominal_velocity_here, _rig
+from test_rig_control import RIG, _cells, _nominal_velocity_here, _rig, assert_equals_the_rig
 
 W = 1e4
 
@@ -57,12 +56,7 @@ def test_the_integrating_loop_equals_an_independent_integration_of_the_rig(mode,
     exp = jflex.experiment(_cfg(*RIG, f'controller.friction_compensation="{mode}"', "simulation.t_final=1.2",
                                 f"lqr.integral_band={band}"), case)
     assert exp.design.Ki is not None
-    m = jflex.simulate_jit(exp)[0]
-    rig = _rig(exp.plant)
-    r = reference_rollout(exp.plant, exp.design, exp.reference, t_final=1.2, observer=bool(exp.observer),
-                          accelerations=lambda q, dq, u: rig_accelerations(rig, q, dq, u),
-                          compensation=exp.compensation)
-    np.testing.assert_allclose(_cells(m), np.concatenate([r["q_max"], r["dq_max"], [r["u_max"]]]), rtol=1e-3)
+    assert_equals_the_rig(exp, 1.2)
 
 
 def test_the_integral_stands_still_while_the_force_is_saturated():
@@ -74,13 +68,11 @@ def test_the_integral_stands_still_while_the_force_is_saturated():
     sat, T = 3.0, 2.0
     exp = jflex.experiment(_cfg(*RIG, f"simulation.saturation={sat}", f"simulation.t_final={T}", "simulation.dt=1e-4"),
                            "two_mode")
-    m = jflex.simulate_jit(exp)[0]
-    rig = _rig(exp.plant)
-    kw = dict(t_final=T, accelerations=lambda q, dq, u: rig_accelerations(rig, q, dq, u))
-    r = reference_rollout(exp.plant, exp.design, exp.reference, saturation=sat, **kw)
+    m, r = assert_equals_the_rig(exp, T, saturation=sat)
     assert float(m.u_max) == pytest.approx(sat, rel=1e-9)
-    np.testing.assert_allclose(_cells(m), np.concatenate([r["q_max"], r["dq_max"], [r["u_max"]]]), rtol=1e-3)
-    no_limit = reference_rollout(exp.plant, exp.design, exp.reference, **kw)
+    rig = _rig(exp.plant)
+    no_limit = reference_rollout(exp.plant, exp.design, exp.reference, t_final=T,
+                                 accelerations=lambda q, dq, u: rig_accelerations(rig, q, dq, u))
     assert abs(no_limit["q_max"][0] / r["q_max"][0] - 1) > 1e-2     # the limit matters to the test
 
 

@@ -85,6 +85,18 @@ def _cells(m):
     return np.concatenate([np.asarray(m.q_max), np.asarray(m.dq_max), [float(m.u_max)]])
 
 
+def assert_equals_the_rig(exp, t_final: float, **reference):
+    """Every Table IV cell of ``exp``'s rollout within 0.1 % of DOP853 on the tests' own rig (the
+    compensation and the integral written again in `reference_rollout`)."""
+    m = jflex.simulate_jit(exp)[0]
+    rig = _rig(exp.plant)
+    r = reference_rollout(exp.plant, exp.design, exp.reference, t_final=t_final, observer=bool(exp.observer),
+                          accelerations=lambda q, dq, u: rig_accelerations(rig, q, dq, u),
+                          compensation=exp.compensation, **reference)
+    np.testing.assert_allclose(_cells(m), np.concatenate([r["q_max"], r["dq_max"], [r["u_max"]]]), rtol=1e-3)
+    return m, r
+
+
 @pytest.mark.parametrize("mode", ["estimate", "nominal"])
 @pytest.mark.parametrize("case", ["unshaped", "two_mode"])
 def test_the_compensated_loop_equals_an_independent_integration_of_the_rig(mode, case):
@@ -92,12 +104,7 @@ def test_the_compensated_loop_equals_an_independent_integration_of_the_rig(mode,
     within it): every Table IV cell within 0.1 % of DOP853 on the tests' own rig."""
     exp = _experiment(STICTION, case, mode, 1.2)
     assert exp.compensation is not None and exp.compensation.mode == mode
-    m = jflex.simulate_jit(exp)[0]
-    rig = _rig(exp.plant)
-    r = reference_rollout(exp.plant, exp.design, exp.reference, t_final=1.2, observer=bool(exp.observer),
-                          accelerations=lambda q, dq, u: rig_accelerations(rig, q, dq, u),
-                          compensation=exp.compensation)
-    np.testing.assert_allclose(_cells(m), np.concatenate([r["q_max"], r["dq_max"], [r["u_max"]]]), rtol=1e-3)
+    assert_equals_the_rig(exp, 1.2)
 
 
 def test_compensation_changes_the_loop_and_none_is_the_uncompensated_one():

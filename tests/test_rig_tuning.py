@@ -90,7 +90,10 @@ def test_the_batch_spreads_the_coulomb_force_and_a_start_from_the_config_shaper(
     f = np.asarray(problem.plants.cart_coulomb) / 0.2
     assert f.shape == (8,) and np.all((f >= 0.5) & (f <= 1.5)) and np.ptp(f) > 0.3
     A, t = (np.asarray(v) for v in (problem.shaper0.amplitudes, problem.shaper0.times))
-    assert np.isclose(np.sum(A[t == 0.0]), 0.5) and np.isclose(np.sum(A[np.isclose(t, 0.3)]), 0.5)
+    # the config's two impulses, each scaled by 1 − 2 × PAD_AMPLITUDE for the two padding impulses
+    scale = 1.0 - 2 * tuning._shaper.PAD_AMPLITUDE
+    assert np.isclose(np.sum(A[t == 0.0]), 0.5 * scale) and np.isclose(np.sum(A[np.isclose(t, 0.3)]), 0.5 * scale)
+    assert A.size == 4 and np.isclose(np.sum(A), 1.0)
 
 
 @pytest.mark.parametrize("sets, key", [
