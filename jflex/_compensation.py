@@ -8,9 +8,10 @@ the controller's own belief of the cart's viscous friction, Coulomb force and sm
   the state's under full-state feedback);
 - ``"nominal"``: the cart's velocity in the design model's nominal response to the shaped
   reference (full-state feedback ``A − BK`` from rest, which the observer-based loop equals in
-  the linear model; without the integral, whose slow return is not the move's), tabled once on the integration grid and replayed, so it cannot chatter on
-  sensor noise. For a smooth reference it is the reference's own velocity ``ṙ``, which the
-  feedforward makes the design model follow.
+  the linear model; without the integral, whose slow return is not the move's), tabled once on
+  the integration grid and replayed, so it cannot chatter on sensor noise. For a smooth
+  reference it is the reference's own velocity ``ṙ``, which the feedforward makes the design
+  model follow.
 
 The observer's model of the plant includes the believed Coulomb force ``F̂_c·tanh(v / v̂_s)``
 (the viscous friction is in its linear model already): it is fed the force that accelerates the
@@ -69,20 +70,25 @@ class Compensation:
 
 
 def compensation(mode: str, viscous, coulomb, velocity, gain=1.0) -> Compensation | None:
-    """A `Compensation` of plain numbers (None for mode "none"); the config's values are
-    validated by `jflex._config` before they reach here."""
+    """A `Compensation` of plain numbers (None for mode "none"): ``viscous`` (N·s/m), ``coulomb``
+    (N) and ``gain`` finite and ≥ 0, ``velocity`` (m/s) finite and > 0; ``ValueError`` otherwise."""
+    from .schema import number
+
     if mode not in MODES:
         raise ValueError(f"friction compensation mode {mode!r} is unknown (one of {', '.join(MODES)})")
+    values = [number(v, name, what, lo=0, lo_open=name == "velocity") for v, name, what in (
+        (gain, "gain", "a number ≥ 0"), (viscous, "viscous", "a number ≥ 0 (N·s/m)"),
+        (coulomb, "coulomb", "a number ≥ 0 (N)"), (velocity, "velocity", "a number > 0 (m/s)"))]
     if mode == "none":
         return None
-    return Compensation(*(jnp.asarray(float(v)) for v in (gain, viscous, coulomb, velocity)), mode=mode)
+    return Compensation(*(jnp.asarray(v) for v in values), mode=mode)
 
 
 def nominal_velocity(design, reference: Reference, h: float, n_steps: int):
     """The cart's velocity (m/s) at ``t_k = k h``, k = 0 … n_steps, in the design model's
-    full-state closed loop ``ż = (A − BK) z + B u_s(t)`` from rest (integral action left out), ``u_s`` the shaped step through
-    the gain; integrated exactly (each impulse inside its step as `jflex._impulses` places it).
-    For a smooth reference, ``ṙ(t_k)``."""
+    full-state closed loop ``ż = (A − BK) z + B u_s(t)`` from rest (integral action left out),
+    ``u_s`` the shaped step through the gain; integrated exactly (each impulse inside its step as
+    `jflex._impulses` places it). For a smooth reference, ``ṙ(t_k)``."""
     ts = jnp.arange(n_steps + 1) * h
     if reference.kind != STEP:
         return jax.vmap(lambda t: command(reference, t)[1])(ts)

@@ -208,3 +208,12 @@ def test_the_nominal_velocity_equals_its_closed_form(paper):
     for k in [0, 1, 250, 499, 500, 1111, 2500]:
         here = _nominal_velocity_here(A_cl, np.asarray(model.B)[:, 0], 3, shaper, float(d.K[0]), k * h)
         assert v[k] == pytest.approx(here, rel=1e-9, abs=1e-12), k
+
+
+@pytest.mark.parametrize("args, word", [(("estimate", -0.3, 0.2, 0.01), "viscous"), (("nominal", 0.3, 0.2, 0.0), "velocity"),
+                                        (("estimate", 0.3, float("nan"), 0.01), "coulomb"),
+                                        (("sometimes", 0.3, 0.2, 0.01), "mode")])
+def test_the_library_refuses_a_bad_compensation(args, word):
+    with pytest.raises(ValueError, match=word):
+        jflex.compensation(*args)
+    assert jflex.compensation("none", 0.3, 0.2, 0.01) is None
