@@ -89,6 +89,9 @@ def _checked(signal, duration, sample_rate, amplitude, band, seed) -> tuple:
     if round(k) < 2:
         raise ValueError(f"--duration {duration:g} is invalid: at --sample-rate {sample_rate:g} it gives "
                          f"{round(k)} sample(s), at least 2 are needed")
+    if signal == "prbs" and 2.5 * band[1] * duration < 1:
+        raise ValueError(f"--band {shown} is invalid: a PRBS bit lasts 1 / (2.5 HIGH) = {1 / (2.5 * band[1]):.3g} s, "
+                         f"longer than --duration {duration:g} s, so the record would be one constant force")
     return duration, sample_rate, amplitude, float(band[0]), float(band[1]), int(round(k))
 
 

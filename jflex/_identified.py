@@ -48,6 +48,9 @@ def identified_distribution(path) -> Identified:
     if not isinstance(data, dict) or not isinstance(data.get("keys"), list) or not data["keys"]:
         raise _bad(path, "no list 'keys'")
     keys = data["keys"]
+    twice = [k for i, k in enumerate(keys) if k in keys[:i]]
+    if twice:
+        raise _bad(path, f"key {twice[0]!r} is listed twice")
     fields, indices = [], []
     for k in keys:
         m = _KEY.match(k) if isinstance(k, str) else None
@@ -55,6 +58,11 @@ def identified_distribution(path) -> Identified:
             raise _bad(path, f"key {k!r} is not a plant key")
         fields.append(m.group(1))
         indices.append(None if m.group(2) is None else int(m.group(2)))
+    params = data.get("parameters")
+    for k in keys:
+        if isinstance(params, dict) and isinstance(params.get(k), dict) and params[k].get("std", 0) is None:
+            raise _bad(path, f"{k} was not determined by its fit (std null), so it has no distribution: fit it "
+                             f"from a record that determines it, or leave it out")
     try:
         values = np.array([float(data["parameters"][k]["value"]) for k in keys])
         cov = np.array(data["covariance"], dtype=float)
@@ -63,6 +71,10 @@ def identified_distribution(path) -> Identified:
     if cov.shape != (len(keys), len(keys)) or not np.all(np.isfinite(cov)) or not np.all(np.isfinite(values)) \
             or np.any(values <= 0):
         raise _bad(path, f"the covariance must be {len(keys)}×{len(keys)} and finite, every value positive")
+    if np.any(np.abs(cov - cov.T) > 1e-9 * max(float(np.max(np.abs(cov))), 1e-300)):
+        i, j = np.unravel_index(int(np.argmax(np.abs(cov - cov.T))), cov.shape)
+        raise _bad(path, f"the covariance is not symmetric (entry [{i}][{j}] = {cov[i, j]:.6g}, "
+                         f"[{j}][{i}] = {cov[j, i]:.6g})")
     log_cov = 0.5 * (cov + cov.T) / np.outer(values, values)
     if np.min(np.linalg.eigvalsh(log_cov)) < -1e-12 * max(1.0, float(np.max(np.abs(log_cov)))):
         raise _bad(path, "the covariance is not positive semi-definite")

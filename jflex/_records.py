@@ -27,6 +27,10 @@ from ._input_files import read_text
 REQUIRED = ("time", "u", "x")
 _THETA = re.compile(r"theta([1-9][0-9]*)")
 _NUMBER = "%.17g"   # float64 round-trips exactly
+# a CSV number: decimal digits with an optional sign, point and exponent (not Python's 1_000,
+# nan, inf or 0x1p3)
+_CSV_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+LARGEST = 1e100     # beyond this no measurement in SI units; squares of 1e155 overflow
 
 
 class Record(NamedTuple):
@@ -135,6 +139,23 @@ def _select(where: str, header: list[str], columns: dict, n_links: int) -> dict:
     return chosen
 
 
+def _number(where: str, line: int, field: str, header: str) -> float:
+    """One field as a CSV number, finite and within ±`LARGEST`."""
+    try:
+        v = float(field)
+    except ValueError:
+        v = None
+    if v is not None and not math.isfinite(v):
+        raise ValueError(f"{where}, line {line}: {v} in column '{header}' (every value must be finite)")
+    if v is None or not _CSV_NUMBER.fullmatch(field.strip()):
+        raise ValueError(f"{where}, line {line}: '{field}' in column '{header}' is not a number (a CSV number: "
+                         f"digits with an optional sign, point and exponent)")
+    if abs(v) > LARGEST:
+        raise ValueError(f"{where}, line {line}: {field.strip()} in column '{header}' is beyond ±{LARGEST:g} "
+                         f"(not a value in SI units: s, N, m, rad)")
+    return v
+
+
 def _values(where: str, rows, header: list[str], chosen: dict) -> dict:
     """NAME → float array of the chosen columns; each field a finite number, each row whole."""
     for line, fields in rows:
@@ -144,14 +165,7 @@ def _values(where: str, rows, header: list[str], chosen: dict) -> dict:
     for name, i in chosen.items():
         col = np.empty(len(rows))
         for k, (line, fields) in enumerate(rows):
-            try:
-                col[k] = float(fields[i])
-            except ValueError:
-                raise ValueError(f"{where}, line {line}: '{fields[i]}' in column '{header[i]}' "
-                                 "is not a number") from None
-            if not math.isfinite(col[k]):
-                raise ValueError(f"{where}, line {line}: {col[k]} in column '{header[i]}' "
-                                 "(every value must be finite)")
+            col[k] = _number(where, line, fields[i], header[i])
         out[name] = col
     return out
 
@@ -218,6 +232,9 @@ def check_records(records, n_parameters: int, slowest_period: float | None = Non
         if slowest_period is not None and span < slowest_period:
             raise ValueError(f"record '{r.file}' lasts {span:.3g} s, shorter than one period of the "
                              f"plant's slowest mode ({slowest_period:.3g} s): record for longer")
+        if np.ptp(r.u) == 0 and all(np.ptp(y) == 0 for y in r.outputs.values()):
+            raise ValueError(f"record '{r.file}' holds no excitation: its force and every output are constant, "
+                             f"so it determines nothing")
     samples = sum(len(r.time) * len(r.outputs) for r in records)
     if samples < n_parameters:
         raise ValueError(f"the records ({_names(records)}) hold {samples} output samples in all "

@@ -38,3 +38,21 @@ def test_a_bad_covariance_is_refused_naming_the_file(tmp_path, cov, why):
     with pytest.raises(ValueError, match=why) as e:
         jflex.identified_distribution(path)
     assert "bad.json" in str(e.value)
+
+
+def test_a_key_listed_twice_an_asymmetric_covariance_and_an_undetermined_value_are_refused(tmp_path):
+    keys = ["plant.joint_stiffness[1]", "plant.joint_stiffness[1]"]
+    twice = tmp_path / "twice.json"
+    twice.write_text(json.dumps({"keys": keys, "covariance": [[1.0, 0.0], [0.0, 1.0]],
+                                 "parameters": {keys[0]: {"value": 440.0}}}))
+    with pytest.raises(ValueError, match=r"twice.json.*'plant.joint_stiffness\[1\]' is listed twice"):
+        jflex.identified_distribution(twice)
+    with pytest.raises(ValueError, match=r"asym.json.*not symmetric \(entry \[0\]\[1\] = 0.5, \[1\]\[0\] = 0\)"):
+        jflex.identified_distribution(_write(tmp_path / "asym.json", [440.0, 0.2], [[1.0, 0.5], [0.0, 1.0]]))
+    null = tmp_path / "null.json"
+    keys = ["plant.joint_stiffness[1]", "plant.cart_coulomb"]
+    null.write_text(json.dumps({"keys": keys, "covariance": [[1.0, None], [None, None]],
+                                "parameters": {keys[0]: {"value": 440.0, "std": 1.0},
+                                               keys[1]: {"value": 0.2, "std": None}}}))
+    with pytest.raises(ValueError, match=r"null.json.*plant.cart_coulomb was not determined by its fit \(std null\)"):
+        jflex.identified_distribution(null)

@@ -185,6 +185,11 @@ DATA = [
     Case("x-inf", field(0, "x", "Infinity"), FIT, ("'rec.csv'", "line 2", "'x'", "finite")),
     Case("x-text", field(1234, "x", "0.1m"), FIT, ("'rec.csv'", "line 1236", "'0.1m'", "'x'", "not a number")),
     Case("row-short", short_row(1234), FIT, ("'rec.csv'", "line 1236", "2 fields", "header has 3")),
+    Case("u-python-underscores", field(1234, "u", "1_000"), FIT, ("'rec.csv'", "line 1236", "'1_000'", "not a number")),
+    Case("u-1e308", field(1234, "u", "1e308"), FIT, ("'rec.csv'", "line 1236", "'u'", "beyond")),
+    Case("x-1e308", field(12, "x", "1e308"), FIT, ("'rec.csv'", "line 14", "'x'", "beyond")),
+    Case("all-zero", edited(lambda rows: [r.__setitem__(slice(1, 3), ["0", "0"]) for r in rows[1:]]), FIT,
+         ("'rec.csv'", "no excitation")),
     # columns
     Case("no-x", base(columns=("time", "u")), FIT, ("'rec.csv'", "no column 'x'")),
     Case("no-u", base(columns=("time", "x")), FIT, ("'rec.csv'", "no column 'u'")),
@@ -210,6 +215,12 @@ DATA = [
     Case("two-sample-periods", both(base(), second_with(lambda rows: None, dt=2 * DT)), FIT,
          ("'rec2.csv'", "'rec.csv'", "0.002 s", "0.001 s", "sample period")),
     Case("second-record-nan", both(base(), second_with(nan_in_u)), FIT, ("'rec2.csv'", "line 12", "'u'")),
+    Case("record-twice", both(base(), lambda d: ["rec.csv"]), FIT, ("'rec.csv'", "given twice")),
+    Case("record-twice-by-another-path", both(base(), lambda d: ["./rec.csv"]), FIT, ("'./rec.csv'", "given twice")),
+    Case("validate-a-fitted-record", base(), FIT + ["--validate", "rec.csv"], ("--validate 'rec.csv'", "held-out")),
+    Case("validate-missing", base(), FIT + ["--validate", "nothing.csv"], ("'nothing.csv'",)),
+    Case("validate-bad-field", both(base(), second_with(nan_in_u)), ["--validate", "rec2.csv"] + FIT,
+         ("'rec2.csv'", "line 12", "'u'")),
 ]
 
 FITS = [
@@ -232,6 +243,16 @@ FITS = [
     Case("fit-start-text", base(), ["--fit", "plant.cart_coulomb=abc"],
          ("plant.cart_coulomb=abc", "'abc'", "not a number")),
     Case("fit-good-then-bad", base(), FIT + ["--fit", "plant.spring=3"], ("plant.spring",)),
+    Case("bounds-reversed", base(), ["--fit", "plant.joint_stiffness[0]=5:6:4"], ("=5:6:4", "LOW 6", "below HIGH 4")),
+    Case("bounds-equal", base(), ["--fit", "plant.joint_stiffness[0]=5:5:5"], ("=5:5:5", "below HIGH")),
+    Case("bounds-start-outside", base(), ["--fit", "plant.joint_stiffness[0]=7:4:6"], ("=7:4:6", "start 7", "outside")),
+    Case("bounds-default-start-outside", base(), ["--fit", "plant.joint_stiffness[0]=:6:8"],
+         ("=:6:8", "start 5", "outside")),
+    Case("bounds-low-zero", base(), ["--fit", "plant.cart_coulomb=0.1:0:1"], ("LOW", "positive", "logarithm")),
+    Case("bounds-low-negative", base(), ["--fit", "plant.cart_coulomb=0.1:-1:1"], ("LOW", "positive")),
+    Case("bounds-high-inf", base(), ["--fit", "plant.cart_coulomb=0.1:0.01:inf"], ("HIGH", "positive finite")),
+    Case("bounds-one-number", base(), ["--fit", "plant.cart_coulomb=0.1:0.01"], ("malformed", "START:LOW:HIGH")),
+    Case("bounds-text", base(), ["--fit", "plant.cart_coulomb=0.1:a:1"], ("LOW 'a'", "not a number")),
 ]
 
 COLUMNS = [
@@ -384,6 +405,7 @@ EXCITE = [
     (E("--out", "sub"), "out-a-folder", ("--out 'sub'", "folder")),
     (E(out=False), "out-missing", ("--out",)),
     (E("--set", "plant.joint_stiffness=[5.0]"), "excite-set-bad-plant", ("joint_stiffness",)),
+    (E("--band", "0:1e-299"), "band-a-bit-longer-than-the-record", ("--band 0:1e-299", "PRBS bit", "constant")),
 ]
 
 
@@ -392,6 +414,18 @@ def test_excite_refuses_bad_arguments(argv, names, tmp_path, monkeypatch, capsys
     (tmp_path / "sub").mkdir()
     monkeypatch.chdir(tmp_path)
     refused(list(argv), tmp_path, capsys, names, ("rec.csv", "out.json"))
+
+
+def test_excite_estimates_its_size_and_refuses_what_needs_force(tmp_path, monkeypatch, capsys):
+    """1e8 samples of the 6-state plant: about 36 GiB (1e6 samples measured at 0.4 GB above the
+    interpreter), refused on a machine of 16 GiB without --force."""
+    import jflex._budget
+
+    monkeypatch.setattr(jflex._budget, "machine_memory", lambda: 16.0 * 2**30)
+    monkeypatch.chdir(tmp_path)
+    line = refused(E("--duration", "99999"), tmp_path, capsys, ("--duration 99999", "GiB", "--force"),
+                   ("rec.csv", "out.json"))
+    assert "35.8 GiB" in line, line
 
 
 # ---------------------------------------------------------------- end to end

@@ -41,6 +41,9 @@ BAD_RECORDS = [
      ["line 4: nan in column 'x' (every value must be finite)"]),
     ("inf", "time,u,x\n0,inf,0\n0.001,1,0\n", {}, ["line 2: inf in column 'u' (every value must be finite)"]),
     ("-inf", "time,u,x\n0,0,0\n-Infinity,1,0\n", {}, ["line 3: -inf in column 'time'"]),
+    ("python's underscores", "time,u,x\n0,0,0\n0.001,1_000,0\n", {}, ["line 3: '1_000' in column 'u' is not a number"]),
+    ("hex", "time,u,x\n0,0,0\n0.001,0x1p3,0\n", {}, ["line 3: '0x1p3' in column 'u' is not a number"]),
+    ("huge", "time,u,x\n0,0,0\n0.001,1,1e308\n", {}, ["line 3: 1e308 in column 'x' is beyond ±1e+100"]),
     ("not increasing", "time,u,x\n" + "".join(f"{k / 1000!r},0,0\n" for k in range(12)) + "0.011,0,0\n", {},
      ["line 14: time 0.011 does not increase (previous 0.011)"]),
     ("decreasing", "time,u,x\n0,0,0\n0.001,0,0\n0.0005,0,0\n", {},
@@ -134,8 +137,9 @@ def test_round_trip_bit_for_bit(tmp_path):
     rng = np.random.default_rng(1)
     k = 500
     time = 12.345 + np.arange(k) / 1000.0
-    u = rng.normal(size=k) * 10.0 ** rng.integers(-300, 300, k)
-    u[:3] = [-0.0, 5e-324, np.finfo(float).max]
+    # every magnitude a record accepts: subnormal to 1e100 (jflex._records.LARGEST)
+    u = rng.normal(size=k) * 10.0 ** rng.integers(-300, 100, k)
+    u[:3] = [-0.0, 5e-324, 1e100]
     outputs = {"theta2": rng.normal(size=k), "x": rng.normal(size=k) * 1e-9, "theta1": rng.normal(size=k)}
     path = tmp_path / "sub" / "r.csv"
     write_record(path, time, u, outputs, comments=["measured on rig 2", "two\nlines"])
@@ -212,9 +216,9 @@ def test_parse_columns_refuses(items, match):
         parse_columns(items)
 
 
-def _record(name, seconds, outputs=("x",), dt=0.01):
+def _record(name, seconds, outputs=("x",), dt=0.01, force=1.0):
     t = np.arange(round(seconds / dt) + 1) * dt
-    return Record(name, t, np.zeros_like(t), {o: np.zeros_like(t) for o in outputs}, dt)
+    return Record(name, t, force * np.sin(t), {o: np.zeros_like(t) for o in outputs}, dt)
 
 
 def test_check_records():
@@ -232,6 +236,8 @@ def test_check_records():
         check_records([], 3)
     with pytest.raises(ValueError, match="slowest_period"):
         check_records([a], 3, slowest_period=float("nan"))
+    with pytest.raises(ValueError, match="record 'e.csv' holds no excitation: its force and every output are constant"):
+        check_records([a, _record("e.csv", 2.0, force=0.0)], 3)
 
 
 # excitation ---------------------------------------------------------------------------------------

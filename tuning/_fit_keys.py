@@ -20,12 +20,15 @@ _KEY = re.compile(r"^plant\.([a-z_]+)(?:\[(0|[1-9]\d*)\])?$")
 
 class FitKey(NamedTuple):
     """One fitted value: ``key`` as written, the `Plant` ``field``, the element ``index`` (None
-    for a scalar) and the ``start`` value (> 0: the fit runs in its logarithm)."""
+    for a scalar), the ``start`` value (> 0: the fit runs in its logarithm) and the bounds
+    ``low`` < ``high`` the value is kept within (0 and inf: none)."""
 
     key: str
     field: str
     index: int | None
     start: float
+    low: float = 0.0
+    high: float = float("inf")
 
 
 def _start_heuristic(field: str, index, plant, records) -> float:
@@ -56,13 +59,29 @@ def positive_number(text: str, malformed: str, not_positive: str) -> float:
     return v
 
 
+def _bounds(item: str, text: str) -> tuple[float, float]:
+    """``LOW:HIGH`` of ``KEY=START:LOW:HIGH``: 0 < LOW < HIGH, finite."""
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise ValueError(f"--fit {item} is malformed: expected KEY=START:LOW:HIGH (e.g. "
+                         f"plant.joint_stiffness[1]=450:300:700)")
+    low, high = (positive_number(t, f"--fit {item}: {w} '{t}' is not a number",
+                                 f"--fit {item}: {w} must be a positive finite number (the fit runs in the value's "
+                                 f"logarithm)") for t, w in zip(parts, ("LOW", "HIGH")))
+    if low >= high:
+        raise ValueError(f"--fit {item}: LOW {low:g} must be below HIGH {high:g}")
+    return low, high
+
+
 def parse_fit(item: str, plant: jflex.Plant, records) -> FitKey:
-    """``KEY`` or ``KEY=START`` (``plant.joint_stiffness[1]=450``), checked against ``plant``."""
+    """``KEY``, ``KEY=START`` (``plant.joint_stiffness[1]=450``) or ``KEY=START:LOW:HIGH``
+    (START may be empty: the default start), checked against ``plant``."""
     key, _, start_text = item.replace(" ", "").partition("=")
+    start_text, colon, bound_text = start_text.partition(":")
     m = _KEY.match(key)
     if not m:
-        raise ValueError(f"--fit {item!r} is malformed: expected plant.KEY or plant.KEY[i], optionally =START "
-                         f"(e.g. plant.joint_stiffness[1] or plant.cart_coulomb=0.1)")
+        raise ValueError(f"--fit {item!r} is malformed: expected plant.KEY or plant.KEY[i], optionally =START or "
+                         f"=START:LOW:HIGH (e.g. plant.joint_stiffness[1] or plant.cart_coulomb=0.1:0.01:1)")
     field, idx = m.group(1), m.group(2)
     if field not in SCALARS + ARRAYS:
         raise ValueError(f"--fit {key}: unknown plant key '{field}' (one of {', '.join(SCALARS + ARRAYS)})")
@@ -78,12 +97,15 @@ def parse_fit(item: str, plant: jflex.Plant, records) -> FitKey:
         if idx is not None:
             raise ValueError(f"--fit {key}: plant.{field} is a scalar and takes no index")
         index, nominal = None, float(np.asarray(getattr(full, field)))
+    low, high = _bounds(item, bound_text) if colon else (0.0, float("inf"))
     if start_text:
         start = positive_number(start_text, f"--fit {item}: START '{start_text}' is not a number",
                                 f"--fit {item}: START must be a positive finite number (the fit runs in its logarithm)")
     else:
         start = nominal if nominal > 0 else _start_heuristic(field, index, plant, records)
-    return FitKey(key, field, index, start)
+    if not low <= start <= high:
+        raise ValueError(f"--fit {item}: the start {start:g} is outside LOW:HIGH = {low:g}:{high:g}")
+    return FitKey(key, field, index, start, low, high)
 
 
 def parse_fits(items, plant, records) -> list[FitKey]:

@@ -14,8 +14,10 @@ import jflex
 from . import _identify_report as report
 from ._fit_keys import FitKey, config_at, parse_fits, positive_number
 from ._frequency_start import frequency_start
-from ._identify import Fit, Problem, identify
+from ._identify import STEP_IN_STD, Fit, Problem, identify
+from ._residuals import LAGS, correlations, share_outside
 from ._segments import cut, initial_states, segment_length
+
 
 class Identification(NamedTuple):
     """``results`` (the JSON's fields), ``config`` (the fitted values in place), the ``fit``,
@@ -45,6 +47,43 @@ def parse_noise(items, names) -> dict:
     return out
 
 
+def failure(fit: Fit, whiteness: dict, noise: dict, model: list, records) -> str | None:
+    """Why the fit is not at the minimum of a model that explains its data, in one line (None
+    when it is): the outputs whose residuals are not white or (a given noise level) over 1.5×
+    that level, and steps still a share of the std."""
+    why = []
+    for r, m in zip(records, model):
+        colored = {n: c.auto_outside for n, c in whiteness[r.file].items() if not c.white}
+        if colored:
+            why.append(f"the model does not explain {', '.join(colored)} in '{r.file}' "
+                       f"({', '.join(map(str, colored.values()))} of {LAGS} autocorrelation lags of the residuals "
+                       f"outside the 99 % band of white noise)")
+        ratio = {n: float(np.sqrt(np.mean((r.outputs[n] - m[n]) ** 2))) / noise[n] for n in m
+                 if n in noise and n not in colored}
+        loud = {n: v for n, v in ratio.items() if v > 1.5}
+        if loud:
+            why.append(f"the model does not explain {', '.join(loud)} in '{r.file}' (the residuals' rms "
+                       f"{', '.join(f'{v:.3g}' for v in loud.values())}× the given noise)")
+    if not fit.converged:
+        why.append(f"the fit is not at its minimum (its last Gauss–Newton step moves a value by "
+                   f"{fit.gap.step_std:.3g} of its std; converged: < {STEP_IN_STD:g})")
+    return "; ".join(why) or None
+
+
+def _check_finite(value, where: str = "") -> None:
+    """Every number of the results finite: non-finite arithmetic is an error, never a NaN in a
+    report (None stands only for what is not determined)."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_finite(v, f"{where}.{k}" if where else str(k))
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_finite(v, f"{where}[{i}]")
+    elif isinstance(value, float) and not np.isfinite(value):
+        raise ValueError(f"the fit's arithmetic was not finite ({where} = {value}): check the records for values "
+                         f"no rig records, or start nearer with --fit KEY=START")
+
+
 def _slowest_period(plant) -> float:
     wn = jflex.oscillatory_modes(np.asarray(jflex.linearize(plant).A))[0]
     return float(2 * np.pi / wn[0]) if wn.size else 0.0
@@ -68,7 +107,9 @@ def prepare(cfg: dict, records, fit_items, *, initial: str, segment: float, nois
     seg = cut(records, plant.n_links, segment_length(records, segment))
     rest = np.zeros((seg.u.shape[0], 2 * plant.n_dof))
     rest[:, 0] = seg.y[:, 0, seg.outputs.index("x")]
-    prob = Problem(jflex.with_terms(plant), tuple(fits), seg, T, substeps, rest, initial == "estimate")
+    with np.errstate(divide="ignore"):
+        bounds = np.log([[f.low, f.high] for f in fits])
+    prob = Problem(jflex.with_terms(plant), tuple(fits), seg, T, substeps, rest, initial == "estimate", bounds)
     return prob, fits, parse_noise(noise, seg.outputs)
 
 
@@ -78,22 +119,30 @@ def identify_plant(cfg: dict, records, fit_items, *, initial: str = "rest", nois
     config's plant: the frequency-domain start, then the output-error fit (`tuning._identify`)."""
     start = time.perf_counter()
     prob, fits, noise_levels = prepare(cfg, records, fit_items, initial=initial, segment=segment, noise=noise)
-    theta0 = frequency_start(prob.plant, fits, records, np.log([f.start for f in fits]))
+    theta0 = np.clip(frequency_start(prob.plant, fits, records, np.log([f.start for f in fits])),
+                     prob.bounds[:, 0], prob.bounds[:, 1])
     X0 = initial_states(prob.segments, prob.plant.n_dof, prob.period)
     fit = identify(prob, theta0, X0, noise=noise_levels, callback=callback,
                    slowest_period=_slowest_period(jflex.plant_from_config(cfg)))
     model = [report.simulated(prob, fit, i, r) for i, r in enumerate(records)]
+    whiteness = {r.file: {n: correlations(r.outputs[n] - m[n], r.u) for n in m} for r, m in zip(records, model)}
+    why = failure(fit, whiteness, noise_levels, model, records)
     params = report.parameters(fits, fit)
     cov, corr = report.value_covariance(fit)
     keys = [f.key for f in fits]
     results = {
-        "parameters": params, "keys": keys, "covariance": cov.tolist(), "correlation": corr.tolist(),
+        "parameters": params, "keys": keys, "covariance": cov, "correlation": corr,
         "fit_percent": {r.file: {n: report.fit_percent(r.outputs[n], m[n]) for n in m} for r, m in zip(records, model)},
         "noise_std": dict(zip(prob.segments.outputs, fit.sigma.tolist())),
-        "modes": report.modes(prob, fit), "iterations": fit.iterations, "converged": fit.converged,
+        "modes": report.modes(prob, fit), "iterations": fit.iterations,
+        "converged": why is None, "failure": why,
+        "at_minimum": fit.converged, "gap": {"step_std": fit.gap.step_std, "chi2": fit.gap.chi2},
+        "whiteness": {f: {n: dict(zip(("autocorrelation_outside", "cross_correlation_outside"), share_outside(c)))
+                          for n, c in outs.items()} for f, outs in whiteness.items()},
         "cost": fit.cost, "continuity_defect": fit.defect, "initial": initial, "segment_s": segment,
         "substeps": prob.substeps,
         "records": [{"file": r.file, "samples": int(r.time.size), "sample_period": r.sample_period} for r in records],
-        "warnings": report.undetermined(params, corr, keys),
+        "warnings": report.undetermined(params, corr, keys, fits, fit),
         "wall_s": time.perf_counter() - start}
+    _check_finite(results)
     return Identification(results, config_at(cfg, fits, np.exp(fit.theta)), fit, prob, list(records), fits, model)

@@ -38,7 +38,8 @@ class Problem(NamedTuple):
     """What the fit holds fixed: the nominal ``plant``, the ``fits``, the ``segments``, the
     ``period`` (s) and ``substeps`` of the model, ``rest`` (S, 2n) the state a record starts
     from and ``estimate_initial`` (else the first segment of each record starts at rest, at a
-    cart position that is fitted: the plant is the same anywhere on its track)."""
+    cart position that is fitted: the plant is the same anywhere on its track); ``bounds`` (P, 2)
+    the log values' bounds (None: none)."""
 
     plant: jflex.Plant
     fits: tuple
@@ -47,12 +48,16 @@ class Problem(NamedTuple):
     substeps: int
     rest: np.ndarray
     estimate_initial: bool
+    bounds: np.ndarray | None = None
 
 
 class Fit(NamedTuple):
     """The result: ``theta`` (P,) log values, ``X`` (S, 2n) segment states, ``cov`` (P, P) of
     ``theta``, ``sigma`` (ny,) noise levels, ``cost`` (½ Σ whitened residual²), ``iterations``,
-    ``converged``, ``defect`` (the largest continuity violation, relative)."""
+    ``converged`` (`at_minimum`), ``defect`` (the largest continuity violation, relative), the
+    final `Gap` and ``information`` (P,) the diagonal of the Gauss–Newton matrix in ``θ``: the
+    squared whitened change of the outputs per unit change of a log value, and ``at_bound`` (P,)
+    the values that ended on one of their bounds."""
 
     theta: np.ndarray
     X: np.ndarray
@@ -62,6 +67,9 @@ class Fit(NamedTuple):
     iterations: int
     converged: bool
     defect: float
+    gap: Gap
+    information: np.ndarray
+    at_bound: np.ndarray
 
 
 @functools.partial(jax.jit, static_argnames=("fits", "period", "substeps", "jacobian"))
@@ -80,6 +88,12 @@ def _segments_eval(plant, theta, X, u, state_index, *, fits, period, substeps, j
     return jax.vmap(lambda x0, us: (one(theta, x0, us), jac(theta, x0, us)))(X, u)
 
 
+def _traced_keys(fits) -> tuple:
+    """The fitted keys as the compiled program sees them: their fields and indices alone (a new
+    start or bound does not compile it again)."""
+    return tuple(f._replace(start=0.0, low=0.0, high=float("inf")) for f in fits)
+
+
 CHUNK = 4   # segments a compiled call evaluates: every horizon and record length shares its program
 
 
@@ -92,7 +106,7 @@ def evaluate(prob: Problem, theta, X, jacobian: bool = False):
     u = np.concatenate([seg.u, np.zeros((pad,) + seg.u.shape[1:])])
     Xp = np.concatenate([np.asarray(X, dtype=float), np.zeros((pad, X.shape[1]))])
     theta, index = jnp.asarray(theta, dtype=float), jnp.asarray(seg.state_index)
-    parts = [_segments_eval(prob.plant, theta, Xp[i:i + CHUNK], u[i:i + CHUNK], index, fits=prob.fits,
+    parts = [_segments_eval(prob.plant, theta, Xp[i:i + CHUNK], u[i:i + CHUNK], index, fits=_traced_keys(prob.fits),
                             period=prob.period, substeps=prob.substeps, jacobian=jacobian)
              for i in range(0, S + pad, CHUNK)]
     return jax.tree.map(lambda *a: np.concatenate([np.asarray(v) for v in a])[:S], *parts)
@@ -182,23 +196,83 @@ def _scale(X):
 
 
 MAX_LOG_STEP = 0.7   # a fitted value moves by at most a factor e^0.7 ≈ 2 per iteration
+STEP_IN_STD = 1e-3   # converged: the Gauss–Newton step moves no value by more than this share of its std …
+CHI2_GAIN = 1e-2     # … and predicts a decrease of χ² (= 2 cost) below this
 
 
-def levenberg_marquardt(prob: Problem, theta, X, sigma, *, max_iter: int = 60, tol: float = 1e-9,
-                        callback=None):
+class Gap(NamedTuple):
+    """How far the present point is from the minimum of the quadratic model: the undamped
+    Gauss–Newton step's largest move of a fitted value in units of its std (``step_std``) and the
+    decrease of χ² it predicts (``chi2``)."""
+
+    step_std: float
+    chi2: float
+
+
+def gap(c: Condensed, P: int, held=None) -> Gap:
+    """The `Gap` at ``c``, the values ``held`` (P,) bool (on a bound, pushed out) fixed."""
+    free = np.ones(c.J.shape[1], bool)
+    if held is not None:
+        free[:P] = ~held
+    H, g = c.J[:, free].T @ c.J[:, free], c.J[:, free].T @ c.e
+    Hinv = np.linalg.pinv(H, rcond=1e-15, hermitian=True)
+    d = -Hinv @ g
+    k = int(np.sum(free[:P]))
+    std = np.sqrt(np.maximum(np.diag(Hinv)[:k], 1e-300))
+    return Gap(float(np.max(np.abs(d[:k]) / std)) if k else 0.0, float(max(-g @ d, 0.0)))
+
+
+def log_bounds(prob: Problem, P: int) -> tuple[np.ndarray, np.ndarray]:
+    if prob.bounds is None:
+        return np.full(P, -np.inf), np.full(P, np.inf)
+    return prob.bounds[:, 0], prob.bounds[:, 1]
+
+
+def held(prob: Problem, theta, c: Condensed) -> np.ndarray:
+    """(P,) the values on a bound that the Gauss–Newton step pushes beyond it."""
+    P = theta.size
+    lo, hi = log_bounds(prob, P)
+    H, g = c.J.T @ c.J, c.J.T @ c.e
+    d = -(np.linalg.pinv(H, rcond=1e-15, hermitian=True) @ g)[:P]
+    return ((theta <= lo + 1e-12) & (d < 0)) | ((theta >= hi - 1e-12) & (d > 0))
+
+
+def at_minimum(g: Gap) -> bool:
+    """The statistical stopping rule (docs/method.md, "When a fit has converged")."""
+    return g.step_std < STEP_IN_STD and g.chi2 < CHI2_GAIN
+
+
+class Stop(NamedTuple):
+    """`levenberg_marquardt`'s result: the point, its merit, the iterations and the `Gap` there."""
+
+    theta: np.ndarray
+    X: np.ndarray
+    merit: float
+    iterations: int
+    gap: Gap
+
+
+def levenberg_marquardt(prob: Problem, theta, X, sigma, *, max_iter: int = 60, tol: float = 0.0,
+                        callback=None) -> Stop:
     """Levenberg–Marquardt on the condensed problem from ``(theta, X)`` at fixed noise levels
-    ``sigma``. Returns ``(theta, X, cost, iterations, converged)``."""
+    ``sigma``, until `at_minimum`, or (``tol`` > 0, a continuation stage) an iteration gains
+    less than ``tol`` of the merit, or no step lowers the merit, or ``max_iter``."""
     lam, P = 1e-4, theta.size
+    lo, hi = log_bounds(prob, P)
     tau = _tolerance(prob, X)
     merit, _ = _cost(prob, theta, X, sigma, tau)
     cond = condensed(prob, theta, X, sigma)
-    converged, it = False, 0
+    it = 0
     for it in range(1, max_iter + 1):
+        if at_minimum(gap(cond, P, held(prob, theta, cond))):
+            it -= 1
+            break
         for _ in range(16):
             dz = _step(cond, lam)
-            # each fitted value moves by at most a factor e^0.7: a value the data barely sees (a
-            # friction heading for 0) would otherwise take the whole step's length with it
-            dz[:P] = np.clip(dz[:P], -MAX_LOG_STEP, MAX_LOG_STEP)
+            # each fitted value moves by at most a factor e^0.7 (a value the data barely sees, a
+            # friction heading for 0, would otherwise take the whole step's length with it) and
+            # stays within its bounds
+            dz[:P] = np.clip(theta + np.clip(dz[:P], -MAX_LOG_STEP, MAX_LOG_STEP), lo, hi) - theta
             t1 = theta + dz[:P]
             X1 = X + np.einsum("sij,j->si", cond.M, dz) + cond.m
             merit1, _ = _cost(prob, t1, X1, sigma, tau)
@@ -206,17 +280,15 @@ def levenberg_marquardt(prob: Problem, theta, X, sigma, *, max_iter: int = 60, t
                 break
             lam *= 10.0
         else:
-            converged = True                  # no step lowers the merit: at a minimum
-            break
-        done = merit - merit1 <= tol * merit or np.max(np.abs(dz[:P])) < 1e-10
+            break                              # no step lowers the merit
+        done = tol > 0 and merit - merit1 <= tol * merit
         theta, X, merit, lam = t1, X1, merit1, max(lam / 10.0, 1e-12)
         cond = condensed(prob, theta, X, sigma)
         if callback is not None:
             callback(it, merit)
         if done:
-            converged = True
             break
-    return theta, X, merit, it, converged
+    return Stop(theta, X, merit, it, gap(cond, P, held(prob, theta, cond)))
 
 
 def _defect(prob, c, X):
@@ -234,12 +306,19 @@ def residual_sigma(prob: Problem, theta, X, n_params: int) -> np.ndarray:
     return np.sqrt(np.sum(r**2, axis=(0, 1)) / np.maximum(dof, 1.0))
 
 
-def covariance(prob: Problem, theta, X, sigma) -> np.ndarray:
-    """The covariance of ``theta``: the ``θ`` block of ``(JᵀJ)⁻¹`` of the condensed problem (the
-    exactly continuous trajectory's Jacobian in ``θ`` and the estimated initial states), with
-    the residuals whitened by ``sigma``."""
-    J = condensed(prob, theta, X, sigma).J
-    return np.linalg.pinv(J.T @ J, rcond=1e-15, hermitian=True)[:theta.size, :theta.size]
+def covariance(c: Condensed, P: int, fixed=None) -> np.ndarray:
+    """The covariance of the ``P`` values ``θ``: their block of ``(JᵀJ)⁻¹`` of the condensed
+    problem (the exactly continuous trajectory's Jacobian in ``θ`` and the estimated initial
+    states), the residuals whitened by the noise levels; the values ``fixed`` (on a bound) held,
+    their rows and columns 0."""
+    free = np.ones(c.J.shape[1], bool)
+    if fixed is not None:
+        free[:P] = ~fixed
+    out = np.zeros((P, P))
+    k = np.nonzero(free[:P])[0]
+    inv = np.linalg.pinv(c.J[:, free].T @ c.J[:, free], rcond=1e-15, hermitian=True)
+    out[np.ix_(k, k)] = inv[:k.size, :k.size]
+    return out
 
 
 def horizons(prob: Problem, slowest_period: float) -> list[int]:
@@ -274,21 +353,33 @@ def continued(prob: Problem, theta, X, sigma, slowest_period: float, callback=No
 def identify(prob: Problem, theta0, X0, *, noise: dict, rounds: int = 5, slowest_period: float = 0.0,
              callback=None) -> Fit:
     """Fit from ``(theta0, X0)``; ``noise`` {output: σ} fixes those outputs' levels, the others
-    are estimated from the residuals and the fit repeated until they change by < 1 %."""
+    are estimated from the residuals and the fit repeated until they change by < 1 %. Converged
+    means `at_minimum` at the final noise levels."""
     seg = prob.segments
     fixed = np.array([noise.get(n, np.nan) for n in seg.outputs])
     rms = np.sqrt(np.sum((seg.mask * seg.y) ** 2, axis=(0, 1)) / np.sum(seg.mask, axis=(0, 1)))
     sigma = np.where(np.isnan(fixed), 1e-3 * np.maximum(rms, 1e-12), fixed)
-    theta, X, total, converged = np.asarray(theta0, float), np.asarray(X0, float), 0, False
-    theta, X, total = continued(prob, theta, X, sigma, slowest_period, callback)
-    for _ in range(rounds):
-        theta, X, cost, its, converged = levenberg_marquardt(prob, theta, X, sigma, callback=callback)
-        total += its
+    start, _ = _cost(prob, np.asarray(theta0, float), np.asarray(X0, float), sigma, _tolerance(prob, X0))
+    if not np.isfinite(start):
+        raise ValueError(f"the model's response to the records is not finite at the fit's start (the largest "
+                         f"|u| is {np.max(np.abs(seg.u)):.3g} N): check the records for values no rig records")
+    theta, X, total = continued(prob, np.asarray(theta0, float), np.asarray(X0, float), sigma, slowest_period,
+                                callback)
+    for r in range(rounds + 1):
+        stop = levenberg_marquardt(prob, theta, X, sigma, callback=callback)
+        theta, X, total = stop.theta, stop.X, total + stop.iterations
         new = np.where(np.isnan(fixed), residual_sigma(prob, theta, X, theta.size), fixed)
         settled = np.all(np.abs(new / sigma - 1) < 0.01)
         sigma = new
-        if settled:
+        cond = condensed(prob, theta, X, sigma)
+        stopped = held(prob, theta, cond)
+        last = gap(cond, theta.size, stopped)
+        if (settled and at_minimum(last)) or r == rounds:
             break
     tau = _tolerance(prob, X)
     cost, c = _cost(prob, theta, X, sigma, tau)
-    return Fit(theta, X, covariance(prob, theta, X, sigma), sigma, cost, total, bool(converged), _defect(prob, c, X))
+    information = np.einsum("ij,ij->j", cond.J[:, :theta.size], cond.J[:, :theta.size])
+    lo, hi = log_bounds(prob, theta.size)
+    on_bound = (theta <= lo + 1e-12) | (theta >= hi - 1e-12)
+    return Fit(theta, X, covariance(cond, theta.size, on_bound), sigma, cost, total, at_minimum(last),
+               _defect(prob, c, X), last, information, on_bound)

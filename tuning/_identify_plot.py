@@ -3,6 +3,8 @@ residual below it."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 UNITS = {"x": "m"}
@@ -22,7 +24,7 @@ def identification_figure(out, path) -> None:
         top.plot(r.time, r.outputs[name], lw=0.8, label="measured")
         top.plot(r.time, m[name], lw=0.8, ls="--", label="model")
         fit = out.results["fit_percent"][r.file][name]
-        top.set_title(f"{r.file}: {name} (fit {fit:.1f} %)", fontsize=9)
+        top.set_title(f"{os.path.basename(r.file)}: {name} (fit {fit:.1f} %)", fontsize=9)
         top.set_ylabel(f"{name} ({unit})")
         top.legend(fontsize=8)
         bottom.plot(r.time, np.asarray(r.outputs[name]) - m[name], lw=0.6, color="k")

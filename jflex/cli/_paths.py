@@ -75,6 +75,10 @@ def default_outputs(args) -> list[tuple[str, str]]:
         return [("the default --plot (beside --json)", str(Path(json).with_suffix(".png")))]
     if args.command == "sweep" and json and not args.npz:
         return [("the default --npz (beside --json)", str(Path(json).with_suffix(".npz")))]
+    if args.command == "identify" and args.plot and args.validate:
+        from tuning.validate_cli import validation_plot_path
+
+        return [("the validation figure beside --plot", validation_plot_path(args.plot))]
     if args.command == "reproduce" and not args.no_plots:
         return [(f"the figure {name} of --out", str(Path(args.out) / name)) for name in REPRODUCE_FIGURES]
     return []
@@ -100,7 +104,8 @@ def input_files(args) -> list[tuple[str, str]]:
     case = getattr(args, "case", None)
     if case and os.path.lexists(case):
         named.append(("--case", case))
-    return [(w, p) for w, p in named if p] + [("a record", r) for r in getattr(args, "records", None) or []]
+    return ([(w, p) for w, p in named if p] + [("a record", r) for r in getattr(args, "records", None) or []]
+            + [("a --validate record", r) for r in getattr(args, "validate", None) or []])
 
 
 def check_not_inputs(outputs: list[tuple[str, str]], inputs: list[tuple[str, str]]) -> None:

@@ -9,6 +9,7 @@ import time
 import jax.numpy as jnp
 import numpy as np
 
+from .._budget import PAPER_STATES, SINGLE_STEPS_PER_S, Budget, check_budget
 from .._config import plant_from_config, resolve_config, sensors_from_config
 from .._excitation import SIGNALS, excitation, parse_band
 from .._forced import PD, forced_rollout_jit, pd_rollout_jit
@@ -66,6 +67,26 @@ def _simulate(plant, u, T, args, sensors, rng):
     return xs, u, y
 
 
+# bytes an experiment holds per sample and state: the states, the force, the outputs and XLA's
+# copies of the scan's stacked results (measured: 1e6 samples of the 6-state plant peak at about
+# 0.4 GB)
+BYTES_PER_SAMPLE_STATE = 64.0
+
+
+def _check_size(args, plant, dt: float) -> None:
+    """The experiment's estimated time and memory, refused beyond the machine (`jflex._budget`)
+    unless ``--force``."""
+    samples = args.duration * args.sample_rate
+    if not (math.isfinite(samples) and samples > 0):
+        return                                  # `excitation` refuses it, naming the flag
+    substeps = max(1, math.ceil(1.0 / (args.sample_rate * dt) - 1e-9))
+    states = 2 * plant.n_dof
+    scale = (max(states, PAPER_STATES) / PAPER_STATES) ** 2
+    b = Budget(int(samples * substeps), states, 1, samples * substeps * scale / SINGLE_STEPS_PER_S,
+               samples * states * BYTES_PER_SAMPLE_STATE)
+    check_budget(b, args.force, f"--duration {args.duration:g} at --sample-rate {args.sample_rate:g}")
+
+
 def run(args) -> int:
     start = time.perf_counter()
     cfg = resolve_config(args.config, args.set, designs=False)
@@ -73,6 +94,7 @@ def run(args) -> int:
     names = _outputs(args.outputs, plant.n_links)
     if args.loop == "pd":
         _pd_gains(args.pd)
+    _check_size(args, plant, float(cfg["simulation"]["dt"]))
     t, u = excitation(args.signal, args.duration, args.sample_rate, args.amplitude, parse_band(args.band), args.seed)
     T = 1.0 / args.sample_rate
     args.dt = float(cfg["simulation"]["dt"])
