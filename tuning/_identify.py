@@ -175,11 +175,18 @@ def condensed(prob: Problem, theta, X, sigma) -> Condensed:
     return Condensed(e.reshape(-1), J.reshape(S * L * ny, nz), M, m, 0.5 * float(np.sum(e0**2)))
 
 
-def _step(c: Condensed, lam):
-    """The damped Gauss–Newton step in ``z`` (Marquardt's scaling by diag JᵀJ)."""
-    H, g = c.J.T @ c.J, c.J.T @ c.e
+def _step(c: Condensed, lam, held=None):
+    """The damped Gauss–Newton step in ``z`` (Marquardt's scaling by diag JᵀJ), the values
+    ``held`` (P,) bool fixed (their entries 0)."""
+    free = np.ones(c.J.shape[1], bool)
+    if held is not None:
+        free[:held.size] = ~held
+    J = c.J[:, free]
+    H, g = J.T @ J, J.T @ c.e
     d = np.sqrt(np.maximum(np.diag(H), 1e-300 + 1e-15 * np.max(np.diag(H))))
-    return -np.linalg.solve(H / np.outer(d, d) + lam * np.eye(H.shape[0]), g / d) / d
+    out = np.zeros(c.J.shape[1])
+    out[free] = -np.linalg.solve(H / np.outer(d, d) + lam * np.eye(H.shape[0]), g / d) / d
+    return out
 
 
 def _cost(prob, theta, X, sigma, tau):
@@ -264,11 +271,12 @@ def levenberg_marquardt(prob: Problem, theta, X, sigma, *, max_iter: int = 60, t
     cond = condensed(prob, theta, X, sigma)
     it = 0
     for it in range(1, max_iter + 1):
-        if at_minimum(gap(cond, P, held(prob, theta, cond))):
+        fixed = held(prob, theta, cond)
+        if at_minimum(gap(cond, P, fixed)):
             it -= 1
             break
         for _ in range(16):
-            dz = _step(cond, lam)
+            dz = _step(cond, lam, fixed)
             # each fitted value moves by at most a factor e^0.7 (a value the data barely sees, a
             # friction heading for 0, would otherwise take the whole step's length with it) and
             # stays within its bounds
