@@ -8,6 +8,7 @@ import jax as _jax
 _jax.config.update("jax_enable_x64", True)
 
 from . import shaping as shaping
+from ._version import __version__ as __version__
 from ._atomic import atomic_file as atomic_file
 from ._atomic import write_json as write_json
 from ._atomic import write_text_atomic as write_text_atomic

@@ -70,6 +70,8 @@ def compile_note(what: str) -> None:
 
 
 def save_json(path, obj, indent: str = "  ") -> None:
-    """Write ``obj`` as JSON to ``path`` (atomically) and say so."""
-    write_json(path, obj)
+    """Write ``obj`` as JSON to ``path`` (atomically), headed by ``jflex_version``, and say so."""
+    from .._version import __version__
+
+    write_json(path, {"jflex_version": __version__, **obj} if isinstance(obj, dict) else obj)
     print(f"{indent}wrote {path}")

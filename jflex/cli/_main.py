@@ -21,6 +21,9 @@ def commands() -> list[Command]:
 def build_parser(cmds: list[Command] | None = None) -> Parser:
     parser = Parser(prog="jflex", description="Simulate, design and tune controllers of flexible "
                     "manipulators (a cart carrying an N-link flexible pole), in JAX.")
+    from .._version import __version__
+
+    parser.add_argument("--version", action="version", version=f"jflex {__version__}")
     sub = parser.add_subparsers(dest="command", parser_class=Parser, metavar="COMMAND")
     for c in commands() if cmds is None else cmds:
         c.add_arguments(sub.add_parser(c.name, help=c.help))
