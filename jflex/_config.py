@@ -346,7 +346,7 @@ def shaper_from_config(cfg: dict, horizon: bool = True) -> Shaper | None:
     tune`` warns when it writes such a shaper: a ``tuning.shaper.max_duration`` beyond
     ``simulation.t_final``)."""
     s = cfg.get("shaper", {})
-    if not s.get("amplitudes") and not s.get("times"):
+    if s.get("amplitudes") in (None, []) and s.get("times") in (None, []):
         return None
     for key in ("amplitudes", "times"):
         if not isinstance(s[key], list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)

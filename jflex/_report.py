@@ -13,9 +13,14 @@ from ._sampling import sampling_from_config
 from .shaping import zvd
 
 
-def fixed(x: float, digits: int = 4, width: int = 0) -> str:
+MISSING = "—"
+
+
+def fixed(x: float | None, digits: int = 4, width: int = 0) -> str:
     """``x`` to ``digits`` decimals, right-aligned in ``width``; a value that rounds to zero is
-    ``0.000…``, never ``-0.000…``."""
+    ``0.000…``, never ``-0.000…``; a missing value (None, NaN) is a dash, as the JSON's null."""
+    if x is None or (isinstance(x, (float, np.floating)) and np.isnan(x)):
+        return f"{MISSING:>{width}}"
     s = f"{x:.{digits}f}"
     if s.startswith("-") and float(s) == 0:
         s = s[1:]
@@ -146,7 +151,8 @@ def margin_line(name: str, r: dict) -> str:
     """One loop's margins (`jflex.stability_margins`) on a line; an unstable loop says so."""
     gm = "∞" if r["gain_margin_db"] == float("inf") else f"{fixed(r['gain_margin_db'], 2)} dB"
     line = (f"  {name:<16} gain {gm:>9}, phase {fixed(r['phase_margin_deg'], 2):>6}° at "
-            f"{fixed(r['crossover_rad_s'], 3)} rad/s, delay {1e3 * r['delay_margin_s']:.3f} ms, "
+            f"{fixed(r['crossover_rad_s'], 3)} rad/s, delay "
+            f"{fixed(None if r['delay_margin_s'] is None else 1e3 * r['delay_margin_s'], 3)} ms, "
             f"disk {fixed(r['disk_margin'], 4)}")
     return line if r.get("closed_loop_stable", True) else line + " — closed loop UNSTABLE: no margin holds"
 

@@ -106,8 +106,11 @@ class TuningSpec(NamedTuple):
     shaper: ShaperSpec
 
 
-def tuning_spec(cfg: dict) -> TuningSpec:
-    """Validate ``cfg["tuning"]``; one-line ``ValueError`` naming the bad key and what is accepted."""
+def tuning_spec(cfg: dict, running: bool = True) -> TuningSpec:
+    """Validate ``cfg["tuning"]``; one-line ``ValueError`` naming the bad key and what is accepted.
+    ``running``: the tuning rollouts run (``tune``, a co-design), so ``tuning.t_final`` must also be a
+    whole number of ``simulation.dt``; a command that runs none (``reproduce`` of a config whose
+    ``dt`` does not divide the default 5 s) checks the section's own values alone."""
     t, r = cfg["tuning"], cfg["tuning"]["robust"]
 
     def num(sec, key, what, where="tuning", **bounds):
@@ -123,8 +126,9 @@ def tuning_spec(cfg: dict) -> TuningSpec:
     steps = t_final / dt
     if not steps <= jflex.MAX_STEPS:
         raise ValueError(f"tuning.t_final = {t_final} is {steps:.3g} steps of dt = {dt}: beyond what jflex can run")
-    if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
-        raise ValueError(f"tuning.t_final = {t_final} is not a whole number of steps dt = {dt}")
+    if running and abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+        raise ValueError(f"tuning.t_final = {t_final} is not a whole number of steps of simulation.dt = {dt}: "
+                         f"the tuning rollouts run on that grid; choose tuning.t_final as a multiple of dt")
     wr = "tuning.robust"
     for key in ("stiffness_error", "mass_error"):
         if num(r, key, " in [0, 1) (a fraction)", wr, lo=0.0, hi=1.0) >= 1.0:
@@ -251,5 +255,5 @@ def _shaper_spec(t: dict, tune: tuple[str, ...], cfg: dict) -> ShaperSpec:
     return ShaperSpec(impulses, init, bound)
 
 
-SECTION = Section("tuning", DEFAULTS, tuning_spec)
+SECTION = Section("tuning", DEFAULTS, lambda cfg: tuning_spec(cfg, running=False))
 """``[tuning]`` in jflex's config schema (registered under the entry-point group ``jflex.config``)."""

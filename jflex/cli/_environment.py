@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import re
 import sys
 import warnings
 
@@ -45,7 +46,29 @@ def check_environment(args) -> None:
         raise ValueError("the working folder no longer exists (deleted while the shell was in it): "
                          "cd to a folder that exists") from None
     _check_cache_dir()
+    if not getattr(args, "coordinator", None):      # (a worker's flags are its launcher's)
+        _check_xla_flags()
     _check_platform(args)
+
+
+def _check_xla_flags() -> None:
+    """A user's ``XLA_FLAGS`` that XLA would refuse: XLA parses them when JAX starts its backend
+    and aborts the process on an unknown one, so they are tried first in a process of their own
+    (only when set by the user; jflex's own device flags are known)."""
+    from .._devices import HOST_DEVICE_FLAGS
+
+    flags = os.environ.get("XLA_FLAGS", "").strip()
+    if not flags or re.fullmatch(re.escape(HOST_DEVICE_FLAGS.strip()).replace(r"\{n\}", "[0-9]+"), flags):
+        return
+    import subprocess
+
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    probe = subprocess.run([sys.executable, "-c", "import jax; jax.devices()"], env=env, capture_output=True,
+                           text=True, timeout=120)
+    if probe.returncode != 0:
+        said = [line.split("] ", 1)[-1] for line in probe.stderr.splitlines() if "XLA_FLAGS" in line]
+        why = (said[-1] if said else f"JAX does not start with them: exit {probe.returncode}")[:200]
+        raise ValueError(f"XLA_FLAGS='{flags}' is refused by XLA ({why}); fix or unset XLA_FLAGS")
 
 
 def _check_cache_dir() -> None:

@@ -28,6 +28,18 @@ def _writable_place(p: Path, flag: str) -> None:
         raise ValueError(f"{flag} '{p}': the folder '{anc}' is not writable")
 
 
+def _plain_name(path, flag: str, what: str) -> None:
+    """A name that is UTF-8 text without control characters."""
+    text = str(path)
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise ValueError(f"{flag} {text.encode('utf-8', 'surrogateescape')!r} is not UTF-8 text (a byte of the name "
+                         f"is no character): give a UTF-8 {what} name") from None
+    if not text.isprintable():
+        raise ValueError(f"{flag} {text!r} holds a control character (a line break, a tab): give a plain {what} name")
+
+
 def check_output_file(path, flag: str) -> None:
     """A file we may write (a symlink is followed: its target is written, the link kept)."""
     p = Path(path)
@@ -40,8 +52,7 @@ def check_output_file(path, flag: str) -> None:
             raise ValueError(f"{flag} '{path}' is a symlink that cannot be followed ({e.strerror or e})") from None
     if str(path) == "" or p.is_dir():
         raise ValueError(f"{flag} '{path}' is a folder (or empty): give a file name")
-    if not str(path).isprintable():
-        raise ValueError(f"{flag} {str(path)!r} holds a control character (a line break, a tab): give a plain file name")
+    _plain_name(path, flag, "file")
     if p.exists() and not p.is_file():
         raise ValueError(f"{flag} '{path}' is not a regular file (a device, FIFO or socket): jflex writes "
                          f"its files whole, by renaming a finished one into place; give a file name")
@@ -52,8 +63,7 @@ def check_output_file(path, flag: str) -> None:
 
 def check_output_dir(path, flag: str) -> None:
     p = Path(path)
-    if not str(path).isprintable():
-        raise ValueError(f"{flag} {str(path)!r} holds a control character (a line break, a tab): give a plain folder name")
+    _plain_name(path, flag, "folder")
     if str(path) == "" or (p.exists() and not p.is_dir()):
         raise ValueError(f"{flag} '{path}' is a file (or empty): give a folder")
     _writable_place(p, flag)

@@ -10,7 +10,7 @@ from .._cases import parse_case
 from .._config import resolve_config
 from .._experiment import experiment, simulate_jit
 from .._sampling import instability, sampled_radius
-from ._io import Command, add_common_arguments, compile_note, positive_int
+from ._io import Command, add_common_arguments, compile_note, positive_int, save_json
 
 
 # a GIF's frame delay counts hundredths of a second, and viewers show delays under 0.02 s slower
@@ -67,7 +67,13 @@ def run(args) -> int:
               file=sys.stderr)
     write_animation(tr, np.asarray(exp.plant.link_lengths), args.case, args.out_file, args.fps, args.exaggerate)
     print(f"wrote {args.out_file} ({np.asarray(tr.t).size} frames, {args.fps} per simulated second)")
-    return 1 if unstable or bool(np.asarray(m.diverged)) else 0
+    diverged = bool(unstable) or bool(np.asarray(m.diverged))
+    if args.json:
+        save_json(args.json, {"config": cfg, "case": args.case, "file": str(args.out_file),
+                              "frames": int(np.asarray(tr.t).size), "fps": args.fps, "exaggerate": args.exaggerate,
+                              "diverged": diverged, "x_max": float(np.asarray(m.q_max)[0]),
+                              "t_settle": float(np.asarray(m.t_settle))}, indent="")
+    return 1 if diverged else 0
 
 
 def _unstable_sampled_loop(cfg: dict, exp) -> str | None:

@@ -65,7 +65,7 @@ def robust(args) -> int:
           + "; ".join(f"ω/ω_n ∈ [{lo:g}, {hi:g}] of ω_n = {w:g} rad/s (ζ = {z:g})"
                       for (w, z), (lo, hi) in zip(res.modes, res.bands)))
     for i, (a, ti) in enumerate(zip(A, t)):
-        print(f"  A{i + 1} = {a:.6f} at t = {ti:.6f} s")
+        print(f"  A{i + 1} = {a:.6f} at t = {ti:.7g} s")
     Td = [2 * np.pi / (w * np.sqrt(1 - z**2)) for w, z in res.modes]
     print(f"  duration {res.duration:.6g} s ({res.duration / Td[0]:.4f} damped periods of the first mode); "
           f"max V in the bands (dense check) {res.max_vibration_in_band:.4g}; "
@@ -120,7 +120,7 @@ def run(args) -> int:
     print(f"{args.name} shaper for ω_n = {args.omega_n:g} rad/s, ζ = {args.zeta:g} "
           f"(duration {t[-1]:.6g} s = {t[-1] / Td:.4f} damped periods)")
     for i, (a, ti) in enumerate(zip(A, t)):
-        print(f"  A{i + 1} = {a:.6f} at t = {ti:.6f} s")
+        print(f"  A{i + 1} = {a:.6f} at t = {ti:.7g} s")
     # a damped shaper's V can stay below vtol above its last hump (three-hump EI, ζ ≳ 0.2):
     # then the band is open above, up to the end of the search
     open_above = bool(np.isfinite(hi) and hi >= BAND_SEARCH_MAX - 1e-9)

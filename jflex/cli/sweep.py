@@ -126,6 +126,12 @@ def _identified(args, plant):
     if args.grid is not None:
         raise ValueError("--identified draws Monte Carlo samples from the fitted Gaussian: use --samples, not --grid")
     dist = identified_distribution(args.identified)
+    for item in args.set:
+        key = item.partition("=")[0].strip()
+        drawn = next((k for k in dist.keys if key in (k, k.split("[")[0])), None)
+        if drawn is not None:
+            raise ValueError(f"--set {item}: {drawn} is drawn from --identified {args.identified}, so the --set would "
+                             f"be overridden; drop one of them")
     check_against(dist, plant)
     return dist
 

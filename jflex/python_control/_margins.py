@@ -11,6 +11,7 @@ import numpy as np
 import scipy.optimize
 from control import FRD, StateSpace, TransferFunction, ss
 from control.exception import ControlMIMONotImplemented
+from control.margins import stability_margins as _control_stability_margins   # (before any substitution)
 
 from .._loop_margins import Crossings, as_loop, closed_loop_stable, crossings, response, select
 
@@ -34,6 +35,20 @@ def _system(sysdata):
     if sys.ninputs != 1 or sys.noutputs != 1:
         raise ControlMIMONotImplemented("Can only do margins for SISO system")
     return sys
+
+
+def _without_states(sysdata) -> bool:
+    """A loop that has no state-space realisation of its own here: a number (a static gain), a
+    transfer function without dynamics (a constant, or zero) or an improper one. python-control
+    computes their margins on its polynomials, and so they are its own answer."""
+    if isinstance(sysdata, (int, float, complex, np.number)) and not isinstance(sysdata, bool):
+        return True
+    if isinstance(sysdata, TransferFunction) and sysdata.ninputs == 1 and sysdata.noutputs == 1:
+        num, den = np.trim_zeros(np.atleast_1d(sysdata.num[0][0]), "f"), np.trim_zeros(np.atleast_1d(sysdata.den[0][0]), "f")
+        return num.size <= 1 and den.size <= 1 or num.size > den.size or not np.any(num)
+    if isinstance(sysdata, StateSpace):
+        return sysdata.nstates == 0
+    return False
 
 
 def _loop(sys):
@@ -114,6 +129,8 @@ def stability_margins(sysdata, returnall=False, epsw=0.0, method="best"):
     """
     if method not in ("best", "poly", "frd"):
         raise ValueError("method " + str(method) + " unknown")
+    if _without_states(sysdata):
+        return _control_stability_margins(sysdata, returnall=returnall, epsw=epsw, method=method)
     sys = _system(sysdata)
     if isinstance(sys, FRD):
         w = np.asarray(sys.omega, dtype=float)
@@ -161,6 +178,9 @@ def disk_margins(L, omega, skew=0.0, returnall=False):
         raise ControlMIMONotImplemented("Need slycot to compute MIMO disk_margins (jflex computes SISO disk "
                                         "margins only)")
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    if not np.all(np.isfinite(omega)):
+        raise ValueError(f"omega holds {int(np.sum(~np.isfinite(omega)))} frequencies that are not finite (NaN or "
+                         f"inf): give finite frequencies in rad/s")
     with np.errstate(all="ignore"):
         DM = 1.0 / np.abs(1.0 / (1.0 + response(_loop(L), omega)) + 0.5 * (skew - 1.0))
         gmin = (1 - 0.5 * DM * (1 - skew)) / (1 + 0.5 * DM * (1 + skew))

@@ -23,6 +23,9 @@ def place(A, B, p):
         raise ControlDimension("A must be a square matrix")
     if B.shape[0] != A.shape[0]:
         raise ControlDimension(f"Incompatible dimensions of B matrix; expected ({A.shape[0]}, m) but found {B.shape}")
+    count = int(np.size(p))        # the shape is known under jit too: checked before any traced step
+    if count > A.shape[0]:
+        raise ValueError(f"maximum number of poles is {A.shape[0]} but you asked for {count}")
     if traced(A, B, p):
         return _place(A, B, p)
     poles = np.atleast_1d(np.squeeze(np.asarray(p)))

@@ -18,6 +18,9 @@ def _inputs(A, B, Q, R, S, E, names):
     A, B, Q = matrix(A), matrix(B), matrix(Q)
     R = np.eye(B.shape[1]) if R is None else matrix(R)
     n, m = A.shape[0], B.shape[1]
+    if n == 0 or m == 0:
+        raise ValueError(f"{As} is {A.shape[0]}×{A.shape[1]} and {Bs} {B.shape[0]}×{B.shape[1]}: a Riccati equation "
+                         f"needs at least one state and one input")
     check_shape(A, n, n, square=True, name=As)
     check_shape(B, n, m, name=Bs)
     check_shape(Q, n, n, square=True, symmetric=True, name=Qs)

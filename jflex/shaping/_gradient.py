@@ -201,8 +201,19 @@ SEARCHES, POLISHED = 11, 4
 
 
 def _shortest(modes, bands, vtol, n_impulses, starts, iters, seed, grid_points, tick) -> RobustShaper:
+    """The design in normalised frequency ω/ω₀ (ω₀ the lowest mode's): the vibration depends on
+    ω·t alone, so the shaper of the modes scaled to ω₀ = 1 has its times scaled by 1/ω₀, and
+    every tolerance of the search and the polish sees the same numbers at any ω₀."""
     vtol = validate_vtol(vtol)
     modes, bands = validate_bands(modes, bands)
+    w0 = min(float(wn) for wn, _ in modes)
+    unit = _shortest_normalised([(float(wn) / w0, zt) for wn, zt in modes], bands, vtol, n_impulses, starts, iters,
+                                seed, grid_points, tick)
+    s = Shaper(unit.shaper.amplitudes, unit.shaper.times / w0)
+    return RobustShaper(s, unit.duration / w0, unit.max_vibration_in_band, modes, bands, vtol)
+
+
+def _shortest_normalised(modes, bands, vtol, n_impulses, starts, iters, seed, grid_points, tick) -> RobustShaper:
     n_impulses = n_impulses or (3 + 2 * len(modes) + (2 if max(hi - lo for lo, hi in bands) > 0.7 else 0))
     w, z = _grid(modes, bands, grid_points)
     key = jax.random.PRNGKey(seed)
@@ -213,8 +224,8 @@ def _shortest(modes, bands, vtol, n_impulses, starts, iters, seed, grid_points, 
     peaks, thetas = _search_jit(hi_T, w, z, n_impulses=n_impulses, starts=starts, iters=iters, key=key)
     tick()
     if float(jnp.min(peaks)) > vtol:
-        raise ValueError(f"the band is infeasible at vtol = {vtol:g}: no shaper up to {hi_T:.3g} s "
-                         f"({hi_T / period:.1f} periods) keeps V ≤ vtol over it (narrow the band or raise vtol)")
+        raise ValueError(f"the band is infeasible at vtol = {vtol:g}: no shaper up to {hi_T / period:.1f} periods "
+                         f"of the lowest mode keeps V ≤ vtol over it (narrow the band or raise vtol)")
     best = (hi_T, peaks, thetas)
     for _ in range(SEARCHES - 1):
         mid = 0.5 * (lo_T + hi_T)
@@ -242,7 +253,8 @@ def _shortest(modes, bands, vtol, n_impulses, starts, iters, seed, grid_points, 
             result = (A, t, vmax)
         tick()
     if result is None:
-        raise ValueError("the robust design did not verify on the dense grid (try more starts)")
+        raise ValueError(f"the robust design did not verify on the dense grid of its bands: try more random starts "
+                         f"(--starts, now {starts}) or another --seed")
     s = _tidy(result[0], result[1])
     vmax = _dense_vib(np.asarray(s.amplitudes), np.asarray(s.times), modes, bands)[0]
     return RobustShaper(s, float(jnp.max(s.times)), vmax, modes, bands, vtol)
