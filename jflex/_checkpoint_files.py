@@ -134,9 +134,10 @@ def load_checked(path, what: str = "checkpoint file") -> dict:
     a one-line ``ValueError`` naming it."""
     hint = "delete it to recompute, or use another folder"
     try:
-        with np.load(path, allow_pickle=False) as z:
+        # (our own handle: NumPy leaves the one it opens unclosed when the zip cannot be read)
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as e:
+    except (OSError, EOFError, ValueError, KeyError, TypeError, AttributeError, zipfile.BadZipFile) as e:
         raise ValueError(f"{what} '{path}' cannot be read ({type(e).__name__}: truncated or not "
                          f"a checkpoint); {hint}") from None
     stored = arrays.pop(CHECKSUM, None)

@@ -10,6 +10,8 @@ cotangents of A, B, Q, R are the VJP of the DARE's residual at fixed S.
 
 from __future__ import annotations
 
+import warnings
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -177,7 +179,11 @@ def checked_dare(A, B, Q, R, name: str = "dlqr"):
 def _scipy_dare(A, B, Q, R):
     import scipy.linalg
 
+    # SciPy's warnings (a perturbed Hamiltonian, an ill-conditioned solve) say nothing the
+    # check of the answer does not say in its one line
     try:
-        return scipy.linalg.solve_discrete_are(A, B, Q, R)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return scipy.linalg.solve_discrete_are(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError):
         return np.full(A.shape, np.nan)

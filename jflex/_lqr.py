@@ -9,6 +9,8 @@ matrix (``custom_vjp``) instead of unrolling the iterations.
 
 from __future__ import annotations
 
+import warnings
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -166,8 +168,12 @@ def _schur_care(A, B, Q, R):
     """SciPy's Schur-vector solver (Laub; balanced), for what the sign function cannot do."""
     import scipy.linalg
 
+    # SciPy's warnings (a perturbed Hamiltonian, an ill-conditioned solve) say nothing the
+    # check of the answer does not say in its one line
     try:
-        return scipy.linalg.solve_continuous_are(A, B, Q, R)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return scipy.linalg.solve_continuous_are(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError):
         return np.full(A.shape, np.nan)
 
@@ -184,7 +190,9 @@ def _newton_refined(A, B, Q, R, S, steps: int = 6):
         Acl = A - G @ S
         if not np.all(np.isfinite(S)) or np.max(np.linalg.eigvals(Acl).real) >= 0:
             break
-        S = scipy.linalg.solve_continuous_lyapunov(Acl.T, -(S @ G @ S + Q))
+        with warnings.catch_warnings():      # (a perturbed solve: the residual check judges it)
+            warnings.simplefilter("ignore")
+            S = scipy.linalg.solve_continuous_lyapunov(Acl.T, -(S @ G @ S + Q))
         S = 0.5 * (S + S.T)
         res, re_max = riccati_check(A, B, Q, R, S)
         if res < best_res and re_max < 0:

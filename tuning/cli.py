@@ -119,6 +119,23 @@ def _sampled_loop(cfg: dict, res) -> dict | None:
     return out
 
 
+def _unstable_sampled_start(cfg: dict) -> str | None:
+    """The words for a start whose sampled loop is unstable (None: continuous, or stable): every
+    tuning rollout from it diverges, so no gradient can lead anywhere, and tune does not start."""
+    c = cfg["controller"]
+    if float(c["sample_period"]) == 0:
+        return None
+    d = jflex.design_from_config(cfg)
+    model = jflex.linearize(d.plant)
+    r = jflex.sampled_radius(model.A, model.B, d, c["sample_period"], c["delay"], cfg["tuning"]["case"] != "unshaped",
+                             method=c["design"])
+    if r["stable"]:
+        return None
+    return (f"the start design's {jflex.sampling_instability(r, c['sample_period'])}: every tuning rollout from it "
+            f"diverges, so tune did not start; shorten controller.sample_period or set controller.design = "
+            f"\"discrete\"")
+
+
 def _check_outputs_against_config(args, cfg: dict) -> None:
     """No output names a file the config reads (the shaper's start, the identified distribution)."""
     t = cfg["tuning"]
@@ -136,6 +153,10 @@ def run(args) -> int:
     cfg = jflex.resolve_config(args.config, args.set)
     _check_outputs_against_config(args, cfg)
     _check_budget(cfg, args)
+    unstable_start = _unstable_sampled_start(cfg)
+    if unstable_start:                 # a result of the config, not bad input: exit 1, one line
+        print(f"jflex: {unstable_start}", file=sys.stderr)
+        return 1
     res = tune_lqr(cfg, steps=args.steps, seed=args.seed, checkpoint=args.checkpoint,
                    resume=args.resume, progress=not args.no_progress)
     case = cfg["tuning"]["case"]

@@ -8,10 +8,10 @@ import sys
 import numpy as np
 
 import jflex
-from jflex.cli import Command, add_common_arguments, save_json
+from jflex.cli import Command, add_common_arguments, save_json, validation_plot_path
 
 from ._identification import identify_plant
-from .validate_cli import print_validation, read_records, validation, validation_plot_path
+from .validate_cli import print_validation, read_records, validation
 
 
 def add_arguments(p) -> None:

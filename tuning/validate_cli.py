@@ -4,7 +4,6 @@ on records it was not fitted to: fit percentages and the residuals' correlations
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import jflex
 from jflex.cli import Command, add_common_arguments, save_json
@@ -31,12 +30,6 @@ def print_validation(results: dict) -> None:
             print(f"jflex: warning: on '{f}' the model does not explain {', '.join(colored)}: the residuals' "
                   f"autocorrelation leaves the 99 % band of white noise at more than {MOST_OUTSIDE} of {LAGS} lags",
                   file=sys.stderr)
-
-
-def validation_plot_path(plot: str) -> str:
-    """Where ``jflex identify --plot FILE.png --validate …`` draws the validation: FILE_validation.png."""
-    p = Path(plot)
-    return str(p.with_name(f"{p.stem}_validation{p.suffix or '.png'}"))
 
 
 def read_records(files, columns, n_links: int, what: str = "a record") -> list:

@@ -10,5 +10,6 @@ from ._io import seed_int as seed_int
 from ._io import save_json as save_json
 from ._main import build_parser as build_parser
 from ._paths import check_not_inputs as check_not_inputs
+from ._paths import validation_plot_path as validation_plot_path
 from ._main import entry as entry
 from ._main import main as main

@@ -77,6 +77,12 @@ def _same_file(a, b) -> bool:
 REPRODUCE_FIGURES = [f"fig{i}.png" for i in range(5, 10)] + ["margins.png"]
 
 
+def validation_plot_path(plot: str) -> str:
+    """Where ``jflex identify --plot FILE.png --validate …`` draws the validation: FILE_validation.png."""
+    p = Path(plot)
+    return str(p.with_name(f"{p.stem}_validation{p.suffix or '.png'}"))
+
+
 def default_outputs(args) -> list[tuple[str, str]]:
     """The files a command writes where no flag names them: tune's plot and sweep's ``.npz``
     beside ``--json``, reproduce's figures in ``--out``."""
@@ -86,8 +92,6 @@ def default_outputs(args) -> list[tuple[str, str]]:
     if args.command == "sweep" and json and not args.npz:
         return [("the default --npz (beside --json)", str(Path(json).with_suffix(".npz")))]
     if args.command == "identify" and args.plot and args.validate:
-        from tuning.validate_cli import validation_plot_path
-
         return [("the validation figure beside --plot", validation_plot_path(args.plot))]
     if args.command == "reproduce" and not args.no_plots:
         return [(f"the figure {name} of --out", str(Path(args.out) / name)) for name in REPRODUCE_FIGURES]
