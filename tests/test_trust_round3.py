@@ -122,3 +122,12 @@ def test_the_drop_in_raises_a_clean_value_error_where_python_control_fails(call,
     with pytest.raises(ValueError, match=words):
         call()
     assert "DGGES" not in capfd.readouterr().out
+
+
+# 3. one line, not two: a tune whose sampled loop is unstable
+def test_a_tune_at_an_unstable_sample_period_says_so_in_one_line(capsys):
+    code = main(["tune", "--set", "controller.sample_period=0.05", "--set", "tuning.steps=2",
+                 "--set", "tuning.t_final=1.0", "--set", "simulation.t_final=3.0", "--no-progress"])
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert code == 1 and len(err) == 1, err
+    assert "sampled loop is unstable at controller.sample_period = 0.05 s" in err[0]

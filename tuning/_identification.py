@@ -14,7 +14,7 @@ import jflex
 from . import _identify_report as report
 from ._fit_keys import FitKey, config_at, parse_fits, positive_number
 from ._frequency_start import frequency_start
-from ._identify import STEP_IN_STD, Fit, Problem, identify
+from ._identify import FLOOR_STEP_IN_STD, STEP_IN_STD, Fit, Problem, identify
 from ._residuals import LAGS, correlations, share_outside
 from ._segments import cut, initial_states, segment_length
 
@@ -66,7 +66,8 @@ def failure(fit: Fit, whiteness: dict, noise: dict, model: list, records) -> str
                        f"{', '.join(f'{v:.3g}' for v in loud.values())}× the given noise)")
     if not fit.converged:
         why.append(f"the fit is not at its minimum (its last Gauss–Newton step moves a value by "
-                   f"{fit.gap.step_std:.3g} of its std; converged: < {STEP_IN_STD:g})")
+                   f"{fit.gap.step_std:.3g} of its std; converged: < {STEP_IN_STD:g}, or < {FLOOR_STEP_IN_STD:g} "
+                   f"where no step lowers the cost)")
     return "; ".join(why) or None
 
 

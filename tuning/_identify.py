@@ -205,6 +205,7 @@ def _scale(X):
 MAX_LOG_STEP = 0.7   # a fitted value moves by at most a factor e^0.7 ≈ 2 per iteration
 STEP_IN_STD = 1e-3   # converged: the Gauss–Newton step moves no value by more than this share of its std …
 CHI2_GAIN = 1e-2     # … and predicts a decrease of χ² (= 2 cost) below this
+FLOOR_STEP_IN_STD = 0.1   # or no step lowers the merit and the step left is below this share
 
 
 class Gap(NamedTuple):
@@ -244,19 +245,23 @@ def held(prob: Problem, theta, c: Condensed) -> np.ndarray:
     return ((theta <= lo + 1e-12) & (d < 0)) | ((theta >= hi - 1e-12) & (d > 0))
 
 
-def at_minimum(g: Gap) -> bool:
-    """The statistical stopping rule (docs/method.md, "When a fit has converged")."""
-    return g.step_std < STEP_IN_STD and g.chi2 < CHI2_GAIN
+def at_minimum(g: Gap, stalled: bool = False) -> bool:
+    """The statistical stopping rule (docs/method.md, "When a fit has converged"): the step left
+    is below `STEP_IN_STD` of every value's std and its χ² gain below `CHI2_GAIN`; or, where no
+    step lowers the merit any more (the arithmetic's floor), below `FLOOR_STEP_IN_STD`."""
+    return (g.step_std < STEP_IN_STD and g.chi2 < CHI2_GAIN) or (stalled and g.step_std < FLOOR_STEP_IN_STD)
 
 
 class Stop(NamedTuple):
-    """`levenberg_marquardt`'s result: the point, its merit, the iterations and the `Gap` there."""
+    """`levenberg_marquardt`'s result: the point, its merit, the iterations, the `Gap` there and
+    whether it ``stalled`` (no step lowered the merit)."""
 
     theta: np.ndarray
     X: np.ndarray
     merit: float
     iterations: int
     gap: Gap
+    stalled: bool = False
 
 
 def levenberg_marquardt(prob: Problem, theta, X, sigma, *, max_iter: int = 60, tol: float = 0.0,
@@ -269,7 +274,7 @@ def levenberg_marquardt(prob: Problem, theta, X, sigma, *, max_iter: int = 60, t
     tau = _tolerance(prob, X)
     merit, _ = _cost(prob, theta, X, sigma, tau)
     cond = condensed(prob, theta, X, sigma)
-    it = 0
+    it, stalled = 0, False
     for it in range(1, max_iter + 1):
         fixed = held(prob, theta, cond)
         if at_minimum(gap(cond, P, fixed)):
@@ -288,7 +293,8 @@ def levenberg_marquardt(prob: Problem, theta, X, sigma, *, max_iter: int = 60, t
                 break
             lam *= 10.0
         else:
-            break                              # no step lowers the merit
+            stalled = True                     # no step lowers the merit
+            break
         done = tol > 0 and merit - merit1 <= tol * merit
         theta, X, merit, lam = t1, X1, merit1, max(lam / 10.0, 1e-12)
         cond = condensed(prob, theta, X, sigma)
@@ -296,7 +302,7 @@ def levenberg_marquardt(prob: Problem, theta, X, sigma, *, max_iter: int = 60, t
             callback(it, merit)
         if done:
             break
-    return Stop(theta, X, merit, it, gap(cond, P, held(prob, theta, cond)))
+    return Stop(theta, X, merit, it, gap(cond, P, held(prob, theta, cond)), stalled)
 
 
 def _defect(prob, c, X):
@@ -350,8 +356,8 @@ def continued(prob: Problem, theta, X, sigma, slowest_period: float, callback=No
         seg, keep = truncated(prob.segments, h)
         sub = prob._replace(segments=seg, rest=prob.rest[keep])
         # a stage only starts the next: it stops once an iteration gains less than 0.1 %
-        theta, Xk, _, k, _ = levenberg_marquardt(sub, theta, X[keep], sigma, max_iter=30, tol=1e-3,
-                                                 callback=callback)
+        stage = levenberg_marquardt(sub, theta, X[keep], sigma, max_iter=30, tol=1e-3, callback=callback)
+        theta, Xk, k = stage.theta, stage.X, stage.iterations
         X = X.copy()
         X[keep] = Xk
         its += k
@@ -382,12 +388,13 @@ def identify(prob: Problem, theta0, X0, *, noise: dict, rounds: int = 5, slowest
         cond = condensed(prob, theta, X, sigma)
         stopped = held(prob, theta, cond)
         last = gap(cond, theta.size, stopped)
-        if (settled and at_minimum(last)) or r == rounds:
+        done = at_minimum(last, stop.stalled)
+        if (settled and done) or r == rounds:
             break
     tau = _tolerance(prob, X)
     cost, c = _cost(prob, theta, X, sigma, tau)
     information = np.einsum("ij,ij->j", cond.J[:, :theta.size], cond.J[:, :theta.size])
     lo, hi = log_bounds(prob, theta.size)
     on_bound = (theta <= lo + 1e-12) | (theta >= hi - 1e-12)
-    return Fit(theta, X, covariance(cond, theta.size, on_bound), sigma, cost, total, at_minimum(last),
+    return Fit(theta, X, covariance(cond, theta.size, on_bound), sigma, cost, total, done,
                _defect(prob, c, X), last, information, on_bound)

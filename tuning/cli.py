@@ -50,9 +50,11 @@ def _check_budget(cfg: dict, args) -> None:
     jflex.check_budget(b, args.force, f"tune ({steps} steps)")
 
 
-def _report_divergence(res, case: str) -> None:
+def _report_divergence(res, case: str, skip: bool = False) -> None:
+    """A line per diverged rollout (none with ``skip``: an unstable sampled loop says it in its
+    own line, `_sampled_loop`)."""
     for when, r in (("start", res.before), ("tuned", res.after)):
-        if r is not None and r["diverged"]:
+        if r is not None and r["diverged"] and not skip:
             print(f"jflex: the {when} {case} rollout diverged at t = {r['t_diverged']:.4f} s", file=sys.stderr)
     for when, r in (("start", res.robust_before), ("tuned", res.robust_after)):
         if r is not None and r["diverged"]:
@@ -114,26 +116,11 @@ def _sampled_loop(cfg: dict, res) -> dict | None:
     print(f"sampled loop (controller.sample_period = {c['sample_period']:g} s): largest eigenvalue modulus "
           f"{out['before']['radius']:.6f} before, {out['after']['radius']:.6f} tuned (< 1: stable)")
     if not out["after"]["stable"]:
-        print(f"jflex: the tuned design's {jflex.sampling_instability(out['after'], c['sample_period'])}",
-              file=sys.stderr)
+        diverged = [f"the {when} {cfg['tuning']['case']} rollout diverged at t = {r['t_diverged']:.4f} s"
+                    for when, r in (("start", res.before), ("tuned", res.after)) if r is not None and r["diverged"]]
+        print(f"jflex: the tuned design's {jflex.sampling_instability(out['after'], c['sample_period'])}"
+              + (f"; {', '.join(diverged)}" if diverged else ""), file=sys.stderr)
     return out
-
-
-def _unstable_sampled_start(cfg: dict) -> str | None:
-    """The words for a start whose sampled loop is unstable (None: continuous, or stable): every
-    tuning rollout from it diverges, so no gradient can lead anywhere, and tune does not start."""
-    c = cfg["controller"]
-    if float(c["sample_period"]) == 0:
-        return None
-    d = jflex.design_from_config(cfg)
-    model = jflex.linearize(d.plant)
-    r = jflex.sampled_radius(model.A, model.B, d, c["sample_period"], c["delay"], cfg["tuning"]["case"] != "unshaped",
-                             method=c["design"])
-    if r["stable"]:
-        return None
-    return (f"the start design's {jflex.sampling_instability(r, c['sample_period'])}: every tuning rollout from it "
-            f"diverges, so tune did not start; shorten controller.sample_period or set controller.design = "
-            f"\"discrete\"")
 
 
 def _check_outputs_against_config(args, cfg: dict) -> None:
@@ -153,10 +140,6 @@ def run(args) -> int:
     cfg = jflex.resolve_config(args.config, args.set)
     _check_outputs_against_config(args, cfg)
     _check_budget(cfg, args)
-    unstable_start = _unstable_sampled_start(cfg)
-    if unstable_start:                 # a result of the config, not bad input: exit 1, one line
-        print(f"jflex: {unstable_start}", file=sys.stderr)
-        return 1
     res = tune_lqr(cfg, steps=args.steps, seed=args.seed, checkpoint=args.checkpoint,
                    resume=args.resume, progress=not args.no_progress)
     case = cfg["tuning"]["case"]
@@ -164,9 +147,12 @@ def run(args) -> int:
         print(f"the start settles at t_s = {res.grown[0]:.3f} s, at or past tuning.t_final = "
               f"{cfg['tuning']['t_final']:g} s, where the smooth settling time is flat: tuned over "
               f"{res.grown[1]:g} s instead (tuning.horizon = \"grow\")")
-    _report_divergence(res, case)
+    sampled = _sampled_loop(cfg, res)
+    unstable = sampled is not None and not sampled["after"]["stable"]      # (its line says why)
+    _report_divergence(res, case, skip=unstable)
     failed = _report_stop(res, cfg)
-    _report_unsettled(res, cfg)
+    if not unstable:
+        _report_unsettled(res, cfg)
     _report_late_shaper(res, cfg)
     shaped = "shaper" in cfg["tuning"]["tune"]
     done = f"{res.stopped[0]} of {res.steps}" if res.stopped else f"{res.steps}"
@@ -182,7 +168,6 @@ def run(args) -> int:
     if res.robust_after is not None:
         print(f"robust batch ({res.robust_after['samples']} plants), worst case:")
         print(_table(res.robust_before["worst"], res.robust_after["worst"], n_links))
-    sampled = _sampled_loop(cfg, res)
     report = jflex.design_report(res.config, res.design)
     out = {
         "Q": res.config["lqr"]["Q"], "R": res.config["lqr"]["R"], "K": report["lqr_gain"],
@@ -212,7 +197,6 @@ def run(args) -> int:
     if plot:
         convergence_plot(res.history, cfg["tuning"]["u_max"], plot)
         print(f"wrote {plot}")
-    unstable = sampled is not None and not sampled["after"]["stable"]
     return 0 if res.after["settled"] and not res.after["diverged"] and not unstable and not failed else 1
 
 
