@@ -114,3 +114,21 @@ def test_a_value_whose_optimum_is_beyond_its_bound_stops_on_it_with_a_warning(re
     # the bound held: within it, the unbounded fit from the same start finds the truth
     free = identify_plant(cfg, [rec], ["plant.joint_stiffness[1]=420"]).results["parameters"]["plant.joint_stiffness[1]"]
     assert abs(free["value"] - 440.0) < 3 * free["std"]
+
+
+def test_stiction_and_the_stribeck_velocity_are_identifiable_from_a_record_that_crosses_zero_velocity():
+    """The rig with a breakaway force 1.5× its Coulomb force (Stribeck velocity 0.02 m/s) in the
+    PD loop, whose PRBS reverses the cart hundreds of times: the Coulomb force, the breakaway
+    force and the Stribeck velocity from 25 %, 17 % and 50 % off (measured on 6 s: converged in
+    27 iterations, each within 1 std)."""
+    rig = RIG._replace(cart_stiction=0.3, stribeck_velocity=0.02)
+    _, u = jflex.excitation("prbs", 3.0, 1000.0, 2.0, (0.1, 200.0), seed=7)
+    rec = record(rig, u, T, seed=8, x_noise=1e-5, encoder=1e-6, theta_noise=1e-5,
+                 outputs=("x", "theta1", "theta2"), pd=(20.0, 4.0))
+    cfg = jflex.resolve_config(sets=TRUE_SETS[:3])
+    res = identify_plant(cfg, [_as_record("stiction.csv", rec)],
+                         ["plant.cart_coulomb=0.15", "plant.cart_stiction=0.25", "plant.stribeck_velocity=0.03"]).results
+    assert res["converged"], res["failure"]
+    for key, value in (("plant.cart_coulomb", 0.2), ("plant.cart_stiction", 0.3), ("plant.stribeck_velocity", 0.02)):
+        p = res["parameters"][key]
+        assert abs(p["value"] - value) < 3 * p["std"], (key, p)
