@@ -63,6 +63,21 @@ def _two_mode_shaper(law):
     return np.outer(a1, a2).ravel(), np.add.outer(t1, t2).ravel()
 
 
+def held(accelerations, x, a, b, u, grid, out):
+    """The state after the force ``u`` held over ``[a, b]`` from ``x`` (DOP853, rtol 1e-11), the
+    peaks of its dense output on a ``grid`` (s) folded into ``out["q_max"]``, ``out["dq_max"]``;
+    ``accelerations(q, dq, u)`` is the plant's."""
+    if b <= a:
+        return x
+    n = x.size // 2
+    sol = solve_ivp(lambda t, x: np.concatenate([x[n:], np.asarray(accelerations(x[:n], x[n:], u))]), (a, b), x,
+                    method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True)
+    Z = sol.sol(np.linspace(a, b, max(2, int(np.ceil((b - a) / grid)) + 1)))
+    out["q_max"] = np.maximum(out["q_max"], np.abs(Z[:n]).max(1))
+    out["dq_max"] = np.maximum(out["dq_max"], np.abs(Z[n:]).max(1))
+    return sol.y[:, -1]
+
+
 def _reference(exp, law, shaper, T, delay, resolution, t_final, grid=2e-5):
     """The sampled-data loop: at each sample the cart position (quantised), x̂ = (y, L y + w),
     u = K₀ r − K x̂ − K_u u₋, w⁺ = F w + G y + H₀ u + H₁ u₋; the force applied ``delay`` later
@@ -77,14 +92,7 @@ def _reference(exp, law, shaper, T, delay, resolution, t_final, grid=2e-5):
     out = {"q_max": np.zeros(n), "dq_max": np.zeros(n), "u_max": 0.0}
 
     def hold(x, a, b, u):
-        if b <= a:
-            return x
-        sol = solve_ivp(lambda t, x: np.concatenate([x[n:], np.asarray(fd(x[:n], x[n:], u))]), (a, b), x,
-                        method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True)
-        Z = sol.sol(np.linspace(a, b, max(2, int(np.ceil((b - a) / grid)) + 1)))
-        out["q_max"] = np.maximum(out["q_max"], np.abs(Z[:n]).max(1))
-        out["dq_max"] = np.maximum(out["dq_max"], np.abs(Z[n:]).max(1))
-        return sol.y[:, -1]
+        return held(fd, x, a, b, u, grid, out)
 
     x, w, u, u_prev = np.zeros(nx), np.zeros(nx - 1), 0.0, 0.0
     K = law["K"]

@@ -7,7 +7,6 @@ import control
 import numpy as np
 import pytest
 import scipy.linalg
-from scipy.integrate import solve_ivp
 
 import jflex
 from jflex._margins import loop_transfer
@@ -15,6 +14,7 @@ from jflex._sampling import sampled_closed_loop
 from jflex._scipy_reference import reference_rollout
 
 from _rig import accelerations as rig_accelerations
+from test_discrete_design import held
 from test_rig_control import RIG, _cells, _nominal_velocity_here, _rig, assert_equals_the_rig
 
 W = 1e4
@@ -122,12 +122,7 @@ def _sampled_here(exp, law, T, t_final, grid=2e-5):
     A_cl, b_cl = A_n - np.outer(b_n, K_c), b_n         # the nominal move leaves the integral out
 
     def hold(x, a, b, u):
-        sol = solve_ivp(lambda t, x: np.concatenate([x[n:], rig_accelerations(rig, x[:n], x[n:], u)]), (a, b), x,
-                        method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True)
-        Z = sol.sol(np.linspace(a, b, max(2, int(np.ceil((b - a) / grid)) + 1)))
-        out["q_max"] = np.maximum(out["q_max"], np.abs(Z[:n]).max(1))
-        out["dq_max"] = np.maximum(out["dq_max"], np.abs(Z[n:]).max(1))
-        return sol.y[:, -1]
+        return held(lambda q, dq, f: rig_accelerations(rig, q, dq, f), x, a, b, u, grid, out)
 
     x, w, xi, u_prev = np.zeros(nx), np.zeros(nx - 1), 0.0, 0.0
     K = law["K"]

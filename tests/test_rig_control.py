@@ -6,13 +6,12 @@ import jax
 import numpy as np
 import pytest
 import scipy.linalg
-from scipy.integrate import solve_ivp
 
 import jflex
 from jflex._scipy_reference import reference_rollout
 
 from _rig import RigParams, accelerations as rig_accelerations
-from test_discrete_design import _design_here, _two_mode_shaper
+from test_discrete_design import _design_here, _two_mode_shaper, held
 
 # the worked example's rig (docs/identify/rig.toml, without its sensors) with stiction 1.5× Coulomb
 RIG = ["plant.joint_stiffness=[5.6, 440.0]", "plant.joint_damping=[0.01, 0.006]", "plant.cart_friction=0.3",
@@ -148,12 +147,7 @@ def _sampled_reference(exp, law, shaper, T, t_final, grid=2e-5):
     out = {"q_max": np.zeros(n), "dq_max": np.zeros(n), "u_max": 0.0}
 
     def hold(x, a, b_, u):
-        sol = solve_ivp(lambda t, x: np.concatenate([x[n:], rig_accelerations(rig, x[:n], x[n:], u)]), (a, b_), x,
-                        method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True)
-        Z = sol.sol(np.linspace(a, b_, max(2, int(np.ceil((b_ - a) / grid)) + 1)))
-        out["q_max"] = np.maximum(out["q_max"], np.abs(Z[:n]).max(1))
-        out["dq_max"] = np.maximum(out["dq_max"], np.abs(Z[n:]).max(1))
-        return sol.y[:, -1]
+        return held(lambda q, dq, f: rig_accelerations(rig, q, dq, f), x, a, b_, u, grid, out)
 
     x, w, u_prev = np.zeros(nx), np.zeros(nx - 1), 0.0
     K = law["K"]
