@@ -25,7 +25,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._cases import parse_case
 from ._experiment import Experiment
 from ._reference import STEP
 from ._sampled_rollout import on_samples, sampled_loop
@@ -120,8 +119,3 @@ def check_record(exp: Experiment, t: ControllerTables) -> dict:
     y = np.asarray(quantise(x[ks] + nus[ks], exp.sampling.resolution))
     return {"time": ks * h, "x_measured": y, "u": u[ks + d]}
 
-
-def case_name(case: str, cfg: dict) -> str:
-    """The case, checked (`jflex._cases.parse_case`): its name as given."""
-    parse_case(case, cfg)
-    return case

@@ -175,12 +175,18 @@ def condensed(prob: Problem, theta, X, sigma) -> Condensed:
     return Condensed(e.reshape(-1), J.reshape(S * L * ny, nz), M, m, 0.5 * float(np.sum(e0**2)))
 
 
+def _free(c: Condensed, fixed) -> np.ndarray:
+    """(nz,) bool: the unknowns that move, every one but the values ``fixed`` (P,) bool (None: none)."""
+    free = np.ones(c.J.shape[1], bool)
+    if fixed is not None:
+        free[:fixed.size] = ~fixed
+    return free
+
+
 def _step(c: Condensed, lam, held=None):
     """The damped Gauss–Newton step in ``z`` (Marquardt's scaling by diag JᵀJ), the values
     ``held`` (P,) bool fixed (their entries 0)."""
-    free = np.ones(c.J.shape[1], bool)
-    if held is not None:
-        free[:held.size] = ~held
+    free = _free(c, held)
     J = c.J[:, free]
     H, g = J.T @ J, J.T @ c.e
     d = np.sqrt(np.maximum(np.diag(H), 1e-300 + 1e-15 * np.max(np.diag(H))))
@@ -219,9 +225,7 @@ class Gap(NamedTuple):
 
 def gap(c: Condensed, P: int, held=None) -> Gap:
     """The `Gap` at ``c``, the values ``held`` (P,) bool (on a bound, pushed out) fixed."""
-    free = np.ones(c.J.shape[1], bool)
-    if held is not None:
-        free[:P] = ~held
+    free = _free(c, held)
     H, g = c.J[:, free].T @ c.J[:, free], c.J[:, free].T @ c.e
     Hinv = np.linalg.pinv(H, rcond=1e-15, hermitian=True)
     d = -Hinv @ g
@@ -236,13 +240,18 @@ def log_bounds(prob: Problem, P: int) -> tuple[np.ndarray, np.ndarray]:
     return prob.bounds[:, 0], prob.bounds[:, 1]
 
 
+def on_bounds(prob: Problem, theta) -> tuple[np.ndarray, np.ndarray]:
+    """(P,) bool twice: the values on their lower and on their upper bound."""
+    lo, hi = log_bounds(prob, theta.size)
+    return theta <= lo + 1e-12, theta >= hi - 1e-12
+
+
 def held(prob: Problem, theta, c: Condensed) -> np.ndarray:
     """(P,) the values on a bound that the Gauss–Newton step pushes beyond it."""
-    P = theta.size
-    lo, hi = log_bounds(prob, P)
+    at_lo, at_hi = on_bounds(prob, theta)
     H, g = c.J.T @ c.J, c.J.T @ c.e
-    d = -(np.linalg.pinv(H, rcond=1e-15, hermitian=True) @ g)[:P]
-    return ((theta <= lo + 1e-12) & (d < 0)) | ((theta >= hi - 1e-12) & (d > 0))
+    d = -(np.linalg.pinv(H, rcond=1e-15, hermitian=True) @ g)[:theta.size]
+    return (at_lo & (d < 0)) | (at_hi & (d > 0))
 
 
 def at_minimum(g: Gap, stalled: bool = False) -> bool:
@@ -253,14 +262,13 @@ def at_minimum(g: Gap, stalled: bool = False) -> bool:
 
 
 class Stop(NamedTuple):
-    """`levenberg_marquardt`'s result: the point, its merit, the iterations, the `Gap` there and
-    whether it ``stalled`` (no step lowered the merit)."""
+    """`levenberg_marquardt`'s result: the point, its merit, the iterations and whether it
+    ``stalled`` (no step lowered the merit)."""
 
     theta: np.ndarray
     X: np.ndarray
     merit: float
     iterations: int
-    gap: Gap
     stalled: bool = False
 
 
@@ -302,7 +310,7 @@ def levenberg_marquardt(prob: Problem, theta, X, sigma, *, max_iter: int = 60, t
             callback(it, merit)
         if done:
             break
-    return Stop(theta, X, merit, it, gap(cond, P, held(prob, theta, cond)), stalled)
+    return Stop(theta, X, merit, it, stalled)
 
 
 def _defect(prob, c, X):
@@ -325,9 +333,7 @@ def covariance(c: Condensed, P: int, fixed=None) -> np.ndarray:
     problem (the exactly continuous trajectory's Jacobian in ``θ`` and the estimated initial
     states), the residuals whitened by the noise levels; the values ``fixed`` (on a bound) held,
     their rows and columns 0."""
-    free = np.ones(c.J.shape[1], bool)
-    if fixed is not None:
-        free[:P] = ~fixed
+    free = _free(c, fixed)
     out = np.zeros((P, P))
     k = np.nonzero(free[:P])[0]
     inv = np.linalg.pinv(c.J[:, free].T @ c.J[:, free], rcond=1e-15, hermitian=True)
@@ -394,7 +400,6 @@ def identify(prob: Problem, theta0, X0, *, noise: dict, rounds: int = 5, slowest
     tau = _tolerance(prob, X)
     cost, c = _cost(prob, theta, X, sigma, tau)
     information = np.einsum("ij,ij->j", cond.J[:, :theta.size], cond.J[:, :theta.size])
-    lo, hi = log_bounds(prob, theta.size)
-    on_bound = (theta <= lo + 1e-12) | (theta >= hi - 1e-12)
+    on_bound = np.logical_or(*on_bounds(prob, theta))
     return Fit(theta, X, covariance(cond, theta.size, on_bound), sigma, cost, total, done,
                _defect(prob, c, X), last, information, on_bound)

@@ -50,12 +50,17 @@ def _check_budget(cfg: dict, args) -> None:
     jflex.check_budget(b, args.force, f"tune ({steps} steps)")
 
 
+def _divergences(res, case: str) -> list[str]:
+    """The words for each of the start's and the tuned design's rollouts that diverged."""
+    return [f"the {when} {case} rollout diverged at t = {r['t_diverged']:.4f} s"
+            for when, r in (("start", res.before), ("tuned", res.after)) if r is not None and r["diverged"]]
+
+
 def _report_divergence(res, case: str, skip: bool = False) -> None:
     """A line per diverged rollout (none with ``skip``: an unstable sampled loop says it in its
     own line, `_sampled_loop`)."""
-    for when, r in (("start", res.before), ("tuned", res.after)):
-        if r is not None and r["diverged"] and not skip:
-            print(f"jflex: the {when} {case} rollout diverged at t = {r['t_diverged']:.4f} s", file=sys.stderr)
+    for words in [] if skip else _divergences(res, case):
+        print(f"jflex: {words}", file=sys.stderr)
     for when, r in (("start", res.robust_before), ("tuned", res.robust_after)):
         if r is not None and r["diverged"]:
             print(f"jflex: {r['diverged']} of the {r['samples']} robust-batch rollouts of the {when} design "
@@ -116,8 +121,7 @@ def _sampled_loop(cfg: dict, res) -> dict | None:
     print(f"sampled loop (controller.sample_period = {c['sample_period']:g} s): largest eigenvalue modulus "
           f"{out['before']['radius']:.6f} before, {out['after']['radius']:.6f} tuned (< 1: stable)")
     if not out["after"]["stable"]:
-        diverged = [f"the {when} {cfg['tuning']['case']} rollout diverged at t = {r['t_diverged']:.4f} s"
-                    for when, r in (("start", res.before), ("tuned", res.after)) if r is not None and r["diverged"]]
+        diverged = _divergences(res, cfg["tuning"]["case"])
         print(f"jflex: the tuned design's {jflex.sampling_instability(out['after'], c['sample_period'])}"
               + (f"; {', '.join(diverged)}" if diverged else ""), file=sys.stderr)
     return out

@@ -11,7 +11,7 @@ import numpy as np
 from .._c_code import check_prefix, header, source
 from .._config import resolve_config
 from .._experiment import experiment
-from .._export import case_name, check_record, exportable, tables
+from .._export import check_record, exportable, tables
 from .._records import _NUMBER
 from .._version import __version__
 from .._atomic import write_json, write_text_atomic
@@ -59,7 +59,7 @@ def _write_check(path, rec: dict, header_lines) -> None:
 def run(args) -> int:
     prefix = check_prefix(args.prefix)
     cfg = resolve_config(args.config, args.set)
-    exp = experiment(cfg, case_name(args.case, cfg))
+    exp = experiment(cfg, args.case)        # (an unknown case is refused by parse_case, naming it)
     exportable(exp, args.case)
     t = tables(exp)
     rec = check_record(exp, t)
