@@ -97,6 +97,7 @@ from ._identified import draw_identified as draw_identified
 from ._identified import identified_distribution as identified_distribution
 from ._forced import forced_rollout as forced_rollout
 from ._forced import forced_rollout_jit as forced_rollout_jit
+from ._forced import hold_substeps as hold_substeps
 from ._forced import pd_rollout as pd_rollout
 from ._forced import pd_rollout_jit as pd_rollout_jit
 from ._place import place as place

@@ -19,6 +19,8 @@ identification's Jacobian uses) in every parameter of the `Plant`, the initial s
 
 from __future__ import annotations
 
+import math
+
 from typing import NamedTuple
 
 import jax
@@ -102,6 +104,12 @@ def _hold(acc, s: ForcedStep, x, u, substeps: int):
         return s.E @ x + s.F1 @ nx + 2.0 * s.F2 @ (na + nb) + s.F3 @ N(c), None
 
     return lax.scan(one, x, None, length=substeps)[0] if substeps > 1 else one(x, None)[0]
+
+
+def hold_substeps(sample_period: float, dt: float) -> int:
+    """The steps a sample interval of ``sample_period`` (s) is integrated in: the fewest of at
+    most ``dt`` (s) each."""
+    return max(1, math.ceil(float(sample_period) / float(dt) - 1e-9))
 
 
 def forced_rollout(plant: Plant, u, sample_period: float, *, x0=None, substeps: int = 1):

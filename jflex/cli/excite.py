@@ -12,7 +12,7 @@ import numpy as np
 from .._budget import PAPER_STATES, SINGLE_STEPS_PER_S, Budget, check_budget
 from .._config import plant_from_config, resolve_config, sensors_from_config
 from .._excitation import SIGNALS, excitation, parse_band
-from .._forced import PD, forced_rollout_jit, pd_rollout_jit
+from .._forced import PD, forced_rollout_jit, hold_substeps, pd_rollout_jit
 from .._records import output_names, write_record
 from ._io import Command, add_common_arguments, save_json, seed_int
 
@@ -54,7 +54,7 @@ def _outputs(text: str, n_links: int) -> list[str]:
 
 def _simulate(plant, u, T, args, sensors, rng):
     """States (K + 1, 2n), the applied force (K,) and the measured position (K,)."""
-    substeps = max(1, math.ceil(T / args.dt - 1e-9))     # steps of at most simulation.dt
+    substeps = hold_substeps(T, args.dt)
     nu = rng.normal(size=u.size) * sensors["x_noise"]
     if args.loop == "pd":
         xs, us, ys = pd_rollout_jit(plant, u, T, _pd_gains(args.pd), jnp.asarray(nu), sensors["encoder"],
@@ -79,7 +79,7 @@ def _check_size(args, plant, dt: float) -> None:
     samples = args.duration * args.sample_rate
     if not (math.isfinite(samples) and samples > 0):
         return                                  # `excitation` refuses it, naming the flag
-    substeps = max(1, math.ceil(1.0 / (args.sample_rate * dt) - 1e-9))
+    substeps = hold_substeps(1.0 / args.sample_rate, dt)
     states = 2 * plant.n_dof
     scale = (max(states, PAPER_STATES) / PAPER_STATES) ** 2
     b = Budget(int(samples * substeps), states, 1, samples * substeps * scale / SINGLE_STEPS_PER_S,
