@@ -55,6 +55,10 @@ def test_white_noise_passes_the_whiteness_test_and_a_slow_residual_does_not():
     slow = correlations(1e-4 * np.sin(2 * np.pi * t) + 1e-5 * rng.standard_normal(t.size), np.zeros(t.size))
     assert not slow.white and slow.auto_outside == LAGS
     assert slow.band == pytest.approx(2.5758 / np.sqrt(5000), rel=1e-4)
+    # residuals at rounding level (an exact record) have nothing left to explain
+    signal = np.sin(2 * np.pi * t)
+    assert correlations(1e-13 * np.sin(7 * t), np.zeros(t.size), signal).white
+    assert not correlations(1e-6 * np.sin(7 * t), np.zeros(t.size), signal).white
 
 
 def test_six_values_at_the_noise_floor_converge_and_validate_on_a_held_out_record(records):
@@ -132,3 +136,14 @@ def test_stiction_and_the_stribeck_velocity_are_identifiable_from_a_record_that_
     for key, value in (("plant.cart_coulomb", 0.2), ("plant.cart_stiction", 0.3), ("plant.stribeck_velocity", 0.02)):
         p = res["parameters"][key]
         assert abs(p["value"] - value) < 3 * p["std"], (key, p)
+
+
+def test_an_exact_record_is_explained(tmp_path, monkeypatch, capsys):
+    """A record without sensor noise (`jflex excite`'s defaults: the model's own, so its residuals
+    are rounding): nothing is left to explain, and the stds are the rounding's, so converged."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["excite", "--duration", "2", "--out", "exact.csv"]) == 0
+    assert main(["identify", "exact.csv", "--fit", "plant.joint_stiffness[0]", "--json", "id.json"]) == 0
+    res = json.loads((tmp_path / "id.json").read_text())
+    assert res["converged"] is True and res["failure"] is None
+    assert res["parameters"]["plant.joint_stiffness[0]"]["value"] == pytest.approx(5.0, rel=1e-9)

@@ -50,7 +50,8 @@ def parse_noise(items, names) -> dict:
 def failure(fit: Fit, whiteness: dict, noise: dict, model: list, records) -> str | None:
     """Why the fit is not at the minimum of a model that explains its data, in one line (None
     when it is): the outputs whose residuals are not white or (a given noise level) over 1.5×
-    that level, and steps still a share of the std."""
+    that level, and steps still a share of the std (unless every output is fitted to rounding
+    level, where the std is the rounding's too)."""
     why = []
     for r, m in zip(records, model):
         colored = {n: c.auto_outside for n, c in whiteness[r.file].items() if not c.white}
@@ -64,7 +65,8 @@ def failure(fit: Fit, whiteness: dict, noise: dict, model: list, records) -> str
         if loud:
             why.append(f"the model does not explain {', '.join(loud)} in '{r.file}' (the residuals' rms "
                        f"{', '.join(f'{v:.3g}' for v in loud.values())}× the given noise)")
-    if not fit.converged:
+    exact = all(c.exact for outs in whiteness.values() for c in outs.values())
+    if not fit.converged and not exact:     # (an exact record's stds are the rounding's: no test)
         why.append(f"the fit is not at its minimum (its last Gauss–Newton step moves a value by "
                    f"{fit.gap.step_std:.3g} of its std; converged: < {STEP_IN_STD:g}, or < {FLOOR_STEP_IN_STD:g} "
                    f"where no step lowers the cost)")
@@ -104,7 +106,7 @@ def prepare(cfg: dict, records, fit_items, *, initial: str, segment: float, nois
         if abs(r.sample_period - T) > 1e-9 * T:
             raise ValueError(f"record '{r.file}' is sampled every {r.sample_period:g} s, record "
                              f"'{records[0].file}' every {T:g} s: records of one fit share a sample period")
-    substeps = max(1, math.ceil(T / float(cfg["simulation"]["dt"]) - 1e-9))   # steps of at most simulation.dt
+    substeps = jflex.hold_substeps(T, cfg["simulation"]["dt"])
     seg = cut(records, plant.n_links, segment_length(records, segment))
     rest = np.zeros((seg.u.shape[0], 2 * plant.n_dof))
     rest[:, 0] = seg.y[:, 0, seg.outputs.index("x")]
@@ -126,7 +128,7 @@ def identify_plant(cfg: dict, records, fit_items, *, initial: str = "rest", nois
     fit = identify(prob, theta0, X0, noise=noise_levels, callback=callback,
                    slowest_period=_slowest_period(jflex.plant_from_config(cfg)))
     model = [report.simulated(prob, fit, i, r) for i, r in enumerate(records)]
-    whiteness = {r.file: {n: correlations(r.outputs[n] - m[n], r.u) for n in m} for r, m in zip(records, model)}
+    whiteness = {r.file: {n: correlations(r.outputs[n] - m[n], r.u, r.outputs[n]) for n in m} for r, m in zip(records, model)}
     why = failure(fit, whiteness, noise_levels, model, records)
     params = report.parameters(fits, fit)
     cov, corr = report.value_covariance(fit)

@@ -5,7 +5,9 @@ white noise, and the verdict that an output is explained (its residuals are whit
 For ``N`` samples of white noise, the normalised correlation at each lag is about normal with
 std ``1/√N``; the 99 % band is ``±2.576/√N``. Of ``LAGS`` = 25 lags, white noise leaves on
 average 0.25 outside and more than ``MOST_OUTSIDE`` = 3 with probability about 1e-4: more
-than that is a model that leaves structure in the residuals.
+than that is a model that leaves structure in the residuals. Residuals at the arithmetic's
+rounding (an exact record, no sensor noise: below `EXACT` of the measured output's spread) have
+nothing left to explain, whatever their correlation.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 LAGS = 25
 Z99 = 2.5758293035489004
 MOST_OUTSIDE = 3
+EXACT = 1e-9
 
 
 class Correlations(NamedTuple):
@@ -30,10 +33,11 @@ class Correlations(NamedTuple):
     band: float
     auto_outside: int
     cross_outside: int
+    exact: bool = False
 
     @property
     def white(self) -> bool:
-        return self.auto_outside <= MOST_OUTSIDE
+        return self.exact or self.auto_outside <= MOST_OUTSIDE
 
 
 def _normalised(a, b, lags: int) -> np.ndarray:
@@ -44,13 +48,15 @@ def _normalised(a, b, lags: int) -> np.ndarray:
     return np.array([np.sum(a[k:] * b[:a.size - k]) for k in range(lags + 1)]) / scale
 
 
-def correlations(residual, u) -> Correlations:
-    """The `Correlations` of one output's ``residual`` (measured − model) and the input ``u``."""
+def correlations(residual, u, measured=None) -> Correlations:
+    """The `Correlations` of one output's ``residual`` (measured − model) and the input ``u``;
+    with the ``measured`` output, whether the residuals are at rounding level (`EXACT`)."""
     residual, u = np.asarray(residual, dtype=float), np.asarray(u, dtype=float)
     auto, cross = _normalised(residual, residual, LAGS), _normalised(residual, u, LAGS)
     band = Z99 / np.sqrt(residual.size)
+    exact = measured is not None and bool(np.sqrt(np.mean(residual**2)) <= EXACT * np.std(measured))
     return Correlations(auto, cross, float(band), int(np.sum(np.abs(auto[1:]) > band)),
-                        int(np.sum(np.abs(cross) > band)))
+                        int(np.sum(np.abs(cross) > band)), exact)
 
 
 def share_outside(c: Correlations) -> tuple[float, float]:

@@ -11,7 +11,6 @@ against the 99 % band of white noise (`tuning._residuals`).
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
@@ -33,10 +32,6 @@ class Validated(NamedTuple):
     correlations: dict
 
 
-def _substeps(cfg: dict, period: float) -> int:
-    return max(1, math.ceil(period / float(cfg["simulation"]["dt"]) - 1e-9))
-
-
 def _from_rest(plant, record, substeps: int) -> np.ndarray:
     x0 = np.zeros(2 * plant.n_dof)
     xs = np.asarray(jflex.forced_rollout_jit(plant, record.u, record.sample_period, x0=x0, substeps=substeps))
@@ -54,12 +49,12 @@ def _estimated(plant, record, substeps: int) -> np.ndarray:
 def validated(cfg: dict, record, initial: str = "rest") -> Validated:
     """The config's plant on ``record`` (`jflex.Record`), from its estimated initial state."""
     plant = jflex.with_terms(jflex.plant_from_config(cfg))
-    substeps = _substeps(cfg, record.sample_period)
+    substeps = jflex.hold_substeps(record.sample_period, cfg["simulation"]["dt"])
     x0 = (_from_rest if initial == "rest" else _estimated)(plant, record, substeps)
     xs = np.asarray(jflex.forced_rollout_jit(plant, record.u, record.sample_period, x0=x0, substeps=substeps))
     names = jflex.output_names(plant.n_links)
     model = {n: xs[:-1, names.index(n)] for n in record.outputs}
-    return Validated(record, model, {n: correlations(record.outputs[n] - model[n], record.u) for n in model})
+    return Validated(record, model, {n: correlations(record.outputs[n] - model[n], record.u, record.outputs[n]) for n in model})
 
 
 def summary(v: Validated) -> dict:
