@@ -252,12 +252,14 @@ def _ordered_outputs(outputs: dict) -> list[str]:
     return sorted(outputs, key=lambda n: 0 if n == "x" else int(n[len("theta"):]))
 
 
-def write_record(path, time, u, outputs: dict, comments=()) -> None:
+def write_record(path, time, u, outputs: dict, comments=(), extra: dict | None = None) -> None:
     """Write a record atomically that `read_record` reads back bit for bit: the comment lines
-    (``# …``, one per line of each comment) first, then the header ``time,u,x,theta1,…``,
-    then one row per sample, numbers as ``%.17g``."""
-    names = _ordered_outputs(outputs)
-    cols = [np.asarray(time, float), np.asarray(u, float)] + [np.asarray(outputs[n], float) for n in names]
+    (``# …``, one per line of each comment) first, then the header ``time,u,x,theta1,…``
+    followed by the ``extra`` columns (NAME → values, which `read_record` ignores), then one
+    row per sample, numbers as ``%.17g``."""
+    names = _ordered_outputs(outputs) + list(extra or {})
+    everything = {**outputs, **(extra or {})}
+    cols = [np.asarray(time, float), np.asarray(u, float)] + [np.asarray(everything[n], float) for n in names]
     for name, c in zip(["time", "u"] + names, cols):
         if c.ndim != 1 or c.shape != cols[0].shape:
             raise ValueError(f"write_record: '{name}' has shape {c.shape}, expected ({cols[0].size},)")

@@ -14,7 +14,7 @@ import jflex
 from . import _identify_report as report
 from ._fit_keys import FitKey, config_at, parse_fits, positive_number
 from ._frequency_start import frequency_start
-from ._identify import FLOOR_STEP_IN_STD, STEP_IN_STD, Fit, Problem, identify
+from ._identify import FLOOR_STEP_IN_STD, STEP_IN_STD, Fit, Problem, evaluate, identify
 from ._residuals import LAGS, correlations, share_outside
 from ._segments import cut, initial_states, segment_length
 
@@ -116,15 +116,33 @@ def prepare(cfg: dict, records, fit_items, *, initial: str, segment: float, nois
     return prob, fits, parse_noise(noise, seg.outputs)
 
 
+def _start(prob, fits, records, X0) -> np.ndarray:
+    """The fit's start: the frequency-domain start (`frequency_start`), kept only where its
+    outputs are nearer the records than the given start's (each segment run from its data-based
+    state): the peaks of a record whose force has power on a few lines only (a designed
+    experiment) or of an output a mode barely moves can be the noise's, not the plant's."""
+    given = np.log([f.start for f in fits])
+    moved = np.clip(frequency_start(prob.plant, fits, records, given), prob.bounds[:, 0], prob.bounds[:, 1])
+    if np.array_equal(moved, given):
+        return moved
+    seg = prob.segments
+    scale = np.sqrt(np.sum((seg.mask * seg.y) ** 2, axis=(0, 1)) / np.sum(seg.mask, axis=(0, 1)))
+
+    def misfit(theta):
+        yh, _ = evaluate(prob, theta, X0)
+        return float(np.sum((seg.mask * (seg.y - np.asarray(yh)) / np.maximum(scale, 1e-300)) ** 2))
+
+    return moved if misfit(moved) <= misfit(given) else given
+
+
 def identify_plant(cfg: dict, records, fit_items, *, initial: str = "rest", noise=(), segment: float = 0.5,
                    callback=None) -> Identification:
     """Fit ``fit_items`` (``plant.KEY[i][=START]``) to ``records`` (`jflex.Record`) from the
     config's plant: the frequency-domain start, then the output-error fit (`tuning._identify`)."""
     start = time.perf_counter()
     prob, fits, noise_levels = prepare(cfg, records, fit_items, initial=initial, segment=segment, noise=noise)
-    theta0 = np.clip(frequency_start(prob.plant, fits, records, np.log([f.start for f in fits])),
-                     prob.bounds[:, 0], prob.bounds[:, 1])
     X0 = initial_states(prob.segments, prob.plant.n_dof, prob.period)
+    theta0 = _start(prob, fits, records, X0)
     fit = identify(prob, theta0, X0, noise=noise_levels, callback=callback,
                    slowest_period=_slowest_period(jflex.plant_from_config(cfg)))
     model = [report.simulated(prob, fit, i, r) for i, r in enumerate(records)]

@@ -1,10 +1,14 @@
 """``jflex excite``: an identification experiment simulated on the configured plant and written as
-a rig would record it (a CSV of time, the applied force and the measured outputs)."""
+a rig would record it (a CSV of time, the applied force, the measured outputs and the excitation).
+
+The command itself is `tuning.excite_cli` (it adds the experiments designed by gradient, which
+need the fit keys); this module holds the experiment's flags, its checks and its run."""
 
 from __future__ import annotations
 
 import math
 import time
+from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
@@ -14,11 +18,11 @@ from .._config import plant_from_config, resolve_config, sensors_from_config
 from .._excitation import SIGNALS, excitation, parse_band
 from .._forced import PD, forced_rollout_jit, hold_substeps, pd_rollout_jit
 from .._records import output_names, write_record
-from ._io import Command, add_common_arguments, save_json, seed_int
+from ._io import add_common_arguments, save_json, seed_int
 
 def add_arguments(p) -> None:
     add_common_arguments(p)
-    p.add_argument("--signal", choices=SIGNALS, default="prbs", help="the excitation (default prbs)")
+    p.add_argument("--signal", choices=SIGNALS, help="the excitation (default prbs)")
     p.add_argument("--amplitude", type=float, default=2.0, metavar="N", help="its amplitude, N (default 2)")
     p.add_argument("--band", default="0.1:200", metavar="LOW:HIGH", help="its band, Hz (default 0.1:200)")
     p.add_argument("--duration", type=float, default=20.0, metavar="S", help="s (default 20)")
@@ -31,7 +35,7 @@ def add_arguments(p) -> None:
     p.add_argument("--out", dest="out_file", required=True, metavar="FILE.csv", help="the record to write")
 
 
-def _pd_gains(text: str) -> PD:
+def pd_gains(text: str) -> PD:
     parts = text.replace(" ", "").split(",")
     try:
         kp, kd = (float(v) for v in parts)
@@ -57,7 +61,7 @@ def _simulate(plant, u, T, args, sensors, rng):
     substeps = hold_substeps(T, args.dt)
     nu = rng.normal(size=u.size) * sensors["x_noise"]
     if args.loop == "pd":
-        xs, us, ys = pd_rollout_jit(plant, u, T, _pd_gains(args.pd), jnp.asarray(nu), sensors["encoder"],
+        xs, us, ys = pd_rollout_jit(plant, u, T, pd_gains(args.pd), jnp.asarray(nu), sensors["encoder"],
                                     substeps=substeps)
         return np.asarray(xs), np.asarray(us), np.asarray(ys)
     xs = np.asarray(forced_rollout_jit(plant, u, T, substeps=substeps))
@@ -87,44 +91,66 @@ def _check_size(args, plant, dt: float) -> None:
     check_budget(b, args.force, f"--duration {args.duration:g} at --sample-rate {args.sample_rate:g}")
 
 
-def run(args) -> int:
-    start = time.perf_counter()
+class Signal(NamedTuple):
+    """An excitation to run: the sample times ``t`` (K,) s, the excitation ``u`` (K,) N before the
+    loop adds its feedback, the words ``what`` for the record's comment and the printed line, and
+    ``extra`` keys for the JSON."""
+
+    t: np.ndarray
+    u: np.ndarray
+    what: str
+    extra: dict
+
+
+def plain_signal(args) -> Signal:
+    """The ``--signal`` (default prbs) of ``--amplitude`` in ``--band`` (`jflex.excitation`)."""
+    args.signal = args.signal or "prbs"
+    t, u = excitation(args.signal, args.duration, args.sample_rate, args.amplitude, parse_band(args.band), args.seed)
+    return Signal(t, u, f"{args.signal} ±{args.amplitude:g} N in {args.band} Hz",
+                  {"signal": args.signal, "amplitude": args.amplitude, "band": list(parse_band(args.band))})
+
+
+def prepared(args) -> tuple[dict, object, dict, list[str]]:
+    """The resolved config, its plant and sensors, and the recorded outputs, every flag checked
+    (the size too) before anything is computed."""
     cfg = resolve_config(args.config, args.set, designs=False)
     plant, sensors = plant_from_config(cfg), sensors_from_config(cfg)
     names = _outputs(args.outputs, plant.n_links)
     if args.loop == "pd":
-        _pd_gains(args.pd)
+        pd_gains(args.pd)
     _check_size(args, plant, float(cfg["simulation"]["dt"]))
-    t, u = excitation(args.signal, args.duration, args.sample_rate, args.amplitude, parse_band(args.band), args.seed)
-    T = 1.0 / args.sample_rate
     args.dt = float(cfg["simulation"]["dt"])
+    return cfg, plant, sensors, names
+
+
+def run(args, design=None) -> int:
+    """The experiment run and written; ``design(args, cfg, names) -> Signal`` (None: the plain
+    ``--signal``) gives its excitation."""
+    start = time.perf_counter()
+    cfg, plant, sensors, names = prepared(args)
+    signal = plain_signal(args) if design is None else design(args, cfg, names)
+    T = 1.0 / args.sample_rate
     rng = np.random.default_rng(args.seed)
-    xs, us, y = _simulate(plant, u, T, args, sensors, rng)
+    xs, us, y = _simulate(plant, signal.u, T, args, sensors, rng)
     bound = float(cfg["simulation"]["bound"])
     if not np.all(np.isfinite(xs)) or np.max(np.abs(xs)) > bound:
         raise ValueError(f"the experiment diverged (a state beyond simulation.bound = {bound:g}): lower "
                          f"--amplitude, or use --loop pd")
     outputs = {"x": y}
     for name in names[1:]:
-        outputs[name] = xs[:-1, int(name[5:])] + rng.normal(size=u.size) * sensors["theta_noise"]
-    comments = [f"jflex excite {' '.join(args.argv[1:])}",
-                f"signal {args.signal}, amplitude {args.amplitude:g} N, band {args.band} Hz, loop {args.loop}"
-                + (f" (KP,KD = {args.pd})" if args.loop == "pd" else ""),
+        outputs[name] = xs[:-1, int(name[5:])] + rng.normal(size=signal.u.size) * sensors["theta_noise"]
+    loop = f"loop {args.loop}" + (f" (KP,KD = {args.pd})" if args.loop == "pd" else "")
+    comments = [f"jflex excite {' '.join(args.argv[1:])}", f"{signal.what}, {loop}",
                 f"sensors: x noise {sensors['x_noise']:g} m, encoder {sensors['encoder']:g} m, "
-                f"theta noise {sensors['theta_noise']:g} rad"]
-    write_record(args.out_file, t, us, outputs, comments)
-    print(f"excite: {t.size} samples at {args.sample_rate:g} Hz ({args.duration:g} s), {args.signal} "
-          f"±{args.amplitude:g} N in {args.band} Hz, loop {args.loop}; x spans {np.ptp(y):.4g} m, "
-          f"|u| ≤ {np.max(np.abs(us)):.4g} N")
+                f"theta noise {sensors['theta_noise']:g} rad",
+                "excitation: the signal before the loop adds its feedback (u is the force applied)"]
+    write_record(args.out_file, signal.t, us, outputs, comments, extra={"excitation": signal.u})
+    print(f"excite: {signal.t.size} samples at {args.sample_rate:g} Hz ({args.duration:g} s), {signal.what}, "
+          f"loop {args.loop}; x spans {np.ptp(y):.4g} m, |u| ≤ {np.max(np.abs(us)):.4g} N")
     print(f"  wrote {args.out_file}")
     if args.json:
-        save_json(args.json, {"config": cfg, "file": str(args.out_file), "samples": int(t.size),
-                              "sample_period": T, "signal": args.signal, "amplitude": args.amplitude,
-                              "band": list(parse_band(args.band)), "loop": args.loop, "outputs": names,
+        save_json(args.json, {"config": cfg, "file": str(args.out_file), "samples": int(signal.t.size),
+                              "sample_period": T, **signal.extra, "loop": args.loop, "outputs": names,
                               "x_span": float(np.ptp(y)), "u_max": float(np.max(np.abs(us))),
                               "wall_s": time.perf_counter() - start})
     return 0
-
-
-COMMAND = Command("excite", "simulate an identification experiment and write it as a rig's record (CSV)",
-                  add_arguments, run, order=6)
