@@ -97,16 +97,15 @@ def test_a_designed_experiment_is_identified_on_the_rig_as_it_predicted(model):
     cfg, plant, fits, values = model
     st = _setting(cfg, 1.5, track=0.3)
     _gradient_check(cfg, plant, fits, values, st)
-    d = design_experiment(cfg, KEYS, st, criterion="a-optimal", steps=25)
+    d = design_experiment(cfg, KEYS, st, criterion="a-optimal", steps=20)
     assert np.max(np.abs(d.excitation)) < 2.0 and np.max(np.abs(d.x)) <= 0.15 + 1e-12
     assert np.max(d.std / values) <= 0.5 * np.max(d.prbs_std / values), (d.std, d.prbs_std)
-    for seed in (1, 2):
-        res = _rig_fit(cfg, d.excitation, seed)
-        assert res["converged"], res["failure"]
-        for key, predicted, truth in zip(KEYS, d.std, values):
-            p = res["parameters"][key]
-            assert p["std"] == pytest.approx(predicted, rel=0.3), (key, p, predicted)
-            assert abs(p["value"] - truth) < 4 * p["std"], (key, p, truth)
+    res = _rig_fit(cfg, d.excitation, seed=1)          # ten seeds: benchmarks/experiment_design.py
+    assert res["converged"], res["failure"]
+    for key, predicted, truth in zip(KEYS, d.std, values):
+        p = res["parameters"][key]
+        assert p["std"] == pytest.approx(predicted, rel=0.3), (key, p, predicted)
+        assert abs(p["value"] - truth) < 4 * p["std"], (key, p, truth)
 
 
 def test_the_cli_writes_the_excitation_and_the_prediction(tmp_path, monkeypatch, capsys):

@@ -37,21 +37,21 @@ def test_a_fixed_horizon_is_flat_and_the_band_excess_term_keeps_a_gradient():
     assert res.after["t_s"] < res.before["t_s"] - 0.5
 
 
-@pytest.mark.parametrize("key", ["log_integral", "log_compensation"])
-def test_the_gradient_in_the_integral_weight_and_the_compensation_gain_equals_central_differences(key):
-    """Over a 6 s horizon, which the start (t_s 4.5 s) settles within."""
+def test_the_gradient_in_the_integral_weight_and_the_compensation_gain_equals_central_differences():
+    """Over a 6 s horizon, which the start (t_s 4.5 s) settles within; one gradient, both keys."""
     cfg = jflex.resolve_config(sets=RIG + ["lqr.integral=1e4", 'controller.friction_compensation="estimate"',
                                            'tuning.tune=["integral", "compensation"]', "tuning.t_final=6.0"])
     problem = tuning.make_problem(cfg)
     params = tuning.start_params(problem)
     assert set(params) == {"log_integral", "log_compensation"}
     loss = jax.jit(lambda p: tuning.make_loss(problem)(p)[0])
-    g = jax.grad(loss)(params)[key]
+    grad = jax.grad(loss)(params)
     eps = 1e-4
-    up, down = (dict(params, **{key: params[key] + s * eps}) for s in (1, -1))
-    fd = (loss(up) - loss(down)) / (2 * eps)
-    assert abs(float(g)) > 1e-3                 # the objective responds to it
-    assert float(g) == pytest.approx(float(fd), rel=1e-4)
+    for key in ("log_integral", "log_compensation"):
+        up, down = (dict(params, **{key: params[key] + s * eps}) for s in (1, -1))
+        fd = (loss(up) - loss(down)) / (2 * eps)
+        assert abs(float(grad[key])) > 1e-3, key          # the objective responds to it
+        assert float(grad[key]) == pytest.approx(float(fd), rel=1e-4), key
 
 
 def test_the_tuned_values_are_written_back(tmp_path):
