@@ -53,6 +53,25 @@ def running_with(marker: str) -> list[str]:
     return found
 
 
+def carrying(name: str, value: str) -> list[str]:
+    """Every live process (not a zombie) whose environment holds ``name=value``: the processes a
+    run started, however far they went (its children inherit the variable, and keep it when
+    orphaned)."""
+    want = f"{name}={value}".encode()
+    found = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit() or int(d.name) == os.getpid():
+            continue
+        try:
+            env = (d / "environ").read_bytes().split(b"\0")
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except (FileNotFoundError, ProcessLookupError, PermissionError):
+            continue
+        if want in env and start_time(int(d.name)) is not None:
+            found.append(f"{d.name}: {cmd}")
+    return found
+
+
 def ended(pid: int, start: int | None) -> bool:
     t = start_time(pid)
     return t is None or t != start

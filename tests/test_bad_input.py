@@ -1,6 +1,7 @@
 """Bad and extreme input, table-driven: every case is refused with exit status 2 (1 for a diverged
-result) and one line on stderr that names the key, flag, file or address, with no traceback and
-nothing created or modified in the working folder. The cases run in-process (`jflex.cli.main`),
+result) and one line on stderr that names the key, flag, file or address, with no traceback,
+nothing on stdout (a refusal) and nothing created or modified in the working folder; the
+streams are read at their file descriptors. The cases run in-process (`jflex.cli.main`),
 each in a fresh folder holding the input files below; the launcher addresses of a sweep worker
 run as ``python -m jflex.cli`` (a worker that got as far as `jax.distributed` would be one for
 the rest of the process), each under a time limit that only catches a hang."""
@@ -9,10 +10,13 @@ import os
 import subprocess
 import sys
 import threading
+import uuid
 
 import pytest
 
 from jflex.cli import main
+
+from _processes import carrying
 
 BIG = 100_000_000_000
 HUGE = str(10**30)          # beyond every 64-bit integer
@@ -798,8 +802,10 @@ class _Unblocker:
         self.thread.join()
 
 
-def _refused(argv, d, monkeypatch, capsys):
-    """Run ``jflex ARGV`` in-process in ``d``: (exit status, stderr, the pipes it blocked on)."""
+def _refused(argv, d, monkeypatch, capfd):
+    """Run ``jflex ARGV`` in-process in ``d``: (exit status, stdout, stderr, the pipes it blocked
+    on). Both streams are read at their file descriptors, so a line that a compiled library
+    (LAPACK, XLA) writes past Python's streams is seen as well."""
     monkeypatch.chdir(d)
     monkeypatch.setattr(subprocess, "Popen", _no_workers)
     with _Unblocker(d) as fifos:
@@ -807,7 +813,8 @@ def _refused(argv, d, monkeypatch, capsys):
             code = main(argv)
         except SystemExit as e:             # argparse's refusals
             code = e.code
-    return code, capsys.readouterr().err, fifos.blocked
+    out, err = capfd.readouterr()
+    return code, out, err, fifos.blocked
 
 
 def _one_line(err, names):
@@ -819,33 +826,34 @@ def _one_line(err, names):
 
 
 @pytest.mark.parametrize("argv, names", CASES, ids=[" ".join(a)[:80] for a, _ in CASES])
-def test_bad_input_is_refused_in_one_line(argv, names, tmp_path, monkeypatch, capsys):
+def test_bad_input_is_refused_in_one_line(argv, names, tmp_path, monkeypatch, capfd):
     files(tmp_path)
     argv = [a.replace("{d}", str(tmp_path)) for a in argv]
     before = _snapshot(tmp_path)
-    code, err, blocked = _refused(argv, tmp_path, monkeypatch, capsys)
+    code, out, err, blocked = _refused(argv, tmp_path, monkeypatch, capfd)
     assert not blocked, f"the run blocked on the named pipe {blocked[0]}"
     assert code == 2, (code, err)
+    assert out == "", f"a refusal printed on stdout: {out[-500:]!r}"
     assert _one_line(err, names.replace("{d}", str(tmp_path))).startswith("jflex: error:")
     assert _snapshot(tmp_path) == before, "a file was created or modified"
 
 
 @pytest.mark.parametrize("argv, names", DIVERGED, ids=[" ".join(a)[:80] for a, _ in DIVERGED])
-def test_a_diverged_result_is_exit_1_and_one_line(argv, names, tmp_path, monkeypatch, capsys):
+def test_a_diverged_result_is_exit_1_and_one_line(argv, names, tmp_path, monkeypatch, capfd):
     files(tmp_path)
     before = _snapshot(tmp_path)
-    code, err, _ = _refused(argv, tmp_path, monkeypatch, capsys)
+    code, _, err, _ = _refused(argv, tmp_path, monkeypatch, capfd)
     assert code == 1, (code, err)
     _one_line(err, names)
     assert _snapshot(tmp_path) == before, "a file was created or modified"
 
 
 @pytest.mark.parametrize("name, value", ENVIRONMENT, ids=[f"{n}={v!r}" for n, v in ENVIRONMENT])
-def test_a_bad_environment_is_refused_or_ignored_in_one_line(name, value, tmp_path, monkeypatch, capsys):
+def test_a_bad_environment_is_refused_or_ignored_in_one_line(name, value, tmp_path, monkeypatch, capfd):
     files(tmp_path)
     monkeypatch.setenv(name, value.replace("{d}", str(tmp_path)))
     before = _snapshot(tmp_path)
-    code, err, _ = _refused(["shaper", "zv", "--omega-n", "5"], tmp_path, monkeypatch, capsys)
+    code, _, err, _ = _refused(["shaper", "zv", "--omega-n", "5"], tmp_path, monkeypatch, capfd)
     assert code in (0, 2), (code, err)
     _one_line(err, name)
     assert _snapshot(tmp_path) == before, "a file was created or modified"
@@ -860,7 +868,8 @@ def test_a_bad_launcher_address_is_refused_in_one_line(argv, names, tmp_path):
     files(tmp_path)
     argv = [a.replace("{d}", str(tmp_path)) for a in argv]
     before = _snapshot(tmp_path)
-    env = dict(os.environ, JFLEX_CACHE_DIR="off")
+    marker = uuid.uuid4().hex            # inherited by every process the run starts
+    env = dict(os.environ, JFLEX_CACHE_DIR="off", JFLEX_TEST_MARKER=marker)
     env.setdefault("JAX_PLATFORMS", "cpu")
     try:
         r = subprocess.run([sys.executable, "-m", "jflex.cli", *argv], cwd=tmp_path, env=env,
@@ -870,3 +879,4 @@ def test_a_bad_launcher_address_is_refused_in_one_line(argv, names, tmp_path):
     assert r.returncode == 2, (r.returncode, r.stderr)
     assert _one_line(r.stderr, names).startswith("jflex: error:")
     assert _snapshot(tmp_path) == before, "a file was created or modified"
+    assert not carrying("JFLEX_TEST_MARKER", marker), "the refused run left a process behind"

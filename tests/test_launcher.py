@@ -25,7 +25,7 @@ import pytest
 
 from jflex import _distributed as dist
 
-from _processes import SAFETY_S, Saves, xla_cache, ended, running_with, wait_ended, workers_of
+from _processes import SAFETY_S, Saves, carrying, xla_cache, ended, running_with, wait_ended, workers_of
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="inotify, pidfd and /proc: Linux")
 
@@ -38,10 +38,13 @@ CHUNKS = 16
 SMALL = ["sweep", "--samples", "4", "--vary", "plant.cart_mass=0.9:1.1", "--no-progress"]
 
 
-def _jflex(*argv, cache, **kw):
-    """``jflex ARGV`` as a user runs it, with ``cache`` as its compilation cache."""
+def _jflex(*argv, cache, marker="", **kw):
+    """``jflex ARGV`` as a user runs it, with ``cache`` as its compilation cache (and ``marker`` as
+    ``JFLEX_TEST_MARKER`` in its environment, which every process it starts inherits)."""
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     env["JFLEX_CACHE_DIR"] = xla_cache(cache)
+    if marker:
+        env["JFLEX_TEST_MARKER"] = marker
     return subprocess.Popen([sys.executable, "-m", "jflex.cli", *argv], env=env, stdin=subprocess.DEVNULL,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
@@ -90,11 +93,14 @@ def busy_port():
 
 
 def test_bad_addresses_counts_and_indices_are_one_line_and_exit_2(tmp_path, busy_port):
+    """... and once each has exited, no process it started is left (among them process 0 refused
+    for a coordinator port in use)."""
     cases = [([a.format(busy=busy_port) for a in args], want.format(busy=busy_port)) for args, want in BAD]
+    marker = uuid.uuid4().hex
 
     def one(case):
         args, want = case
-        p = _jflex(*SMALL, *args, cache="off")
+        p = _jflex(*SMALL, *args, cache="off", marker=marker)
         out, err = p.communicate(timeout=SAFETY_S)
         return args, want, p.returncode, out, err
 
@@ -104,6 +110,8 @@ def test_bad_addresses_counts_and_indices_are_one_line_and_exit_2(tmp_path, busy
              if not (rc == 2 and len(_lines(err)) == 1 and _lines(err)[0].startswith("jflex: error: ")
                      and want in err and not out.strip())]
     assert not wrong, "\n".join(wrong)
+    left = carrying("JFLEX_TEST_MARKER", marker)
+    assert not left, "processes left behind by refused runs:\n" + "\n".join(left)
 
 
 @pytest.mark.parametrize("address, want", [
