@@ -33,12 +33,23 @@ def _fmt_c(z: complex, digits: int = 3) -> str:
     return f"{fixed(z.real, digits)} {'+' if z.imag >= 0 else '-'} {fixed(abs(z.imag), digits)}i"
 
 
-def table1(cfg: dict) -> str:
+def _listed(x) -> float | list[float]:
+    """A plant value as the config writes it: a number, or a list of numbers."""
+    a = np.asarray(x, dtype=float)
+    return float(a) if a.ndim == 0 else [float(v) for v in a]
+
+
+def table1(cfg: dict, plant=None) -> str:
+    """Table I of the values used beside the paper's; with ``[plant.beam]`` the masses, lengths
+    and stiffnesses are those of the beam's links (``plant``, the design's `Plant`)."""
     p = cfg["plant"]
+    used = dict(p)
+    if "beam" in p and plant is not None:
+        used.update({k: _listed(getattr(plant, k)) for k in ("link_masses", "link_lengths", "joint_stiffness")})
     rows = [("Mass of the cart (kg)", p["cart_mass"], _paper.TABLE1["cart_mass"]),
-            ("Link masses (kg)", p["link_masses"], _paper.TABLE1["link_masses"]),
-            ("Link lengths (m)", p["link_lengths"], _paper.TABLE1["link_lengths"]),
-            ("Joint stiffness (N·m/rad)", p["joint_stiffness"], _paper.TABLE1["joint_stiffness"]),
+            ("Link masses (kg)", used["link_masses"], _paper.TABLE1["link_masses"]),
+            ("Link lengths (m)", used["link_lengths"], _paper.TABLE1["link_lengths"]),
+            ("Joint stiffness (N·m/rad)", used["joint_stiffness"], _paper.TABLE1["joint_stiffness"]),
             ("Gravity (m/s²)", p["gravity"], "9.8 (not printed; docs/paper-notes.md)")]
     extra = [("Joint damping (N·m·s/rad)", p.get("joint_damping")), ("Cart friction (N·s/m)", p.get("cart_friction")),
              ("Cart Coulomb friction (N)", p.get("cart_coulomb")), ("Cart stiction (N)", p.get("cart_stiction"))]
@@ -52,12 +63,17 @@ def table1(cfg: dict) -> str:
     return "\n".join(out)
 
 
+def _poles(poles) -> str:
+    """The config's observer poles as given: ``[a, b, …]``, or a word such as ``auto``."""
+    return poles if isinstance(poles, str) else f"[{', '.join(str(p) for p in poles)}]"
+
+
 def table2(cfg: dict, K, L, Ki=None) -> str:
     K, L = np.asarray(K), np.asarray(L)
     integral = f"   integral = {cfg['lqr']['integral']}" if Ki is not None else ""
     out = ["TABLE II — controller parameters",
            f"  Q = {cfg['lqr']['Q']}   R = {cfg['lqr']['R']}{integral}",
-           f"  observer poles = [{', '.join(str(p) for p in cfg['observer']['poles'])}]",
+           f"  observer poles = {_poles(cfg['observer']['poles'])}",
            f"  {'':<10}{'computed':>12}{'Section VI':>12}{'Table II':>10}"]
     for i, k in enumerate(K):
         s6 = _paper.SECTION6_K[i] if i < len(_paper.SECTION6_K) else float("nan")

@@ -288,3 +288,23 @@ def test_tune_reports_a_divergence_in_one_line_each(capsys):
                    "jflex: 3 of the 16 robust-batch rollouts of the tuned design diverged"]
     _report_divergence(SimpleNamespace(before=ok, after=ok, robust_before=None, robust_after=None), "two_mode")
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("how", [h for h in CORRUPTIONS if h != "edited"])
+def test_a_corrupt_checkpoint_file_leaves_no_file_open(tmp_path, how):
+    """Every refusal of `load_checked` (sweep chunks and tuning checkpoints alike) closes the file
+    it opened: no ``ResourceWarning: unclosed file`` beside the one line."""
+    import gc
+    import warnings
+
+    from jflex._checkpoint_files import load_checked, save_checked
+
+    p = tmp_path / "state.npz"
+    save_checked(p, theta=np.arange(3000.0), step=np.asarray(7))
+    CORRUPTIONS[how](p)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        with pytest.raises(ValueError, match="state.npz"):
+            load_checked(p)
+        gc.collect()
+    assert not [w for w in seen if issubclass(w.category, ResourceWarning)], [str(w.message) for w in seen]

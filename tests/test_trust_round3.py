@@ -131,3 +131,30 @@ def test_a_tune_at_an_unstable_sample_period_says_so_in_one_line(capsys):
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert code == 1 and len(err) == 1, err
     assert "sampled loop is unstable at controller.sample_period = 0.05 s" in err[0]
+
+
+# 2 and 7. the printed report of a 4-link beam: the paper's missing entries a dash, never nan;
+# Table I the beam's links, not the paper's defaults; "auto" poles as the word
+BEAM = "plant.beam={length=2.0, EI=10.0, rho_A=0.05, n_links=%d}"
+
+
+def test_the_report_of_a_beam_says_what_was_used_and_dashes_what_the_paper_lacks(tmp_path, capsys):
+    assert main(["reproduce", "--set", BEAM % 4, "--set", 'lqr.Q="auto"', "--set", 'observer.poles="auto"',
+                 "--set", "simulation.t_final=1.0", "--no-plots", "--no-step-check", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "nan" not in out.lower()
+    rows = {line.split()[0]: line.split()[1:] for line in out.splitlines() if line.strip().startswith(("K[", "L["))}
+    assert rows["K[9]"][1:] == ["—", "—"] and rows["L[6]"][1:] == ["—"]
+    masses = next(line for line in out.splitlines() if "Link masses" in line)
+    assert masses.split("]")[0].count(",") == 3, masses        # four links used, beside the paper's two
+    assert "observer poles = auto" in out
+
+
+# 3. the LQR refusal of a 20-link beam at 1 ms is one line: SciPy's warning of its candidate
+# solvers does not leak beside it (read at the file descriptors)
+def test_an_lqr_refusal_of_a_20_link_beam_is_one_line(capfd):
+    assert main(["reproduce", "--set", BEAM % 20, "--set", 'lqr.Q="auto"', "--set", 'observer.poles="auto"',
+                 "--set", "simulation.dt=0.001", "--no-plots"]) == 2
+    out, err = capfd.readouterr()
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert out == "" and len(lines) == 1 and lines[0].startswith("jflex: error: lqr: no solver met the checks"), err

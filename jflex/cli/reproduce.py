@@ -33,7 +33,7 @@ def add_arguments(p) -> None:
 
 
 def _print_design(cfg: dict, res: dict, d) -> None:
-    print(_report.table1(cfg), "\n")
+    print(_report.table1(cfg, d.plant), "\n")
     print(_report.table2(cfg, d.K, d.observer.L, d.Ki), "\n")
     print(_report.eigen_block([complex(*z) for z in res["open_loop_eigs"]],
                               [complex(*z) for z in res["closed_loop_eigs"]],
