@@ -32,6 +32,42 @@ def test_a_dt_that_does_not_divide_tuning_t_final_is_refused_by_tune_alone(capsy
     assert "tuning.t_final = 5.0" in line and "simulation.dt = 0.0015" in line
 
 
+# every check that [tuning] makes of the rest of the config, or of a file, is tune's alone: each
+# of these refuses tune, and no other command (all of them together, in one run of each); the
+# section's own values (a type, a range, a distribution without its file) every command checks
+TUNING_ONLY = [
+    (["tuning.tune=[\"Q\", \"compensation\"]"], "controller.friction_compensation"),
+    (["tuning.tune=[\"Q\", \"integral\"]"], "lqr.integral"),
+    (["tuning.robust.distribution=\"identified\"", "tuning.robust.identified=\"missing.json\""], "missing.json"),
+    (["tuning.tune=[\"shaper\"]", "tuning.shaper.init=\"missing.json\""], "missing.json"),
+    (["tuning.t_final=1.0", "simulation.dt=0.0015", "simulation.t_final=0.9"], "tuning.t_final"),
+]
+
+
+def _sets(items):
+    return [a for item in items for a in ("--set", item)]
+
+
+@pytest.mark.parametrize("items, names", TUNING_ONLY, ids=[" ".join(i) for i, _ in TUNING_ONLY])
+def test_what_tuning_asks_of_the_config_refuses_tune_alone(items, names, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["tune", *_sets(items), "--set", "tuning.steps=1", "--no-progress"]) == 2
+    assert names in _one_line(capsys)
+    assert main(["modes", *_sets(items)]) == 0, capsys.readouterr().err
+
+
+def test_no_command_but_tune_reads_what_tuning_asks(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    every = _sets(["tuning.tune=[\"shaper\", \"compensation\", \"integral\"]",
+                   "tuning.robust.distribution=\"identified\"", "tuning.robust.identified=\"missing.json\"",
+                   "tuning.shaper.init=\"missing.json\"", "tuning.t_final=1.0", "simulation.dt=0.0015",
+                   "simulation.t_final=0.9"])
+    for argv in (["reproduce", "--no-plots", "--no-step-check"],
+                 ["sweep", "--samples", "2", "--vary", "plant.cart_mass=0.9:1.1", "--no-progress"]):
+        assert main([*argv, *every]) == 0, capsys.readouterr().err
+        capsys.readouterr()
+
+
 # 2. one formatter for missing values
 def test_a_missing_value_prints_as_a_dash_in_every_table():
     assert fixed(None, 3, 6) == "     —" and fixed(float("nan"), 2) == "—" and fixed(-0.0001, 2) == "0.00"

@@ -108,9 +108,11 @@ class TuningSpec(NamedTuple):
 
 def tuning_spec(cfg: dict, running: bool = True) -> TuningSpec:
     """Validate ``cfg["tuning"]``; one-line ``ValueError`` naming the bad key and what is accepted.
-    ``running``: the tuning rollouts run (``tune``, a co-design), so ``tuning.t_final`` must also be a
-    whole number of ``simulation.dt``; a command that runs none (``reproduce`` of a config whose
-    ``dt`` does not divide the default 5 s) checks the section's own values alone."""
+    ``running``: the tuning rollouts run (``tune``, a co-design), so what the section asks of the
+    rest of the config and of files is checked too: ``tuning.t_final`` a whole number of
+    ``simulation.dt``, what ``tuning.tune`` tunes present in ``[lqr]`` and ``[controller]``, the
+    files of ``tuning.robust.identified`` and ``tuning.shaper.init`` read. A command that runs
+    none (``reproduce``, ``modes``, ``sweep``, …) checks the section's own values alone."""
     t, r = cfg["tuning"], cfg["tuning"]["robust"]
 
     def num(sec, key, what, where="tuning", **bounds):
@@ -120,7 +122,8 @@ def tuning_spec(cfg: dict, running: bool = True) -> TuningSpec:
     if not isinstance(tune, list) or not tune or any(p not in PARAMETERS for p in tune) or len(set(tune)) != len(tune):
         raise ValueError(f"tuning.tune = {tune!r} is invalid: a non-empty list of distinct names from "
                          f"{', '.join(PARAMETERS)} is accepted")
-    _check_tunable(tune, cfg)
+    if running:
+        _check_tunable(tune, cfg)
     t_final = num(t, "t_final", " > 0 (s)", lo=0.0, lo_open=True)
     dt = cfg["simulation"]["dt"]
     steps = t_final / dt
@@ -139,7 +142,7 @@ def tuning_spec(cfg: dict, running: bool = True) -> TuningSpec:
         samples=integer(r["samples"], f"{wr}.samples", 1),
         stiffness_error=float(r["stiffness_error"]), mass_error=float(r["mass_error"]),
         worst_temperature=num(r, "worst_temperature", " ≥ 0 (s)", wr, lo=0.0),
-        vertices=_vertices(r["vertices"], cfg), **_distribution(r, cfg),
+        vertices=_vertices(r["vertices"], cfg), **_distribution(r, cfg, running),
         coulomb_error=_coulomb_error(r, cfg))
     return TuningSpec(
         steps=integer(t["steps"], "tuning.steps", 0),
@@ -161,7 +164,7 @@ def tuning_spec(cfg: dict, running: bool = True) -> TuningSpec:
         soft_width=num(t, "soft_width", " in (0, 0.5]", lo=0.0, hi=0.5, lo_open=True),
         zero_floor=num(t, "zero_floor", " in (0, 1]", lo=0.0, hi=1.0, lo_open=True),
         robust=robust,
-        shaper=_shaper_spec(t, tuple(tune), cfg))
+        shaper=_shaper_spec(t, tuple(tune), cfg, running))
 
 
 def _coulomb_error(r: dict, cfg: dict) -> float:
@@ -185,8 +188,9 @@ def _check_tunable(tune: list, cfg: dict) -> None:
                          "controller.compensation_gain = 0: start it above 0")
 
 
-def _distribution(r: dict, cfg: dict) -> dict:
-    """``distribution`` and, for ``"identified"``, the distribution read from ``identified``."""
+def _distribution(r: dict, cfg: dict, running: bool = True) -> dict:
+    """``distribution`` and, for ``"identified"``, the distribution read from ``identified`` (only
+    its name checked when the tuning does not run)."""
     dist = choice(r["distribution"], "tuning.robust.distribution", DISTRIBUTIONS)
     if dist == "box":
         return {"distribution": dist}
@@ -197,6 +201,8 @@ def _distribution(r: dict, cfg: dict) -> dict:
     if r["vertices"]:
         raise ValueError("tuning.robust.vertices are the corners of the box: they do not go with "
                          "distribution = \"identified\"")
+    if not running:
+        return {"distribution": dist}
     ident = jflex.identified_distribution(path)
     jflex.check_identified(ident, jflex.plant_from_config(cfg))
     return {"distribution": dist, "identified": ident}
@@ -230,7 +236,7 @@ def _start_shaper(init: str, cfg: dict, where: str, horizon: float) -> jflex.Sha
     return shaper
 
 
-def _shaper_spec(t: dict, tune: tuple[str, ...], cfg: dict) -> ShaperSpec:
+def _shaper_spec(t: dict, tune: tuple[str, ...], cfg: dict, running: bool = True) -> ShaperSpec:
     s, w = t["shaper"], "tuning.shaper"
     impulses = integer(s["impulses"], f"{w}.impulses", IMPULSES[0])
     if impulses > IMPULSES[1]:
@@ -244,7 +250,7 @@ def _shaper_spec(t: dict, tune: tuple[str, ...], cfg: dict) -> ShaperSpec:
                          "observer, as every shaped case: choose one_mode, two_mode or three_mode")
     bound = (float(t["t_final"]) if s["max_duration"] is None else
              number(s["max_duration"], f"{w}.max_duration", "a number > 0 (s)", lo=0.0, lo_open=True))
-    if "shaper" in tune and init != "modes":    # read the file now, before anything is computed
+    if running and "shaper" in tune and init != "modes":    # read the file now, before anything is computed
         # an impulse at or beyond the tuning horizon never acts in the objective's rollouts
         A, times = merged(_start_shaper(init, cfg, f"{w}.init = '{init}'", float(t["t_final"])))
         if A.size > impulses:
