@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jflex
-import tuning._identify as ident
+import tuning._output_error as ident
 from tuning._identification import identify_plant
 
 TRUE = dict(joint_stiffness=[5.6, 440.0], joint_damping=[0.01, 0.006], cart_friction=0.3, cart_coulomb=0.2)

@@ -16,6 +16,7 @@ from ._budget import MAX_STEPS as MAX_STEPS
 from ._budget import check_budget as check_budget
 from ._budget import estimate as estimate_budget  # noqa: F401  (public: jflex.estimate_budget)
 from ._cases import CASES as CASES
+from ._checkpoint_files import fingerprint as fingerprint
 from ._checkpoint_files import folder_lock as folder_lock
 from ._checkpoint_files import interrupted as interrupted
 from ._checkpoint_files import load_checked as load_checked
@@ -119,7 +120,6 @@ from ._plant import mass_matrix as mass_matrix
 from ._plant import stiffness_matrix as stiffness_matrix
 from ._plant import with_terms as with_terms
 from ._plant import OPTIONAL_TERMS as OPTIONAL_TERMS
-from ._progress import fingerprint as fingerprint
 from ._progress import progress as progress
 from ._reference import Reference as Reference
 from ._reference import min_jerk_reference as min_jerk_reference

@@ -3,13 +3,14 @@ that the system releases when the process ends, however it ends), a checksum in 
 file, verified on reading, one kind of run per folder (a sweep's chunks and a tuning run's
 state are never mixed), and one-line refusals that name the file.
 
-The run's identity (its fingerprint) is the caller's: `run_identity` adds what every run shares,
-the jflex version and the devices the numbers were computed on."""
+The run's identity is the caller's `fingerprint` of its settings: `run_identity` adds what every
+run shares, the jflex version and the devices the numbers were computed on."""
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import os
 import zipfile
 from importlib.metadata import PackageNotFoundError, version
@@ -22,6 +23,13 @@ from ._signals import Interrupted
 
 LOCK = ".lock"
 CHECKSUM = "checksum"
+
+
+def fingerprint(*parts) -> str:
+    """A short hash of JSON-able ``parts`` (a config, the run's settings): a checkpoint saved
+    under one fingerprint is refused by a run with another."""
+    key = json.dumps(list(parts), sort_keys=True, default=str)
+    return hashlib.sha256(key.encode()).hexdigest()[:16]
 
 
 def run_identity() -> dict:

@@ -1,16 +1,6 @@
-"""What long runs share: a progress bar and the fingerprint that ties a checkpoint to its run."""
+"""The progress bar of long runs (sweeps, tuning, robust shaper searches)."""
 
 from __future__ import annotations
-
-import hashlib
-import json
-
-
-def fingerprint(*parts) -> str:
-    """A short hash of JSON-able ``parts`` (a config, the run's settings): a checkpoint saved
-    under one fingerprint is refused by a run with another."""
-    key = json.dumps(list(parts), sort_keys=True, default=str)
-    return hashlib.sha256(key.encode()).hexdigest()[:16]
 
 
 def progress(total: int, desc: str, unit: str, enabled: bool = True, initial: int = 0):

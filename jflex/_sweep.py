@@ -24,7 +24,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._cases import Case, padded, parse_case
-from ._checkpoint_files import folder_lock, interrupted, load_checked, run_identity, save_checked
+from ._checkpoint_files import fingerprint, folder_lock, interrupted, load_checked, run_identity, save_checked
 from ._config import observer_poles
 from ._design import design, mode_shaper
 from ._distributed import is_main_process
@@ -32,7 +32,6 @@ from ._experiment import Experiment, experiment, simulate, simulate_jit
 from ._linear import linearize
 from ._metrics import metric_arrays, metric_names
 from ._plant import Plant, make_plant, with_terms
-from ._progress import fingerprint
 from ._progress import progress as progress_bar
 from ._sampled_rollout import m_delay, m_period
 from ._sampling import CONTROLLER_KEYS, Sampling, check_controller, sampled_loop_radius

@@ -9,7 +9,7 @@ import jflex
 from tuning._fit_keys import parse_fits
 from tuning._frequency_start import frequency_start
 from tuning._identification import identify_plant
-from tuning._identify import Problem, evaluate
+from tuning._output_error import Problem, evaluate
 from tuning._segments import cut, initial_states, segment_length
 
 from _rig import RigParams, record

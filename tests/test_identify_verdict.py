@@ -11,7 +11,7 @@ import pytest
 import jflex
 from jflex.cli import main
 from tuning._identification import identify_plant
-from tuning._identify import CHI2_GAIN, STEP_IN_STD
+from tuning._output_error import CHI2_GAIN, STEP_IN_STD
 from tuning._residuals import LAGS, correlations
 from tuning._validation import summary, validated
 

@@ -119,3 +119,23 @@ def test_no_function_is_longer_than_80_lines():
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno + 1 > 80:
                 long.append(f"{f.relative_to(ROOT)}:{node.name} ({node.end_lineno - node.lineno + 1} lines)")
     assert not long
+
+
+def _mapped_modules() -> set[str]:
+    """The modules docs/method.md's map lists: the first cell of each row of its module table,
+    backticked paths, a name without a folder in the folder of the cell's first path."""
+    text = (ROOT / "docs" / "method.md").read_text()
+    table = text.split("| module | holds |", 1)[1].split("\n\n", 1)[0]
+    listed = set()
+    for row in table.splitlines()[2:]:
+        names = row.split("|")[1].split("`")[1::2]
+        folder = names[0].rsplit("/", 1)[0] + "/"
+        listed |= {n if "/" in n else folder + n for n in names if n.endswith(".py")}
+    return listed
+
+
+def test_the_method_map_lists_every_module():
+    modules = {str(p.relative_to(ROOT)) for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")}
+    listed = _mapped_modules()
+    assert not modules - listed, f"modules missing from docs/method.md's map: {sorted(modules - listed)}"
+    assert not listed - modules, f"docs/method.md's map lists modules that do not exist: {sorted(listed - modules)}"

@@ -14,7 +14,7 @@ import jflex
 from . import _identify_report as report
 from ._fit_keys import FitKey, config_at, parse_fits, positive_number
 from ._frequency_start import frequency_start
-from ._identify import FLOOR_STEP_IN_STD, STEP_IN_STD, Fit, Problem, evaluate, identify
+from ._output_error import FLOOR_STEP_IN_STD, STEP_IN_STD, Fit, Problem, evaluate, identify
 from ._residuals import LAGS, correlations, share_outside
 from ._segments import cut, initial_states, segment_length
 
@@ -138,7 +138,7 @@ def _start(prob, fits, records, X0) -> np.ndarray:
 def identify_plant(cfg: dict, records, fit_items, *, initial: str = "rest", noise=(), segment: float = 0.5,
                    callback=None) -> Identification:
     """Fit ``fit_items`` (``plant.KEY[i][=START]``) to ``records`` (`jflex.Record`) from the
-    config's plant: the frequency-domain start, then the output-error fit (`tuning._identify`)."""
+    config's plant: the frequency-domain start, then the output-error fit (`tuning._output_error`)."""
     start = time.perf_counter()
     prob, fits, noise_levels = prepare(cfg, records, fit_items, initial=initial, segment=segment, noise=noise)
     X0 = initial_states(prob.segments, prob.plant.n_dof, prob.period)

@@ -8,7 +8,7 @@ import numpy as np
 import jflex
 
 from ._fit_keys import plant_at
-from ._identify import Fit, Problem
+from ._output_error import Fit, Problem
 
 Z95 = 1.959963984540054
 

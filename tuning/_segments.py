@@ -81,7 +81,7 @@ def initial_states(seg: Segments, n_dof: int, period: float) -> np.ndarray:
 
 def truncated(seg: Segments, samples: int) -> tuple[Segments, np.ndarray]:
     """The segments that start within the first ``samples`` of their record, and their indices
-    in ``seg`` (a horizon of the continuation in `tuning._identify.identify`)."""
+    in ``seg`` (a horizon of the continuation in `tuning._output_error.identify`)."""
     keep = np.nonzero(seg.start < samples)[0]
     new_index = -np.ones(seg.u.shape[0], dtype=int)
     new_index[keep] = np.arange(keep.size)

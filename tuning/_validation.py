@@ -17,7 +17,7 @@ import numpy as np
 
 import jflex
 
-from ._identify import Problem, identify
+from ._output_error import Problem, identify
 from ._identify_report import fit_percent
 from ._residuals import correlations, share_outside
 from ._segments import cut, initial_states, segment_length

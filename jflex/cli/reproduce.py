@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from .. import _paper, _report
-from .._accuracy import step_error
+from .._step_guard import step_error
 from .._budget import LONG_RUN_S, check_budget, estimate
 from .._cases import CASES, TUNED
 from .._compensation import compensation_from_config
