@@ -142,7 +142,7 @@ def main() -> None:
         print(f"{r['design']:34s} t_s {r['t_s']:.3f} s  |u| {r['u_max']:.2f} N  worst t_s {r['worst_t_s']:.3f} s "
               f"(p95 {r['p95_t_s']:.3f}, {r['unsettled']} unsettled)")
     print(f"limit: {t_min:.3f} s at |u| ≤ 10 N")
-    jflex.write_json(args.json, out)
+    jflex.internal.write_json(args.json, out)
     figure(Path(args.figure))
     print(f"wrote {args.json}, {args.figure}")
 

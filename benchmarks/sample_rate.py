@@ -172,7 +172,7 @@ def main() -> None:
     out = {"machine": f"{platform.processor() or platform.machine()}, {jax.device_count()} CPU device(s)",
            "step_s": args.step, "tolerances": {"t_s": T_S_TOL, "peaks": PEAK_TOL}, "designs": results,
            "tuned_at_rate": at_rate}
-    jflex.write_json(args.json, out)
+    jflex.internal.write_json(args.json, out)
     _figure(results, args.figure)
     print(f"wrote {args.json}, {args.figure}")
 

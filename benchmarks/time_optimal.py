@@ -107,7 +107,7 @@ def main() -> None:
     if args.json:
         out = {"move_m": move, "rows": rows, "machine": f"{platform.processor() or platform.machine()}, "
                f"{platform.python_version()}", "config": args.config or "paper"}
-        jflex.write_json(args.json, out)
+        jflex.internal.write_json(args.json, out)
         print(f"wrote {args.json}")
 
 

@@ -92,7 +92,7 @@ def test_stale_chunks_are_refused(saved, tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="belongs to a different sweep"):      # another sample plan
         _resume(saved, d, values=_sweep.draw(varies, samples=6, seed=4))
     # the same sweep under another device count (or jflex version) is another sweep
-    ident = jflex.run_identity()
+    ident = jflex.internal.run_identity()
     monkeypatch.setattr(_sweep, "run_identity", lambda: {**ident, "devices": ident["devices"] + 2})
     with pytest.raises(ValueError, match="device count"):
         _resume(saved, d, s=_sweep.setup(cfg, varies, "two_mode", chunk=2))
@@ -113,7 +113,7 @@ def test_a_changed_shaper_file_is_another_sweep(tmp_path):
 
 _HOLD = """
 import sys, jflex
-with jflex.folder_lock(sys.argv[1], "sweep"):
+with jflex.internal.folder_lock(sys.argv[1], "sweep"):
     print("locked", flush=True)
     sys.stdin.read()        # held until the test closes stdin or kills it: no timer to outrun
 """
@@ -144,7 +144,7 @@ def test_a_failed_write_leaves_the_old_file_whole(tmp_path):
     np.savez(out, a=np.arange(3))
     old = out.read_bytes()
     with pytest.raises(OSError):
-        with jflex.atomic_file(out) as fh:
+        with jflex.internal.atomic_file(out) as fh:
             fh.write(b"partial")
             raise OSError(28, "No space left on device")       # as a full disk would
     assert out.read_bytes() == old and sorted(p.name for p in tmp_path.iterdir()) == ["out.npz"]

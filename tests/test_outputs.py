@@ -19,7 +19,7 @@ def umask_027():
 
 def test_a_written_file_has_the_permissions_the_umask_gives(tmp_path, umask_027):
     path = tmp_path / "out.json"
-    jflex.write_json(path, {"a": 1})
+    jflex.internal.write_json(path, {"a": 1})
     assert stat.S_IMODE(path.stat().st_mode) == 0o640             # 0666 & ~027, not mkstemp's 0600
 
 
@@ -28,7 +28,7 @@ def test_a_symlink_is_followed_and_kept(tmp_path):
     target.write_text("old")
     link = tmp_path / "link.toml"
     link.symlink_to(target)
-    jflex.write_text_atomic(link, "new")
+    jflex.internal.write_text_atomic(link, "new")
     assert link.is_symlink() and os.readlink(link) == str(target)
     assert target.read_text() == "new"
 

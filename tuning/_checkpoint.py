@@ -1,5 +1,5 @@
 """Checkpoints of an optimisation: the step, the parameters, the optimiser state and the
-history, in one checksummed ``.npz`` written atomically (`jflex.save_checked`)."""
+history, in one checksummed ``.npz`` written atomically (`jflex.internal.save_checked`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from jflex import load_checked, save_checked
+from jflex.internal import load_checked, save_checked
 
 FILE = "state.npz"
 

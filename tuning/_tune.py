@@ -181,8 +181,9 @@ class Tuner:
         start = [np.asarray(v).tolist() for v in jax.tree_util.tree_leaves(start_params(self.problem))]
         ident = spec.robust.identified      # the identified distribution's values, not its file's name
         drawn = None if ident is None else [ident.keys, ident.mean.tolist(), ident.cov.tolist()]
-        self.fingerprint = jflex.fingerprint(self.problem.cfg, spec.seed, spec.optimizer if optimizer is None
-                                             else "custom", self.steps, start, drawn, jflex.run_identity())
+        chosen = spec.optimizer if optimizer is None else "custom"
+        self.fingerprint = jflex.internal.fingerprint(self.problem.cfg, spec.seed, chosen, self.steps, start, drawn,
+                                                      jflex.internal.run_identity())
         self.traces = 0
         self.objective = objective
         self.grown = None
@@ -241,7 +242,7 @@ class Tuner:
             loaded = _checkpoint.load(checkpoint, state, self.fingerprint)
             if loaded is not None:
                 start, state, history = loaded
-        bar = jflex.progress(self.steps, "tune", "step", progress, initial=start)
+        bar = jflex.internal.progress(self.steps, "tune", "step", progress, initial=start)
         k, stop = start, None
         try:
             for k in range(start, self.steps):
@@ -262,7 +263,7 @@ class Tuner:
                 if callback is not None:
                     callback(k, rec)
         except KeyboardInterrupt as e:
-            raise jflex.interrupted("step", k, self.steps, checkpoint, "run", e) from None
+            raise jflex.internal.interrupted("step", k, self.steps, checkpoint, "run", e) from None
         finally:
             if bar is not None:
                 bar.close()
@@ -292,7 +293,7 @@ class Tuner:
         if checkpoint is None:
             state, history, stop = self._steps(None, False, progress, callback)
         else:
-            with jflex.folder_lock(checkpoint, "tuning run", claim=True):    # not a sweep's folder
+            with jflex.internal.folder_lock(checkpoint, "tuning run", claim=True):    # not a sweep's folder
                 if not resume and _checkpoint.exists(checkpoint):
                     raise ValueError(f"'{checkpoint}' already holds a tuning checkpoint: resume it "
                                      f"(--resume), or choose an empty folder")

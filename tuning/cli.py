@@ -46,8 +46,8 @@ def _check_budget(cfg: dict, args) -> None:
     batch = 1 + (t["robust"]["samples"] if t["robust"]["mode"] != "none" else 0)
     horizon = {**cfg, "simulation": {**cfg["simulation"], "t_final": t["t_final"]}}
     n = 2 * jflex.plant_from_config(cfg).n_dof
-    b = jflex.estimate_budget(horizon, n, rollouts=max(steps, 1) * batch * 4, batched=batch > 1)
-    jflex.check_budget(b, args.force, f"tune ({steps} steps)")
+    b = jflex.internal.estimate_budget(horizon, n, rollouts=max(steps, 1) * batch * 4, batched=batch > 1)
+    jflex.internal.check_budget(b, args.force, f"tune ({steps} steps)")
 
 
 def _divergences(res, case: str) -> list[str]:
@@ -193,7 +193,7 @@ def run(args) -> int:
         out["sampled_loop"] = sampled
     if args.write_config:
         path = Path(args.write_config)
-        jflex.write_text_atomic(path, jflex.to_toml(res.config))
+        jflex.internal.write_text_atomic(path, jflex.to_toml(res.config))
         print(f"wrote {path} (replay: jflex reproduce --config {path})")
     if args.json:
         save_json(args.json, out, indent="")

@@ -68,7 +68,7 @@ def _print(d) -> None:
 
 def _designed(args, cfg: dict, names) -> excite.Signal:
     st = _setting(args, cfg, names)
-    bar = jflex.progress(args.design_steps + 1, f"design ({args.design})", "step", not args.no_progress)
+    bar = jflex.internal.progress(args.design_steps + 1, f"design ({args.design})", "step", not args.no_progress)
     d = design_experiment(cfg, args.fit, st, criterion=args.design, steps=args.design_steps, seed=args.seed,
                           callback=None if bar is None else (lambda k, value: bar.update(1)))
     if bar is not None:

@@ -86,7 +86,7 @@ def run(args) -> int:
     for line in res["warnings"]:
         print(f"jflex: warning: {line}", file=sys.stderr)
     if args.write_config:
-        jflex.write_text_atomic(args.write_config, jflex.to_toml(out.config))
+        jflex.internal.write_text_atomic(args.write_config, jflex.to_toml(out.config))
         print(f"  wrote {args.write_config}")
     if args.plot:
         from ._identify_plot import identification_figure
