@@ -7,7 +7,11 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 RIG=(--set 'plant.joint_stiffness=[5.600063076839657, 440.0164331157136]'
      --set 'plant.joint_damping=[0.01000974177572593, 0.005963449891928811]'
-     --set plant.cart_friction=0.3012392475867781 --set plant.cart_coulomb=0.19997077147854064)
+     --set plant.cart_friction=0.3012392475867781 --set plant.cart_coulomb=0.19997077147854064
+     --set controller.viscous=0.3012392475867781 --set controller.coulomb=0.19997077147854064
+     --set controller.coulomb_velocity=0.01)
+# (the controller's belief of the friction written into the design: a run with the rig's friction
+# changed by --set keeps the identified belief, as a sweep's drawn plants do)
 ROBUST=(--set tuning.steps=400 --set 'tuning.robust.mode="worst"' --set tuning.robust.samples=16
         --set 'tuning.robust.distribution="identified"' --set 'tuning.robust.identified="docs/identify/identified.json"'
         --set tuning.robust.coulomb_error=0.5 --set tuning.weight_tail=1.0 --set tuning.learning_rate=0.02
