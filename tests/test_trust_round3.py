@@ -41,6 +41,8 @@ TUNING_ONLY = [
     (["tuning.robust.distribution=\"identified\"", "tuning.robust.identified=\"missing.json\""], "missing.json"),
     (["tuning.tune=[\"shaper\"]", "tuning.shaper.init=\"missing.json\""], "missing.json"),
     (["tuning.t_final=1.0", "simulation.dt=0.0015", "simulation.t_final=0.9"], "tuning.t_final"),
+    (["tuning.robust.vertices=true", "plant.beam={length=2.0, EI=10.0, rho_A=0.05, n_links=5}",
+      "lqr.Q=\"auto\"", "observer.poles=\"auto\""], "tuning.robust.vertices"),
 ]
 
 

@@ -111,7 +111,8 @@ def tuning_spec(cfg: dict, running: bool = True) -> TuningSpec:
     ``running``: the tuning rollouts run (``tune``, a co-design), so what the section asks of the
     rest of the config and of files is checked too: ``tuning.t_final`` a whole number of
     ``simulation.dt``, what ``tuning.tune`` tunes present in ``[lqr]`` and ``[controller]``, the
-    files of ``tuning.robust.identified`` and ``tuning.shaper.init`` read. A command that runs
+    plant's corners few enough for ``vertices``, the files of ``tuning.robust.identified`` and
+    ``tuning.shaper.init`` read. A command that runs
     none (``reproduce``, ``modes``, ``sweep``, …) checks the section's own values alone."""
     t, r = cfg["tuning"], cfg["tuning"]["robust"]
 
@@ -142,7 +143,7 @@ def tuning_spec(cfg: dict, running: bool = True) -> TuningSpec:
         samples=integer(r["samples"], f"{wr}.samples", 1),
         stiffness_error=float(r["stiffness_error"]), mass_error=float(r["mass_error"]),
         worst_temperature=num(r, "worst_temperature", " ≥ 0 (s)", wr, lo=0.0),
-        vertices=_vertices(r["vertices"], cfg), **_distribution(r, cfg, running),
+        vertices=_vertices(r["vertices"], cfg, running), **_distribution(r, cfg, running),
         coulomb_error=_coulomb_error(r, cfg))
     return TuningSpec(
         steps=integer(t["steps"], "tuning.steps", 0),
@@ -211,10 +212,10 @@ def _distribution(r: dict, cfg: dict, running: bool = True) -> dict:
 VERTICES_MAX_LINKS = 4   # 2^8 = 256 corner plants
 
 
-def _vertices(value, cfg: dict) -> bool:
+def _vertices(value, cfg: dict, running: bool = True) -> bool:
     if not isinstance(value, bool):
         raise ValueError(f"tuning.robust.vertices = {value!r} is invalid: true or false is accepted")
-    if not value:
+    if not value or not running:
         return value
     n = jflex.plant_from_config(cfg).n_links    # built only when asked: every validation runs this
     if n > VERTICES_MAX_LINKS:
