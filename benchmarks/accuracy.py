@@ -1,7 +1,7 @@
 """Accuracy of every Table IV cell against a tight DOP853 integration, per case and step.
 
 For each shaping case (unshaped, one-, two-, three-mode) the paper's 10 s move is integrated once
-by SciPy DOP853 at rtol 1e-10 (jflex._scipy_reference) and by the jflex rollout at each step;
+by SciPy DOP853 at rtol 1e-10 (jflex.internal.reference_rollout) and by the jflex rollout at each step;
 the worst relative error over the seven cells (|x|, |θ1|, |θ2|, their rates, |u|) is written.
 
     python benchmarks/accuracy.py --json benchmarks/results-accuracy.json [--dt 1e-3,2e-3,2.5e-3]
@@ -17,7 +17,7 @@ import jax
 import numpy as np
 
 import jflex
-from jflex._scipy_reference import reference_rollout
+from jflex.internal import reference_rollout
 from jflex import default_options, rollout_jit
 
 jax.config.update("jax_enable_x64", True)

@@ -34,7 +34,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from jflex._devices import use_host_devices
+from jflex.internal import use_host_devices
 
 use_host_devices()
 
@@ -43,6 +43,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jflex  # noqa: E402
+from _setup import forward_of, loss_of, stiffness_batch  # noqa: E402  (this folder's)
 from throughput import machine  # noqa: E402  (this folder's)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -93,13 +94,17 @@ def table4_cases(prev, cfg):
     return out
 
 
+def sweep_stages(pkg):
+    """A revision's sweep stages: its ``internal.sweep``, or for a revision from before it the
+    module the earlier layout kept them in (``_sweep``, read by name from that revision's tree)."""
+    internal = getattr(pkg, "internal", None)
+    return getattr(internal, "sweep", None) or importlib.import_module(f"{pkg.__name__}._sweep")
+
+
 def sweep(prev, cfg, samples: int):
     """Per sweep metric, the largest relative difference old against new."""
-    from jflex import _sweep as new_sweep
-
-    old_sweep = importlib.import_module("jflex_prev._sweep")
     results = []
-    for mod in (old_sweep, new_sweep):
+    for mod in (sweep_stages(prev), jflex.internal.sweep):
         varies = mod.parse_varies(VARY, jflex.plant_from_config(cfg))
         values = mod.draw(varies, samples=samples, seed=7)
         results.append(mod.run(mod.setup(cfg, varies, "two_mode"), values, progress=False)[0])
@@ -109,12 +114,9 @@ def sweep(prev, cfg, samples: int):
 def _inputs(mod, cfg, batch: int):
     """``(plants, design, reference, observer, options)`` of revision ``mod``'s API: the
     two-mode case and ``batch`` plants, stiffnesses ±10 % (seed 0)."""
-    scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, 2)))
     d = mod.design_from_config(cfg)
-    plant = d.plant
-    ref, obs = mod.case_inputs(d, "two_mode", 1.0, mod.linearize_jit(plant))
-    plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(scale)
-    return plants, d, ref, obs, mod.default_options(2)
+    ref, obs = mod.case_inputs(d, "two_mode", 1.0, mod.linearize_jit(d.plant))
+    return stiffness_batch(d.plant, batch, shard=False), d, ref, obs, mod.default_options(2)
 
 
 def programs(prev, cfg, batch: int, t_final: float, dt: float):
@@ -123,15 +125,8 @@ def programs(prev, cfg, batch: int, t_final: float, dt: float):
     out = {}
     for name, mod in (("old", prev), ("new", jflex)):
         plants, d, ref, obs, opts = _inputs(mod, cfg, batch)
-        rollout = mod.rollout
-
-        def forward(ps, design, rollout=rollout, ref=ref, opts=opts, obs=obs):
-            return jax.vmap(lambda p: rollout(p, design, ref, opts, t_final=t_final, dt=dt, observer=obs)[0])(ps)
-
-        def loss(ps, design, forward=forward):
-            m = forward(ps, design)
-            return jnp.mean(jnp.sum(m.q_max[:, 1:], axis=1) + 0.01 * m.u_max)
-
+        forward = forward_of(mod.rollout, ref, opts, t_final=t_final, dt=dt, observer=obs)
+        loss = loss_of(forward)
         out[name] = (jax.jit(forward), jax.jit(jax.grad(loss, argnums=(0, 1))), (plants, d))
     return out
 
@@ -140,7 +135,7 @@ def floor_programs(cfg, batch: int, t_final: float, dt: float):
     """``(forward, grad, args)`` of this tree's loop with its accumulators cut to the divergence
     flag: the integration alone, no peak search and no settling (what no change to the metrics
     can go below). Its gradient is that of the final states' sum."""
-    from jflex._rollout import only_metrics, parts, run
+    from jflex.internal import only_metrics, rollout_parts as parts, run_parts as run
 
     plants, d, ref, obs, opts = _inputs(jflex, cfg, batch)
 

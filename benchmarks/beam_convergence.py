@@ -9,7 +9,7 @@ import json
 import numpy as np
 
 import jflex  # noqa: F401  (float64)
-from jflex._beam import beam_plant, clamped_free_frequencies, natural_modes
+from jflex.internal import beam_plant, clamped_free_frequencies, natural_modes
 
 
 def main():

@@ -33,8 +33,7 @@ from pathlib import Path
 import numpy as np
 
 import jflex
-from tuning._experiment_design import Setting, design_experiment, noise_levels
-from tuning._identification import identify_plant
+from tuning import Setting, design_experiment, identify_plant, noise_levels
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _rig import RigParams, record  # noqa: E402  (the independent rig)

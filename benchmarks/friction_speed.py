@@ -18,14 +18,14 @@ import statistics
 import sys
 import time
 
-from jflex._devices import use_host_devices
+from jflex.internal import use_host_devices
 
 use_host_devices()
 
 import jax  # noqa: E402
 
 import jflex  # noqa: E402
-from jflex import _sweep  # noqa: E402
+from jflex.internal import sweep as _sweep  # noqa: E402
 from throughput import machine  # noqa: E402
 
 CONFIG = "docs/identify/codesign.toml"

@@ -21,8 +21,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import jflex
-import tuning._output_error as ident
-from tuning._identification import identify_plant
+from tuning import identify_plant
+from tuning.internal import output_error as ident
 
 TRUE = dict(joint_stiffness=[5.6, 440.0], joint_damping=[0.01, 0.006], cart_friction=0.3, cart_coulomb=0.2)
 KEYS = ["plant.joint_stiffness[0]", "plant.joint_stiffness[1]", "plant.joint_damping[0]",

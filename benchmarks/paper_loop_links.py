@@ -2,7 +2,7 @@
 
 The paper's pole read as a physical object: a soft joint at the cart (5 N·m/rad) carrying a
 uniform beam with EI = 500 N·m² and ρA = 0.05 kg/m, 2 m long. Lumped by the beam rule of
-`jflex._beam` (midpoint masses ρA·l, joint springs EI/l) into N links it is, for N = 2, exactly
+`jflex.internal.beam_plant` (midpoint masses ρA·l, joint springs EI/l) into N links it is, for N = 2, exactly
 the paper's model (masses 0.05 kg, lengths 1 m, springs 5 and 500). The paper's controller —
 K, the observer and the two-mode ZVD shapers, all designed on the 2-link model — runs on the
 N-link plant; it sees the plant only through the measured cart position.
@@ -21,8 +21,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import jflex
-from jflex._beam import beam_plant
-from jflex._linear import oscillatory_modes
+from jflex import oscillatory_modes
+from jflex.internal import beam_plant
 
 EI, RHO_A, LENGTH, K_BASE = 500.0, 0.05, 2.0, 5.0
 

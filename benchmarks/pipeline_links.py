@@ -19,7 +19,7 @@ import jax
 import numpy as np
 
 import jflex
-from jflex import _sweep
+from jflex.internal import sweep as _sweep
 from tuning import make_loss, make_problem, start_params
 
 

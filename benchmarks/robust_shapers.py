@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jflex
-from jflex import _sweep
+from jflex.internal import sweep as _sweep
 from jflex.shaping import shortest_shaper, widest_band
 
 TARGETS = {0.2: 0.888, 0.4: 1.002, 0.6: 1.367, 0.8: 1.701, 1.0: 2.124}

@@ -43,7 +43,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from jflex._devices import use_host_devices
+from jflex.internal import use_host_devices
 
 use_host_devices()
 
@@ -51,15 +51,14 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from jax import lax  # noqa: E402
-from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
+from jax.sharding import NamedSharding, PartitionSpec  # noqa: E402
 
 import jflex  # noqa: E402
-from jflex._impulses import block_inputs  # noqa: E402
-from jflex._integrator import StepInputs  # noqa: E402
-from jflex._rollout import only_metrics, parts, run, step_of  # noqa: E402
-from jflex._scan_parts import checkpoint_block  # noqa: E402
+from jflex.internal import (StepInputs, block_inputs, checkpoint_block, matvec, only_metrics,  # noqa: E402
+                            rollout_parts as parts, run_parts as run, step_of)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _setup import forward_of, loss_of, sharding, stiffness_batch  # noqa: E402  (this folder's)
 from throughput import machine, timed  # noqa: E402  (this folder's)
 
 
@@ -69,15 +68,7 @@ def setup(batch: int):
     d = jflex.design_from_config(cfg)
     plant = d.plant
     ref, obs = jflex.case_inputs(d, "two_mode", cfg["simulation"]["move"], jflex.linearize_jit(plant))
-    scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, plant.n_links)))
-    plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(scale)
-    if batch % len(jax.devices()) == 0:
-        plants = jax.device_put(plants, sharding())
-    return plants, d, ref, obs, jflex.default_options(plant.n_links)
-
-
-def sharding():
-    return NamedSharding(Mesh(np.array(jax.devices()), ("b",)), PartitionSpec("b"))
+    return stiffness_batch(plant, batch), d, ref, obs, jflex.default_options(plant.n_links)
 
 
 def costs(compiled) -> dict:
@@ -231,15 +222,8 @@ def _programs(ref, obs, opts, dt: float, batch: int, t_final: float):
     """``(forward, grad, (plants, design))`` of ``batch`` plants of `setup` over ``t_final``:
     the vmapped rollout and the gradient of a scalar loss of it (plants and design)."""
     plants, d = setup(batch)[:2]
-
-    def forward(ps, design):
-        return jax.vmap(lambda p: jflex.rollout(p, design, ref, opts, t_final=t_final, dt=dt, observer=obs)[0])(ps)
-
-    def loss(ps, design):
-        m = forward(ps, design)
-        return jnp.mean(jnp.sum(m.q_max[:, 1:], axis=1) + 0.01 * m.u_max)
-
-    return jax.jit(forward), jax.jit(jax.grad(loss, argnums=(0, 1))), (plants, d)
+    forward = forward_of(jflex.rollout, ref, opts, t_final=t_final, dt=dt, observer=obs)
+    return jax.jit(forward), jax.jit(jax.grad(loss_of(forward), argnums=(0, 1))), (plants, d)
 
 
 def setup_share(ref, obs, opts, dt: float, batch: int, t_final: float, grad_batch: int, grad_t_final: float) -> dict:
@@ -294,13 +278,11 @@ def floor(plants, d, ref, obs, opts, dt: float, t_final: float, full, peak_gflop
 
 
 def layout_probe(batch: int, nz: int, steps: int) -> dict:
-    """The integrator's predictor alone (``z ← Eᵀz`` by `jflex._linalg.matvec`, a per-plant
+    """The integrator's predictor alone (``z ← Eᵀz`` by `jflex.internal.matvec`, a per-plant
     nz × nz matrix, clipped to ±1 so nothing folds away) over ``steps`` steps, in
     the two layouts a batch can have: batch-major, as ``vmap`` lays it out (each plant's vector
     contiguous, the batch the outer loop), and batch-minor (the same code on arrays with a
     trailing batch axis, so every elementwise loop runs along the batch). ns per plant step."""
-    from jflex._linalg import matvec
-
     nd, sh = len(jax.devices()), sharding()
     rng = np.random.default_rng(2)
     E = rng.standard_normal((batch, nz, nz)) * (0.9 / nz**0.5)

@@ -32,7 +32,7 @@ import jax
 import numpy as np
 
 import jflex
-from jflex import _sweep
+from jflex.internal import sweep as _sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 DESIGNS = [  # label, config, case
@@ -47,7 +47,7 @@ RATE_TUNED = {0.002: "docs/tune/tuned_2ms.toml", 0.005: "docs/tune/tuned_5ms.tom
 def _mode_shift(design, periods) -> float:
     """The largest relative change, over the periods, of the two lowest modes' ω_n between the
     continuous loop (whose ZVD shapers the scan runs) and the loop designed for the rate."""
-    from jflex._discrete_design import checked_discrete_law, sampled_modes
+    from jflex.internal import checked_discrete_law, sampled_modes
 
     wc = jflex.closed_loop_modes(design)[0][:2]
     shifts = []

@@ -3,7 +3,7 @@
     python benchmarks/scaling.py --json FILE [--plot FILE.png] [--quick] [--one-device]
 
 Each point is the median of repeated runs after compilation (compile time listed apart). The
-N-link plants are uniform beams (jflex._beam, L = 2 m, EI = 10 N·m², ρA = 0.05 kg/m) under the
+N-link plants are uniform beams (jflex.internal.beam_plant, L = 2 m, EI = 10 N·m², ρA = 0.05 kg/m) under the
 paper's weights on x, θ1 and ẋ, with observer poles -20 and -(20+6k) ± (40+25k)i. On CPU a
 batch that divides evenly is sharded over one single-threaded host device per core, as in
 benchmarks/throughput.py (``--one-device``: not).
@@ -17,18 +17,17 @@ import sys
 import time
 
 if "--one-device" not in sys.argv:
-    from jflex._devices import use_host_devices
+    from jflex.internal import use_host_devices
 
     use_host_devices()
 
 import jax  # noqa: E402  (after XLA_FLAGS)
-import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
 
 import jflex  # noqa: E402
-from jflex._beam import beam_plant  # noqa: E402
+from jflex.internal import beam_plant  # noqa: E402
 from jflex import default_options, rollout  # noqa: E402
+from _setup import stiffness_batch  # noqa: E402  (this folder's)
 
 
 def design_for(n_links):
@@ -52,10 +51,7 @@ def design_for(n_links):
 
 
 def time_batch(plant, d, ref, batch, t_final, dt=1e-3, repeat=3):
-    scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, plant.n_links)))
-    plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(scale)
-    if batch % len(jax.devices()) == 0:
-        plants = jax.device_put(plants, NamedSharding(Mesh(np.array(jax.devices()), ("b",)), PartitionSpec("b")))
+    plants = stiffness_batch(plant, batch)
     f = jax.jit(jax.vmap(lambda p: rollout(p, d, ref, default_options(plant.n_links), t_final=t_final, dt=dt)[0]))
     t = time.perf_counter()
     f.lower(plants).compile()

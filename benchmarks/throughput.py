@@ -27,18 +27,17 @@ import sys
 import time
 
 if "--one-device" not in sys.argv:
-    from jflex._devices import use_host_devices
+    from jflex.internal import use_host_devices
 
     use_host_devices()
 
 import jax  # noqa: E402  (after XLA_FLAGS)
-import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
 
 import jflex  # noqa: E402
-from jflex._scipy_reference import reference_rollout  # noqa: E402
+from jflex.internal import reference_rollout  # noqa: E402
 from jflex import default_options, rollout  # noqa: E402
+from _setup import forward_of, loss_of, stiffness_batch  # noqa: E402  (this folder's)
 
 
 def machine() -> str:
@@ -106,15 +105,9 @@ def main():
     d = jflex.design_from_config(cfg)
     plant, model = d.plant, jflex.linearize_jit(d.plant)
     ref, obs = jflex.case_inputs(d, "two_mode", cfg["simulation"]["move"], model)
-    scale = jnp.asarray(np.random.default_rng(0).uniform(0.9, 1.1, (batch, plant.n_links)))
-    scale = scale.at[0].set(1.0)                                   # sample 0 is the nominal plant
-    plants = jax.vmap(lambda s: plant._replace(joint_stiffness=plant.joint_stiffness * s))(scale)
-    if batch % len(jax.devices()) == 0:          # the batch split over every device
-        plants = jax.device_put(plants, NamedSharding(Mesh(np.array(jax.devices()), ("b",)), PartitionSpec("b")))
+    plants = stiffness_batch(plant, batch, nominal_first=True)     # sample 0 is the nominal plant
     opts = default_options(plant.n_links)
-
-    def forward(ps, design):
-        return jax.vmap(lambda p: rollout(p, design, ref, opts, t_final=t_final, dt=args.dt, observer=obs)[0])(ps)
+    forward = forward_of(rollout, ref, opts, t_final=t_final, dt=args.dt, observer=obs)
 
     fwd = jax.jit(forward)
     t0 = time.perf_counter()
@@ -151,11 +144,7 @@ def main():
     pc_s = time.perf_counter() - t
 
     # gradient of a scalar loss w.r.t. plant and controller parameters
-    def loss(ps, design):
-        mm = forward(ps, design)
-        return jnp.mean(jnp.sum(mm.q_max[:, 1:], axis=1) + 0.01 * mm.u_max)
-
-    grad = jax.jit(jax.grad(loss, argnums=(0, 1)))
+    grad = jax.jit(jax.grad(loss_of(forward), argnums=(0, 1)))
     jax.block_until_ready(grad(plants, d))
     # gradient and forward timed alternately, so that the ratio compares like minutes of this
     # drifting machine (a gradient timed after the forward runs has been seen in slower minutes)

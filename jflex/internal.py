@@ -1,7 +1,10 @@
 """Plumbing that `tuning`, the benchmarks and plug-ins share with jflex's commands: files written
 atomically, checkpoint folders and their checksummed files, the time and memory budget, the
-progress bar. No promise of stability: these may change with any release (equinox's
-``internal`` is the model)."""
+progress bar; and the pieces the benchmarks take apart: the sweep's stages (``sweep``), the
+rollout's parts, the host devices, the beam and the independent SciPy integration. No promise of
+stability: these may change with any release (equinox's ``internal`` is the model)."""
+
+from . import _sweep as sweep
 
 from ._atomic import atomic_file as atomic_file
 from ._atomic import write_json as write_json
@@ -15,8 +18,26 @@ from ._checkpoint_files import load_checked as load_checked
 from ._checkpoint_files import run_identity as run_identity
 from ._checkpoint_files import save_checked as save_checked
 from ._progress import progress as progress
+from ._beam import beam_plant as beam_plant
+from ._beam import clamped_free_frequencies as clamped_free_frequencies
+from ._beam import natural_modes as natural_modes
+from ._devices import use_host_devices as use_host_devices
+from ._discrete_design import checked_discrete_law as checked_discrete_law
+from ._discrete_design import sampled_modes as sampled_modes
+from ._impulses import block_inputs as block_inputs
+from ._integrator import StepInputs as StepInputs
+from ._linalg import matvec as matvec
+from ._rollout import only_metrics as only_metrics
+from ._rollout import parts as rollout_parts
+from ._rollout import run as run_parts
+from ._rollout import step_of as step_of
+from ._scan_parts import checkpoint_block as checkpoint_block
+from ._scipy_reference import reference_rollout as reference_rollout
 
 __all__ = [
-    "atomic_file", "check_budget", "estimate_budget", "fingerprint", "folder_lock", "interrupted",
-    "load_checked", "progress", "run_identity", "save_checked", "write_json", "write_text_atomic",
+    "atomic_file", "beam_plant", "block_inputs", "check_budget", "checked_discrete_law", "checkpoint_block",
+    "clamped_free_frequencies", "estimate_budget", "fingerprint", "folder_lock", "interrupted", "load_checked",
+    "matvec", "natural_modes", "only_metrics", "progress", "reference_rollout", "rollout_parts", "run_identity",
+    "run_parts", "sampled_modes", "save_checked", "step_of", "StepInputs", "sweep", "use_host_devices",
+    "write_json", "write_text_atomic",
 ]

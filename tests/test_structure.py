@@ -105,6 +105,25 @@ def test_tuning_uses_only_the_public_api_of_jflex():
     assert not private
 
 
+def _benchmark_imports() -> dict[str, set[str]]:
+    """Benchmark file -> the jflex and tuning modules it imports (at the top or in a function)."""
+    known = set(_modules())
+    out = {}
+    for f in sorted((ROOT / "benchmarks").glob("*.py")):
+        nodes = [n for n in ast.walk(ast.parse(f.read_text())) if isinstance(n, (ast.Import, ast.ImportFrom))]
+        out[f.name] = {t for n in nodes for t in _targets(n, f"benchmarks.{f.stem}", False, known)}
+    return out
+
+
+def test_no_benchmark_imports_a_private_module():
+    """The benchmarks reach jflex and tuning through their public faces and ``internal``;
+    `against_previous.py` reads an earlier revision's modules by name, which no import names."""
+    imports = _benchmark_imports()
+    assert "jflex.internal" in imports["roofline.py"]          # the walker sees them
+    private = {(f, t) for f, ts in imports.items() for t in ts if any(p.startswith("_") for p in t.split("."))}
+    assert not private
+
+
 def test_no_command_imports_another():
     cmds = {m for m in import_graph() if m.startswith("jflex.cli.") and not m.split(".")[-1].startswith("_")}
     cmds.add("tuning.cli")
