@@ -23,7 +23,6 @@ import platform
 import time
 
 import numpy as np
-from scipy.linalg import expm
 from scipy.optimize import linprog
 
 import jflex
@@ -31,9 +30,7 @@ import jflex
 
 def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact discretisation of ``ẋ = Ax + Bu`` with ``u`` held over ``h``."""
-    n = A.shape[0]
-    M = expm(np.block([[A, B], [np.zeros((1, n + 1))]]) * h)
-    return M[:n, :n], M[:n, n:]
+    return jflex.internal.held_exponential_np(A, B, h)
 
 
 def feasible(Ad, Bd, x_target: np.ndarray, steps: int, u_max: float):

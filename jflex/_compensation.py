@@ -29,9 +29,9 @@ from jax import lax
 
 from ._design import closed_loop_matrix
 from ._impulses import shaped_step_impulses
-from ._integrator import _phi_blocks
 from ._linalg import matvec
 from ._linear import linearize
+from ._loop_algebra import held_exponential
 from ._reference import STEP, Reference, command
 
 MODES = ("none", "estimate", "nominal")
@@ -97,7 +97,7 @@ def nominal_velocity(design, reference: Reference, h: float, n_steps: int):
     A_cl = closed_loop_matrix(design._replace(Ki=None), model)      # the move, without the integral's return
     b = model.B[:, 0]
     imp = shaped_step_impulses(reference, design.K[0], A_cl, b, h, lax.stop_gradient(reference.shaper.times))
-    E, Phi1, _ = _phi_blocks(A_cl, b[:, None], h)
+    E, Phi1, _ = held_exponential(A_cl, b[:, None], h, order=2)
     inside = imp.k < n_steps
     at = jnp.clip(imp.k, 0, n_steps - 1).astype(jnp.int32)
     kicks = jnp.zeros((n_steps, A_cl.shape[0])).at[at].add(jnp.where(inside[:, None], imp.kick, 0.0))

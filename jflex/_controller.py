@@ -19,6 +19,7 @@ import jax.numpy as jnp
 
 from ._linalg import dot
 from ._linear import linearize
+from ._loop_algebra import observer_feedback
 from ._observer import Observer, estimate
 from ._plant import Plant, inverse_dynamics
 from ._reference import STEP, Reference, command
@@ -58,12 +59,12 @@ def closed_loop_linear(plant: Plant, design, observer, model=None):
     K, obs, cs = design.K, design.observer, controller_state(design)
     e1 = jnp.zeros(nx).at[0].set(1.0)
     observer = jnp.asarray(observer)
-    u_x_obs = -(K[0] + K[1:] @ obs.L) * e1
+    u_x_obs, u_w_obs = observer_feedback(K, obs.L, nx)
     if K.shape[0] != nx:   # a controller designed on another model: it sees the plant through y only
-        u_x, u_w = u_x_obs, -K[1:]
+        u_x, u_w = u_x_obs, u_w_obs
     else:
         u_x = jnp.where(observer, u_x_obs, -K)
-        u_w = jnp.where(observer, -K[1:], jnp.zeros(nx - 1))
+        u_w = jnp.where(observer, u_w_obs, jnp.zeros(nx - 1))
     if design.Ki is not None:
         u_w = jnp.concatenate([u_w, -design.Ki[None]])
     top = jnp.concatenate([A + jnp.outer(B, u_x), jnp.outer(B, u_w)], axis=1)

@@ -28,21 +28,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._dlqr import dlqr_gain
-from ._impulses import ROLLOUT_SQUARINGS
-from ._linalg import expm_balanced
 from ._linear import linearize
+from ._loop_algebra import HeldObserver, HeldPlant, held_plant, regulated_plant, sampled_loop, with_sampled_integral
 from ._observer import Observer, reduced_order_observer
 from ._place import check_placement
 
 DESIGNS = ("emulation", "discrete")
-
-
-class HeldPlant(NamedTuple):
-    """The plant sampled over one period with the delay: ``x⁺ = Phi x + G0 u + G1 u₋``."""
-
-    Phi: jnp.ndarray
-    G0: jnp.ndarray
-    G1: jnp.ndarray
 
 
 class DiscreteLaw(NamedTuple):
@@ -57,41 +48,6 @@ class DiscreteLaw(NamedTuple):
     H1: jnp.ndarray
     plant: HeldPlant
     Ki: jnp.ndarray | None = None
-
-
-def held_plant(A, B, period, delay) -> HeldPlant:
-    """`HeldPlant` of ``ẋ = A x + B u`` (traceable in the period and the delay)."""
-    A = jnp.asarray(A, dtype=float)
-    B = jnp.asarray(B, dtype=float).reshape(A.shape[0], 1)
-    nx = A.shape[0]
-    aug = jnp.block([[A, B], [jnp.zeros((1, nx + 1))]])
-
-    def held(t):        # (e^{At}, ∫₀ᵗ e^{As} ds B)
-        X = expm_balanced(aug * t, max_squarings=ROLLOUT_SQUARINGS)
-        return X[:nx, :nx], X[:nx, nx]
-
-    E_late, G_late = held(period - delay)
-    E_early, G_early = held(delay)
-    return HeldPlant(E_late @ E_early, G_late, E_late @ G_early)
-
-
-def regulated_plant(hp: HeldPlant, period, integral: bool, xp=jnp):
-    """``(Φ_a, Γ_a)`` of the regulator's state ``(x, u₋)``, or ``(x, u₋, ξ)`` with the sampled
-    integrator ``ξ⁺ = ξ + T x₀`` (``xp`` NumPy or jax.numpy)."""
-    nx = hp.Phi.shape[0]
-    na = nx + 1 + integral
-    Phi_a = xp.zeros((na, na), dtype=float)
-    G_a = xp.zeros((na, 1), dtype=float)
-    if xp is np:
-        Phi_a[:nx, :nx], Phi_a[:nx, nx], G_a[:nx, 0], G_a[nx, 0] = hp.Phi, hp.G1, hp.G0, 1.0
-        if integral:
-            Phi_a[nx + 1, 0], Phi_a[nx + 1, nx + 1] = period, 1.0
-        return Phi_a, G_a
-    Phi_a = Phi_a.at[:nx, :nx].set(hp.Phi).at[:nx, nx].set(hp.G1)
-    G_a = G_a.at[:nx, 0].set(hp.G0).at[nx, 0].set(1.0)
-    if integral:
-        Phi_a = Phi_a.at[nx + 1, 0].set(period).at[nx + 1, nx + 1].set(1.0)
-    return Phi_a, G_a
 
 
 def law_gains(law: DiscreteLaw) -> np.ndarray:
@@ -151,39 +107,16 @@ def checked_discrete_law(design, period: float, delay: float, A=None, B=None) ->
     return law
 
 
-def with_sampled_integral(M, force, Ki, period, xp=np):
-    """The sampled loop ``M`` on ``(x, w, u₋)`` with ξ appended (integral action): the force,
-    entering each row along ``force``, gains ``−K_i ξ``, and ``ξ⁺ = ξ + T x₀`` (``M`` itself when
-    ``Ki`` is None; ``xp`` NumPy or jax.numpy)."""
-    if Ki is None:
-        return M
-    n = M.shape[0]
-    row = xp.zeros((1, n + 1)).at[0, 0].set(period).at[0, n].set(1.0) if xp is not np else \
-        np.eye(1, n + 1, n) + period * np.eye(1, n + 1, 0)
-    return xp.concatenate([xp.concatenate([M, -Ki * force[:, None]], axis=1), row], axis=0)
-
-
 def law_closed_loop(law: DiscreteLaw, observer: bool = True, period: float | None = None) -> np.ndarray:
-    """The sampled loop from one sample to the next on ``(x, w, u₋)`` (NumPy), with integral
-    action on ``(x, w, u₋, ξ)`` (``period`` then needed): its spectral radius below 1 is the
-    loop's stability."""
-    Phi, G0, G1 = (np.asarray(v, float) for v in law.plant)
-    K, Ku = np.asarray(law.K, float), float(law.Ku)
-    o = law.observer
-    L, F, G, H = (np.asarray(v, float) for v in o)
-    H1 = np.asarray(law.H1, float)
-    nx, m = Phi.shape[0], F.shape[0]
-    C = np.eye(1, nx)
-    if observer:       # u = −K x̂ − K_u u₋, x̂ = (y, L y + w)
-        Ux, Uw = -(K[0] + K[1:] @ L) * C, -K[1:][None, :]
-    else:
-        Ux, Uw = -K[None, :], np.zeros((1, m))
-    Uu = np.array([[-Ku]])
-    top = np.hstack([Phi + G0[:, None] @ Ux, G0[:, None] @ Uw, G1[:, None] + G0[:, None] @ Uu])
-    mid = np.hstack([G[:, None] @ C + H[:, None] @ Ux, F + H[:, None] @ Uw, H1[:, None] + H[:, None] @ Uu])
-    bot = np.hstack([Ux, Uw, Uu])
+    """The sampled loop from one sample to the next on ``(x, w, u₋)`` (NumPy, `sampled_loop`),
+    with integral action on ``(x, w, u₋, ξ)`` (``period`` then needed): its spectral radius
+    below 1 is the loop's stability."""
+    hp = HeldPlant(*(np.asarray(v, float) for v in law.plant))
+    L, F, G, H = (np.asarray(v, float) for v in law.observer)
+    M = sampled_loop(hp, HeldObserver(F, G, H, np.asarray(law.H1, float), L), np.asarray(law.K, float),
+                     float(law.Ku), observer)
     Ki = None if law.Ki is None else float(law.Ki)
-    return with_sampled_integral(np.vstack([top, mid, bot]), np.concatenate([G0, H, [1.0]]), Ki, period)
+    return with_sampled_integral(M, np.concatenate([hp.G0, H, [1.0]]), Ki, period)
 
 
 def sampled_modes(law: DiscreteLaw, period: float):

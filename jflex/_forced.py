@@ -29,6 +29,7 @@ from jax import lax
 
 from ._linalg import expm_balanced_forward
 from ._linear import linearize
+from ._loop_algebra import held_exponential
 from ._closed_loop import SCALAR_DYNAMICS_MAX_LINKS
 from ._plant import Plant, dynamics_constants, forward_dynamics, forward_dynamics_scalar
 
@@ -54,26 +55,13 @@ class PD(NamedTuple):
     kd: jnp.ndarray
 
 
-def _phi(A, V, h):
-    """``(e^{Ah}, h φ₁(Ah) V, h φ₂(Ah) V, h φ₃(Ah) V)`` from one exponential of the augmented
-    matrix ``[[Ah, Vh, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]]``."""
-    nx, m = A.shape[0], V.shape[1]
-    z, I = jnp.zeros((m, m)), jnp.eye(m)
-    aug = jnp.block([[A * h, V * h, jnp.zeros((nx, 2 * m))],
-                     [jnp.zeros((m, nx)), z, I, z],
-                     [jnp.zeros((m, nx)), z, z, I],
-                     [jnp.zeros((m, nx + 3 * m))]])
-    X = expm_balanced_forward(aug)
-    return X[:nx, :nx], X[:nx, nx:nx + m], X[:nx, nx + m:nx + 2 * m], X[:nx, nx + 2 * m:]
-
-
 def forced_step(plant: Plant, h: float) -> ForcedStep:
     """The exponentials of the plant's linear part for steps of ``h`` (s)."""
     lin = linearize(plant)
     A, n = lin.A, plant.n_dof
     V = jnp.concatenate([jnp.zeros((n, n)), jnp.eye(n)])
-    E, p1, p2, p3 = _phi(A, V, h)
-    E2, q1, _, _ = _phi(A, V, h / 2)
+    E, p1, p2, p3 = held_exponential(A, V, h, order=3, expm=expm_balanced_forward)
+    E2, q1, _, _ = held_exponential(A, V, h / 2, order=3, expm=expm_balanced_forward)
     return ForcedStep(E, E2, q1, p1 - 3 * p2 + 4 * p3, p2 - 2 * p3, 4 * p3 - p2, A[n:])
 
 

@@ -19,8 +19,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from ._closed_loop import ClosedLoop
-from ._impulses import ROLLOUT_SQUARINGS
-from ._linalg import expm_balanced, matvec
+from ._linalg import matvec
+from ._loop_algebra import held_exponential
 
 
 class ExponentialAB2(NamedTuple):
@@ -74,18 +74,6 @@ class Dense(NamedTuple):
     nu: jnp.ndarray
 
 
-def _phi_blocks(Lcl, V, h):
-    """``(e^{Lh}, Φ₁V, Φ₂V)`` from one exponential, with ``Φ₁V = ∫₀^h e^{L(h−s)} V ds`` and
-    ``Φ₂V = ∫₀^h e^{L(h−s)} V (s/h) ds`` (the responses to a constant and to a ramp)."""
-    nz, m = Lcl.shape[0], V.shape[1]
-    # built by concatenation: scatters into a zero matrix are separate kernels, each compiled
-    aug = jnp.block([[Lcl * h, V * h, jnp.zeros((nz, m))],
-                     [jnp.zeros((m, nz + m)), jnp.eye(m)],
-                     [jnp.zeros((m, nz + 2 * m))]])
-    X = expm_balanced(aug, max_squarings=ROLLOUT_SQUARINGS)
-    return X[:nz, :nz], X[:nz, nz:nz + m], X[:nz, nz + m:]
-
-
 def init(loop: ClosedLoop, h: float, bound) -> ExponentialAB2:
     """The exponentials of ``loop``'s linear part for steps of ``h`` (s)."""
     n, nz = loop.n, loop.L.shape[0]
@@ -93,7 +81,7 @@ def init(loop: ClosedLoop, h: float, bound) -> ExponentialAB2:
     if loop.xi_dir is not None:
         rem_dirs.append(loop.xi_dir[:, None])
     V = jnp.concatenate(rem_dirs + [loop.b[:, None], loop.b_nu[:, None]], axis=1)
-    E, Phi1, Phi2 = _phi_blocks(loop.L, V, h)
+    E, Phi1, Phi2 = held_exponential(loop.L, V, h, order=2)
     r = V.shape[1] - 2
     return ExponentialAB2(E.T, (Phi1[:, :r] + Phi2[:, :r]).T, Phi2[:, :r].T, Phi1[:, r], Phi1[:, r + 1], h, bound)
 

@@ -23,6 +23,7 @@ import scipy.optimize
 
 from ._design import integral_plant
 from ._linear import linearize
+from ._loop_algebra import HeldPlant, held_plant, regulated_plant
 from ._loop_margins import as_loop, closed_loop_stable, crossings, response, select
 from ._sampling import zoh_observer_matrices
 
@@ -225,15 +226,11 @@ def sampled_loop_transfer(design, model=None, period: float = 0.0, delay: float 
     """The sampled loop broken at the plant input, from the computed force to minus the next one
     (discrete, at the samples): the plant held over the period with the delay (its state
     ``(x, u₋)``) and the digital controller (`_sampled_controller`)."""
-    from ._discrete_design import held_plant
-
     model = linearize(design.plant) if model is None else model
     T = float(period)
     hp = held_plant(model.A, model.B, T, float(delay))
-    Phi, G0, G1 = (np.asarray(v) for v in hp)
-    nx = Phi.shape[0]
-    Ap = np.block([[Phi, G1.reshape(-1, 1)], [np.zeros((1, nx + 1))]])
-    Bp = np.vstack([G0.reshape(-1, 1), [[1.0]]])
+    nx = hp.Phi.shape[0]
+    Ap, Bp = regulated_plant(HeldPlant(*(np.asarray(v) for v in hp)), T, False, np)   # the state (x, u₋)
     Cp = np.eye(1, nx + 1)
     Ac, Bc, Cc, Dc = _sampled_controller(design, model, T, float(delay), method)
     AL = np.block([[Ap, np.zeros((nx + 1, Ac.shape[0]))], [Bc @ Cp, Ac]])

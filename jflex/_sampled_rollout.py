@@ -25,9 +25,10 @@ from ._accumulators import held_peaks, shared_metrics
 from ._closed_loop import SCALAR_DYNAMICS_MAX_LINKS
 from ._compensation import with_nominal_velocity
 from ._controller import Controller, controller
-from ._integrator import Dense, _phi_blocks
+from ._integrator import Dense
 from ._linalg import matvec
 from ._linear import linearize
+from ._loop_algebra import held_exponential
 from ._metrics import Metrics
 from ._plant import dynamics_constants, forward_dynamics, forward_dynamics_scalar
 from ._reference import STEP, Reference, command
@@ -160,7 +161,7 @@ def sampled_loop(plant, design, reference: Reference, options, sampling: Samplin
     n, nx = plant.n_dof, 2 * plant.n_dof
     lin = linearize(plant)
     V = jnp.concatenate([jnp.eye(nx)[:, n:], lin.B], axis=1)
-    E, Phi1, Phi2 = _phi_blocks(lin.A, V, h)
+    E, Phi1, Phi2 = held_exponential(lin.A, V, h, order=2)
     m = jnp.maximum(jnp.round(sampling.period / h), 1.0).astype(jnp.int32)
     d = jnp.round(sampling.delay / h).astype(jnp.int32)
     period = m * h

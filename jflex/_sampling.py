@@ -14,12 +14,10 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import numpy as np
-import scipy.linalg
 
-from ._discrete_design import (DESIGNS, checked_discrete_law, discrete_law, held_plant, law_closed_loop,
-                               with_sampled_integral)
-from ._impulses import ROLLOUT_SQUARINGS
-from ._linalg import expm_balanced
+from ._discrete_design import DESIGNS, checked_discrete_law, discrete_law, law_closed_loop
+from ._loop_algebra import (HeldObserver, HeldPlant, held_exponential, held_exponential_np, held_plant, sampled_loop,
+                            with_sampled_integral)
 from .schema import choice, number
 
 CONTROLLER_KEYS = ("sample_period", "delay", "encoder_resolution")
@@ -110,20 +108,16 @@ def sampling_from_config(cfg: dict) -> Sampling | None:
 def zoh_observer(obs, period):
     """``(Φ, Γ_y, Γ_u)`` of the reduced-order observer ``ẇ = F w + G y + H u`` held over
     ``period`` (zero-order hold, exact): ``w⁺ = Φ w + Γ_y y + Γ_u u``. Traceable."""
-    m = obs.F.shape[0]
-    aug = jnp.block([[obs.F, obs.G[:, None], obs.H[:, None]], [jnp.zeros((2, m + 2))]]) * period
-    X = expm_balanced(aug, max_squarings=ROLLOUT_SQUARINGS)
-    return X[:m, :m], X[:m, m], X[:m, m + 1]
+    Phi, Gamma = held_exponential(obs.F, jnp.stack([obs.G, obs.H], axis=1), period)
+    return Phi, Gamma[:, 0], Gamma[:, 1]
 
 
 def zoh_observer_matrices(F, G, H, period: float):
     """`zoh_observer` in NumPy, on the observer's matrices: ``(Φ, Γ_y, Γ_u)``, the last two as
     columns."""
-    F = np.asarray(F, float)
-    m = F.shape[0]
-    G, H = (np.asarray(v, float).reshape(m, 1) for v in (G, H))
-    X = scipy.linalg.expm(np.block([[F, G, H], [np.zeros((2, m + 2))]]) * float(period))
-    return X[:m, :m], X[:m, m:m + 1], X[:m, m + 1:]
+    m = np.shape(F)[0]
+    Phi, Gamma = held_exponential_np(F, np.hstack([np.asarray(v, float).reshape(m, 1) for v in (G, H)]), period)
+    return Phi, Gamma[:, :1], Gamma[:, 1:]
 
 
 def quantise(y, resolution):
@@ -143,33 +137,18 @@ def sampled_closed_loop(A, B, design, period: float, delay: float = 0.0, observe
     if choice(method, "method", DESIGNS) == "discrete":
         return law_closed_loop(checked_discrete_law(design, period, delay, A, B), observer, float(period))
     A, B = np.asarray(A, float), np.asarray(B, float).reshape(-1, 1)
-    nx, T, tau = A.shape[0], float(period), float(delay)
-    K = np.asarray(design.K, float).reshape(1, -1)
+    T, tau = float(period), float(delay)
     o = design.observer
     L, F, G, H = (np.asarray(v, float) for v in (o.L, o.F, o.G, o.H))
-    m = F.shape[0]
-
-    def held(t):         # (e^{At}, ∫₀ᵗ e^{As} ds B)
-        X = scipy.linalg.expm(np.block([[A, B], [np.zeros((1, nx + 1))]]) * t)
-        return X[:nx, :nx], X[:nx, nx:]
-
-    Phi, _ = held(T)
-    E_late, G_late = held(T - tau)       # the new force acts over the last T − τ
-    E_early, G_early = held(tau)         # the previous one over the first τ
-    G_prev = E_late @ G_early
+    Phi, _ = held_exponential_np(A, B, T)
+    E_late, G_late = held_exponential_np(A, B, T - tau)       # the new force acts over the last T − τ
+    E_early, G_early = held_exponential_np(A, B, tau)         # the previous one over the first τ
+    hp = HeldPlant(Phi, G_late[:, 0], (E_late @ G_early)[:, 0])
     Po, Gy, Gu = zoh_observer_matrices(F, G, H, T)
-    C = np.zeros((1, nx))
-    C[0, 0] = 1.0
-    if observer:     # u = −K x̂, x̂ = (y, L y + w)
-        Ux = -(K[:, :1] + K[:, 1:] @ L[:, None]) @ C
-        Uw = -K[:, 1:]
-    else:
-        Ux, Uw = -K, np.zeros((1, m))
-    top = np.hstack([Phi + G_late @ Ux, G_late @ Uw, G_prev])
-    mid = np.hstack([Gy @ C + Gu @ Ux, Po + Gu @ Uw, np.zeros((m, 1))])
-    bot = np.hstack([Ux, Uw, np.zeros((1, 1))])
+    obs = HeldObserver(Po, Gy[:, 0], Gu[:, 0], np.zeros(F.shape[0]), L)
+    M = sampled_loop(hp, obs, np.asarray(design.K, float).reshape(-1), 0.0, observer)
     Ki = None if design.Ki is None else float(design.Ki)
-    return with_sampled_integral(np.vstack([top, mid, bot]), np.concatenate([G_late[:, 0], Gu[:, 0], [1.0]]), Ki, T)
+    return with_sampled_integral(M, np.concatenate([hp.G0, obs.Gu, [1.0]]), Ki, T)
 
 
 def sampled_radius(A, B, design, period: float, delay: float = 0.0, observer: bool = True,
@@ -204,21 +183,12 @@ def sampled_loop_radius(A, B, design, period, delay, observer: bool = True, meth
     hp = held_plant(A, B, period, delay)
     if method == "discrete":
         law = discrete_law(design, period, delay)
-        K, Ku, obs, H1, Ki = law.K, law.Ku, law.observer, law.H1, law.Ki
-        Po, Gy, Gu = obs.F, obs.G, obs.H
+        K, Ku, o, Ki = law.K, law.Ku, law.observer, law.Ki
+        obs = HeldObserver(o.F, o.G, o.H, law.H1, o.L)
     else:
-        K, Ku, obs, Ki = design.K, 0.0, design.observer, design.Ki
-        Po, Gy, Gu = zoh_observer(obs, period)
-        H1 = jnp.zeros_like(Gy)
-    nx, m = hp.Phi.shape[0], Po.shape[0]
-    e1 = jnp.zeros(nx).at[0].set(1.0)
-    if observer:         # u = −K x̂ − K_u u₋, x̂ = (y, L y + w)
-        Ux, Uw = -(K[0] + K[1:] @ obs.L) * e1, -K[1:]
-    else:
-        Ux, Uw = -K, jnp.zeros(m)
-    top = jnp.concatenate([hp.Phi + jnp.outer(hp.G0, Ux), jnp.outer(hp.G0, Uw), (hp.G1 - hp.G0 * Ku)[:, None]], axis=1)
-    mid = jnp.concatenate([jnp.outer(Gy, e1) + jnp.outer(Gu, Ux), Po + jnp.outer(Gu, Uw), (H1 - Gu * Ku)[:, None]], axis=1)
-    bot = jnp.concatenate([Ux, Uw, -jnp.atleast_1d(Ku)])[None, :]
-    M = with_sampled_integral(jnp.concatenate([top, mid, bot], axis=0), jnp.concatenate([hp.G0, Gu, jnp.ones(1)]),
+        K, Ku, o, Ki = design.K, 0.0, design.observer, design.Ki
+        Po, Gy, Gu = zoh_observer(o, period)
+        obs = HeldObserver(Po, Gy, Gu, jnp.zeros_like(Gy), o.L)
+    M = with_sampled_integral(sampled_loop(hp, obs, K, Ku, observer, jnp), jnp.concatenate([hp.G0, obs.Gu, jnp.ones(1)]),
                               Ki, period, jnp)
     return jnp.max(jnp.abs(jnp.linalg.eigvals(M)))

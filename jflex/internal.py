@@ -27,6 +27,7 @@ from ._discrete_design import sampled_modes as sampled_modes
 from ._impulses import block_inputs as block_inputs
 from ._integrator import StepInputs as StepInputs
 from ._linalg import matvec as matvec
+from ._loop_algebra import held_exponential_np as held_exponential_np
 from ._rollout import only_metrics as only_metrics
 from ._rollout import parts as rollout_parts
 from ._rollout import run as run_parts
@@ -36,7 +37,7 @@ from ._scipy_reference import reference_rollout as reference_rollout
 
 __all__ = [
     "atomic_file", "beam_plant", "block_inputs", "check_budget", "checked_discrete_law", "checkpoint_block",
-    "clamped_free_frequencies", "estimate_budget", "fingerprint", "folder_lock", "interrupted", "load_checked",
+    "clamped_free_frequencies", "estimate_budget", "fingerprint", "folder_lock", "held_exponential_np", "interrupted", "load_checked",
     "matvec", "natural_modes", "only_metrics", "progress", "reference_rollout", "rollout_parts", "run_identity",
     "run_parts", "sampled_modes", "save_checked", "step_of", "StepInputs", "sweep", "use_host_devices",
     "write_json", "write_text_atomic",
