@@ -13,14 +13,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 from jax import lax
 
-from ._linalg import balance, expm
+from ._linalg import ROLLOUT_SQUARINGS, balance, expm
 from ._reference import STEP, Reference
-
-# most squarings of the rollout's exponentials (`jflex._linalg.expm`, scaled by ‖A⁴‖^{1/4}):
-# the paper's loop needs 1 at 1 ms and 2 at 2 ms; 40 covers matrices to ~10¹² (beyond, the
-# exponential is NaN and the rollout reports itself diverged at its first step). The squarings
-# run in a while loop: a batch pays those its worst member needs.
-ROLLOUT_SQUARINGS = 40
 
 
 class Impulses(NamedTuple):

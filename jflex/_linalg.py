@@ -15,6 +15,12 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+# most squarings of the rollout's exponentials (`expm`, scaled by ‖A⁴‖^{1/4}):
+# the paper's loop needs 1 at 1 ms and 2 at 2 ms; 40 covers matrices to ~10¹² (beyond, the
+# exponential is NaN and the rollout reports itself diverged at its first step). The squarings
+# run in a while loop: a batch pays those its worst member needs.
+ROLLOUT_SQUARINGS = 40
+
 
 def spd_solve(M, b):
     """Solve ``M x = b`` for a symmetric positive definite M (n, n); b (n,) or (n, k).

@@ -6,6 +6,7 @@ share, written once.
   ``[[Ah, Vh, 0 …], [0, 0, I, …], …, [0 …]]`` (`held_exponential`; k = 1 is the zero-order
   hold, ``h φ₁(Ah) V = ∫₀ʰ e^{As} ds V``), and its NumPy twin for k = 1
   (`held_exponential_np`).
+- The reduced-order observer held over a period (`zoh_observer`, `zoh_observer_matrices`).
 - The plant held over one period with the computation delay τ: ``x⁺ = Φ x + Γ₀ u + Γ₁ u₋``
   (`HeldPlant`, `held_plant`), and that plant augmented by the force still applied,
   ``(x, u₋)``, or ``(x, u₋, ξ)`` with the sampled integrator (`regulated_plant`).
@@ -23,8 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.linalg
 
-from ._impulses import ROLLOUT_SQUARINGS
-from ._linalg import expm_balanced
+from ._linalg import ROLLOUT_SQUARINGS, expm_balanced
 
 
 def _rollout_expm(M):
@@ -53,6 +53,21 @@ def held_exponential_np(A, V, h) -> tuple[np.ndarray, np.ndarray]:
     V = np.asarray(V, float).reshape(nx, -1)
     X = scipy.linalg.expm(np.block([[A, V], [np.zeros((V.shape[1], nx + V.shape[1]))]]) * float(h))
     return X[:nx, :nx], X[:nx, nx:]
+
+
+def zoh_observer(obs, period):
+    """``(Φ, Γ_y, Γ_u)`` of the reduced-order observer ``ẇ = F w + G y + H u`` held over
+    ``period`` (zero-order hold, exact): ``w⁺ = Φ w + Γ_y y + Γ_u u``. Traceable."""
+    Phi, Gamma = held_exponential(obs.F, jnp.stack([obs.G, obs.H], axis=1), period)
+    return Phi, Gamma[:, 0], Gamma[:, 1]
+
+
+def zoh_observer_matrices(F, G, H, period: float):
+    """`zoh_observer` in NumPy, on the observer's matrices: ``(Φ, Γ_y, Γ_u)``, the last two as
+    columns."""
+    m = np.shape(F)[0]
+    Phi, Gamma = held_exponential_np(F, np.hstack([np.asarray(v, float).reshape(m, 1) for v in (G, H)]), period)
+    return Phi, Gamma[:, :1], Gamma[:, 1:]
 
 
 class HeldPlant(NamedTuple):

@@ -23,9 +23,8 @@ import scipy.optimize
 
 from ._design import integral_plant
 from ._linear import linearize
-from ._loop_algebra import HeldPlant, held_plant, regulated_plant
+from ._loop_algebra import HeldPlant, held_plant, regulated_plant, zoh_observer_matrices
 from ._loop_margins import as_loop, closed_loop_stable, crossings, response, select
-from ._sampling import zoh_observer_matrices
 
 
 def _matrices(design, model=None):
@@ -77,7 +76,7 @@ def _controller_matrices(design, model=None, sample_period: float | None = None)
 def controller_statespace(design, model=None, sample_period: float | None = None):
     """The hybrid controller as a ``control.StateSpace`` from ``(r, y)`` to ``u`` (observer state
     w): continuous, or with ``sample_period`` (s) the digital one, its observer discretised by a
-    zero-order hold (``w⁺ = Φ w + Γ_y y + Γ_u u``, as `jflex._sampling.zoh_observer`)."""
+    zero-order hold (``w⁺ = Φ w + Γ_y y + Γ_u u``, as `jflex._loop_algebra.zoh_observer`)."""
     import control
 
     dt = [] if sample_period is None else [float(sample_period)]

@@ -28,12 +28,12 @@ from ._controller import Controller, controller
 from ._integrator import Dense
 from ._linalg import matvec
 from ._linear import linearize
-from ._loop_algebra import held_exponential
+from ._loop_algebra import held_exponential, zoh_observer
 from ._metrics import Metrics
 from ._plant import dynamics_constants, forward_dynamics, forward_dynamics_scalar
 from ._reference import STEP, Reference, command
 from ._discrete_design import discrete_law
-from ._sampling import Sampling, quantise, zoh_observer
+from ._sampling import Sampling, quantise
 from ._scan_parts import Carry, Trajectory, batch_zero, checkpoint_block, noise, spread
 
 

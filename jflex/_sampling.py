@@ -16,8 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._discrete_design import DESIGNS, checked_discrete_law, discrete_law, law_closed_loop
-from ._loop_algebra import (HeldObserver, HeldPlant, held_exponential, held_exponential_np, held_plant, sampled_loop,
-                            with_sampled_integral)
+from ._loop_algebra import (HeldObserver, HeldPlant, held_exponential_np, held_plant, sampled_loop, with_sampled_integral,
+                            zoh_observer, zoh_observer_matrices)
 from .schema import choice, number
 
 CONTROLLER_KEYS = ("sample_period", "delay", "encoder_resolution")
@@ -103,21 +103,6 @@ def sampling_from_config(cfg: dict) -> Sampling | None:
     if float(c["sample_period"]) == 0:
         return None
     return sampling(c["sample_period"], c["delay"], c["encoder_resolution"], c["design"])
-
-
-def zoh_observer(obs, period):
-    """``(Φ, Γ_y, Γ_u)`` of the reduced-order observer ``ẇ = F w + G y + H u`` held over
-    ``period`` (zero-order hold, exact): ``w⁺ = Φ w + Γ_y y + Γ_u u``. Traceable."""
-    Phi, Gamma = held_exponential(obs.F, jnp.stack([obs.G, obs.H], axis=1), period)
-    return Phi, Gamma[:, 0], Gamma[:, 1]
-
-
-def zoh_observer_matrices(F, G, H, period: float):
-    """`zoh_observer` in NumPy, on the observer's matrices: ``(Φ, Γ_y, Γ_u)``, the last two as
-    columns."""
-    m = np.shape(F)[0]
-    Phi, Gamma = held_exponential_np(F, np.hstack([np.asarray(v, float).reshape(m, 1) for v in (G, H)]), period)
-    return Phi, Gamma[:, :1], Gamma[:, 1:]
 
 
 def quantise(y, resolution):
