@@ -90,8 +90,8 @@ from ._metrics import Metrics as Metrics
 from ._metrics import summary as summary
 from ._metrics import table4 as table4
 from ._metrics import table4_names as table4_names
-from ._options import default_options as default_options
-from ._options import options_from_config as options_from_config
+from ._simulation_section import default_options as default_options
+from ._simulation_section import options_from_config as options_from_config
 from ._options import SimOptions as SimOptions
 from ._reference import min_jerk_reference as min_jerk_reference
 from ._reference import Reference as Reference

@@ -17,7 +17,8 @@ from ._design import Design, design, integral_plant, integral_weights
 from ._discrete_design import shaping_modes
 from ._linear import check_stabilisable, linearize_jit
 from ._lqr import lqr, riccati_accepted
-from ._options import SimOptions, options_from_config
+from ._options import SimOptions
+from ._simulation_section import options_from_config
 from ._place import check_placement
 from ._plant import Plant
 from ._reference import Reference
