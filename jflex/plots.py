@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._metrics import metric_label
+from .simulation._metrics import metric_label
 
 
 def _plt():
@@ -229,8 +229,8 @@ def _worst_trajectory(axes, tr, worst: dict, metric: str) -> None:
 def margins_figure(design, model, margins: dict, path) -> None:
     """Bode plot of both loops broken at the plant input, phase unwrapped, the gain crossover
     (phase margin) and the phase crossover (gain margin) marked on the curves."""
-    from ._loop_margins import as_loop, response, unwrapped_phase_deg
-    from ._margins import _loop_matrices
+    from .synthesis._loop_margins import as_loop, response, unwrapped_phase_deg
+    from .synthesis._margins import _loop_matrices
 
     plt = _plt()
     w = np.logspace(-1, 3.5, 4000)

@@ -1,5 +1,5 @@
 """The exported C controller compiled with the system compiler, loaded with ctypes, and run in
-jflex's own digital loop: `loop_metrics` replaces the controller of `jflex._sampled_rollout` at
+jflex's own digital loop: `loop_metrics` replaces the controller of `jflex.simulation._sampled_rollout` at
 its samples by calls into the compiled code (the plant between samples, the delay and the hold
 stay jflex's), so its results compare with `jflex.simulate` of the same config."""
 
@@ -15,8 +15,8 @@ import numpy as np
 from jax.experimental import io_callback
 
 import jflex
-import jflex._sampled_rollout as sampled
-from jflex._sampling import quantise
+import jflex.simulation._sampled_rollout as sampled
+from jflex.synthesis._sampling import quantise
 
 WARNINGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import jflex
-from jflex._beam import beam_plant, clamped_free_frequencies, natural_modes
+from jflex.plant._beam import beam_plant, clamped_free_frequencies, natural_modes
 from jflex.cli import main
 
 L, EI, RHO_A = 2.0, 10.0, 0.05

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import jflex
-from jflex import _sweep
-from jflex._checkpoint_files import folder_kind
+from jflex.runs import _sweep
+from jflex.io._checkpoint_files import folder_kind
 from jflex.cli import main
 
 T = ["simulation.t_final=0.2"]
@@ -228,19 +228,19 @@ def test_ctrl_c_is_one_line_exit_130_and_the_checkpoint_resumes(saved, tmp_path,
     d = tmp_path / "ck"
     argv = ["sweep", "--samples", "8", "--seed", "3", "--chunk", "2", "--vary", VARY[0], "--no-progress",
             "--checkpoint", str(d), "--set", T[0]]
-    real_run = jflex._sweep.run
+    real_run = jflex.runs._sweep.run
 
     def run_interrupted_after_the_first_chunk(*a, **k):
         return real_run(*a, **k, on_chunk=lambda i: os.kill(os.getpid(), signal.SIGINT) if i == 0 else None)
 
-    monkeypatch.setattr(jflex._sweep, "run", run_interrupted_after_the_first_chunk)
+    monkeypatch.setattr(jflex.runs._sweep, "run", run_interrupted_after_the_first_chunk)
     assert main(argv) == 130
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"jflex: interrupted by SIGINT at chunk 2 of 4: chunks 1–1 are saved in '{d}'; --resume continues"]
     saved_chunks = sorted(d.glob("chunk_*.npz"))
     assert [p.name for p in saved_chunks] == ["chunk_000000.npz"] and zipfile.is_zipfile(saved_chunks[0])
     assert not list(d.glob(".*.tmp"))
-    monkeypatch.setattr(jflex._sweep, "run", real_run)
+    monkeypatch.setattr(jflex.runs._sweep, "run", real_run)
     assert main(argv + ["--resume", "--json", str(tmp_path / "r.json")]) == 0
     assert json.loads((tmp_path / "r.json").read_text())["samples"] == 8
 
@@ -248,12 +248,12 @@ def test_ctrl_c_is_one_line_exit_130_and_the_checkpoint_resumes(saved, tmp_path,
 def test_sigterm_and_sighup_end_a_sweep_with_128_plus_n(tmp_path, capsys, monkeypatch):
     """SIGTERM and SIGHUP, from the same hook: one line naming the signal, 128 + n, and the
     chunk finished before it kept."""
-    real_run = jflex._sweep.run
+    real_run = jflex.runs._sweep.run
     for sig in (signal.SIGTERM, signal.SIGHUP):
         d = tmp_path / sig.name
         argv = ["sweep", "--samples", "4", "--chunk", "2", "--vary", VARY[0], "--no-progress",
                 "--checkpoint", str(d), "--set", T[0]]
-        monkeypatch.setattr(jflex._sweep, "run", lambda *a, s=sig, **k: real_run(
+        monkeypatch.setattr(jflex.runs._sweep, "run", lambda *a, s=sig, **k: real_run(
             *a, **k, on_chunk=lambda i: os.kill(os.getpid(), s)))
         assert main(argv) == 128 + sig
         err = capsys.readouterr().err.strip().splitlines()
@@ -297,7 +297,7 @@ def test_a_corrupt_checkpoint_file_leaves_no_file_open(tmp_path, how):
     import gc
     import warnings
 
-    from jflex._checkpoint_files import load_checked, save_checked
+    from jflex.io._checkpoint_files import load_checked, save_checked
 
     p = tmp_path / "state.npz"
     save_checked(p, theta=np.arange(3000.0), step=np.asarray(7))

@@ -132,7 +132,7 @@ def test_the_compilation_cache_folder(tmp_path, monkeypatch):
     import subprocess
     import sys
 
-    from jflex._compile_cache import ENV, cache_dir
+    from jflex.runs._compile_cache import ENV, cache_dir
 
     monkeypatch.setenv(ENV, "off")
     assert cache_dir() is None
@@ -143,7 +143,7 @@ def test_the_compilation_cache_folder(tmp_path, monkeypatch):
     monkeypatch.delenv(ENV)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert cache_dir() == tmp_path / "xdg" / "jflex" / "xla"
-    code = ("import os, jax, jflex._compile_cache as c; c.MIN_COMPILE_S = 0; d = c.use_compilation_cache(); "
+    code = ("import os, jax, jflex.runs._compile_cache as c; c.MIN_COMPILE_S = 0; d = c.use_compilation_cache(); "
             "jax.jit(lambda x: x * 2.0)(1.0).block_until_ready(); print(d, len(os.listdir(d)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
                          env=dict(os.environ, **{ENV: str(tmp_path / "c")}))
@@ -152,7 +152,7 @@ def test_the_compilation_cache_folder(tmp_path, monkeypatch):
 
 
 def test_fixed_never_prints_a_negative_zero():
-    from jflex._report import fixed
+    from jflex.report._report import fixed
 
     assert fixed(-1e-9, 3) == "0.000" and fixed(-0.0, 2) == "0.00" and fixed(-0.0006, 3) == "-0.001"
     assert fixed(1.0, 4, 9) == "   1.0000" and fixed(-2.5, 1) == "-2.5"

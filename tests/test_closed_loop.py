@@ -7,8 +7,8 @@ import pytest
 
 import jflex
 from _tolerances import BATCHED_RTOL
-from jflex._reference import min_jerk_reference
-from jflex._scipy_reference import reference_rollout
+from jflex.simulation._reference import min_jerk_reference
+from jflex.simulation._scipy_reference import reference_rollout
 from jflex import default_options, rollout, rollout_jit
 
 T_SHORT = 1.6   # s: past every impulse of the two-mode shaper's first half and the unshaped peaks

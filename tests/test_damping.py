@@ -8,7 +8,7 @@ import pytest
 import scipy.linalg
 
 import jflex
-from jflex._scipy_reference import reference_rollout
+from jflex.simulation._scipy_reference import reference_rollout
 
 from _rig import RigParams, accelerations as rig_accelerations
 

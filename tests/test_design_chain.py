@@ -9,9 +9,7 @@ import scipy.linalg as sl
 from jax.test_util import check_grads
 
 import jflex
-from jflex import _paper
-
-
+from jflex.report import _paper
 def test_linear_model_equals_eqs_11_to_13(paper):
     _, plant, model, _ = paper
     M, m1, m2, l1, l2, g, k1, k2 = 1.0, 0.05, 0.05, 1.0, 1.0, 9.8, 5.0, 500.0

@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 
 import jflex
 from _tolerances import BATCHED_RTOL
-from jflex._sampling import sampled_closed_loop, sampled_radius, sampling
+from jflex.synthesis._sampling import sampled_closed_loop, sampled_radius, sampling
 
 
 def _digital(cfg, case, sampled):
@@ -190,8 +190,7 @@ def test_gradient_through_the_digital_rollout_equals_central_differences():
 
 def test_sweep_over_the_sample_period_equals_single_rollouts():
     """A sweep's samples, periods drawn on the integration grid, equal one rollout each."""
-    from jflex import _sweep
-
+    from jflex.runs import _sweep
     cfg = jflex.resolve_config(sets=["simulation.t_final=3"])
     plant = jflex.plant_from_config(cfg)
     varies = _sweep.parse_varies(["controller.sample_period=0.001:0.01"], plant, cfg)

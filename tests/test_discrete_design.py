@@ -17,8 +17,8 @@ import scipy.linalg
 from scipy.integrate import solve_ivp
 
 import jflex
-from jflex._margins import sampled_margins
-from jflex._sampling import sampled_radius
+from jflex.synthesis._margins import sampled_margins
+from jflex.synthesis._sampling import sampled_radius
 
 
 def _design_here(d, model, T, delay):
@@ -187,8 +187,7 @@ def test_a_sweep_counts_an_unstable_sampled_loop_as_diverged():
     hair from 2.75 ms (modulus 1.000007 at 3 ms): the rollout stays within its bound, but the sweep
     reports those samples as diverged, with a per-sample sampled_radius equal to
     jflex.sampled_radius; designed for the rate, none diverges."""
-    from jflex import _sweep
-
+    from jflex.runs import _sweep
     for method, unstable in (("emulation", [False, True, True]), ("discrete", [False, False, False])):
         cfg = jflex.resolve_config(sets=["simulation.t_final=1", f'controller.design="{method}"'])
         varies = _sweep.parse_varies(["controller.sample_period=0.002:0.005"], jflex.plant_from_config(cfg), cfg)

@@ -419,9 +419,9 @@ def test_excite_refuses_bad_arguments(argv, names, tmp_path, monkeypatch, capsys
 def test_excite_estimates_its_size_and_refuses_what_needs_force(tmp_path, monkeypatch, capsys):
     """1e8 samples of the 6-state plant: about 36 GiB (1e6 samples measured at 0.4 GB above the
     interpreter), refused on a machine of 16 GiB without --force."""
-    import jflex._budget
+    import jflex.io._budget
 
-    monkeypatch.setattr(jflex._budget, "machine_memory", lambda: 16.0 * 2**30)
+    monkeypatch.setattr(jflex.io._budget, "machine_memory", lambda: 16.0 * 2**30)
     monkeypatch.chdir(tmp_path)
     line = refused(E("--duration", "99999"), tmp_path, capsys, ("--duration 99999", "GiB", "--force"),
                    ("rec.csv", "out.json"))

@@ -9,9 +9,9 @@ import pytest
 import scipy.linalg
 
 import jflex
-from jflex._margins import loop_transfer
-from jflex._sampling import sampled_closed_loop
-from jflex._scipy_reference import reference_rollout
+from jflex.synthesis._margins import loop_transfer
+from jflex.synthesis._sampling import sampled_closed_loop
+from jflex.simulation._scipy_reference import reference_rollout
 
 from _rig import accelerations as rig_accelerations
 from test_discrete_design import held
@@ -170,7 +170,7 @@ def test_the_discrete_law_and_the_sampled_loop_see_the_integrator():
     d = jflex.design_from_config(_cfg())
     model = jflex.linearize(d.plant)
     law = _laws_here(d, model, T, "discrete")
-    from jflex._discrete_design import checked_discrete_law
+    from jflex.synthesis._discrete_design import checked_discrete_law
 
     mine = checked_discrete_law(d, T, 0.0)
     np.testing.assert_allclose([*np.asarray(mine.K), float(mine.Ku), float(mine.Ki)],

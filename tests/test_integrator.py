@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jflex
-from jflex._scipy_reference import reference_rollout
+from jflex.simulation._scipy_reference import reference_rollout
 
 T = 0.6                                   # s: past the two-mode shaper's second impulse (0.535 s)
 STEPS = (2e-3, 1e-3, 5e-4)                # s
@@ -56,13 +56,13 @@ def test_at_least_first_order_with_impulses_between_grid_points(paper):
 
 
 def test_the_rollouts_parts_stepped_by_hand_give_the_rollouts_metrics(paper):
-    """`jflex._rollout.parts` and `step_of` are what `benchmarks/roofline.py` compiles alone: 12
+    """`jflex.simulation._rollout.parts` and `step_of` are what `benchmarks/roofline.py` compiles alone: 12
     steps of them from the first carry, past the shaper's first impulse (the kick inside a
     step), give the rollout's own state and metrics (one sequence of the same operations, so
     equal to the last bit save XLA's fusion of the checkpointed blocks: 1e-14 relative)."""
-    from jflex._impulses import block_inputs
-    from jflex._integrator import StepInputs
-    from jflex._rollout import parts, step_of
+    from jflex.simulation._impulses import block_inputs
+    from jflex.simulation._integrator import StepInputs
+    from jflex.simulation._rollout import parts, step_of
 
     cfg, plant, model, d = paper
     ref, obs = jflex.case_inputs(d, "two_mode", 1.0, model)
@@ -85,11 +85,11 @@ def test_the_rollouts_parts_stepped_by_hand_give_the_rollouts_metrics(paper):
 
 
 def test_the_loop_without_its_metrics_runs_the_same_states(paper):
-    """`jflex._rollout.only_metrics`: the benchmarks' floor (the loop with no accumulator but
+    """`jflex.simulation._rollout.only_metrics`: the benchmarks' floor (the loop with no accumulator but
     the divergence flag, `run` of it) integrates the same states as the whole rollout — the
     metrics only read the states — over 40 steps past both impulses of a shaped step (equal
     but for XLA's fusion of different programs: 1e-14 relative), and keeps only that metric."""
-    from jflex._rollout import only_metrics, parts, run
+    from jflex.simulation._rollout import only_metrics, parts, run
 
     cfg, plant, model, d = paper
     ref, obs = jflex.case_inputs(d, "two_mode", 1.0, model)
@@ -113,8 +113,8 @@ def test_impulses_on_the_grid_share_one_exponential_and_keep_their_derivatives(p
     import jax
     import scipy.linalg
 
-    from jflex._impulses import _gamma_b
-    from jflex._rollout import parts
+    from jflex.simulation._impulses import _gamma_b
+    from jflex.simulation._rollout import parts
 
     cfg, plant, model, d = paper
     ref, obs = jflex.case_inputs(d, "two_mode", 1.0, model)

@@ -23,8 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jflex import _distributed as dist
-
+from jflex.runs import _distributed as dist
 from _processes import SAFETY_S, Saves, carrying, xla_cache, ended, running_with, wait_ended, workers_of
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="inotify, pidfd and /proc: Linux")

@@ -7,8 +7,8 @@ import pytest
 import scipy.linalg as sl
 
 import jflex
-from jflex._linalg import expm, spd_solve
-from jflex._plant import dynamics_constants, forward_dynamics_scalar
+from jflex.numerics._linalg import expm, spd_solve
+from jflex.plant._plant import dynamics_constants, forward_dynamics_scalar
 
 
 def test_spd_solve_equals_numpy():
@@ -80,7 +80,7 @@ def test_a_batch_of_64_rollouts_runs(paper):
 
 
 def test_sincos_equals_numpy_with_its_derivative():
-    from jflex._trig import sincos
+    from jflex.numerics._trig import sincos
 
     x = np.concatenate([np.random.default_rng(1).uniform(-1e3, 1e3, 200_000),
                         np.linspace(-7, 7, 20_001), [0.0, np.pi / 4, np.pi / 2, -np.pi]])

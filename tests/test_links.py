@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import jflex
-from jflex import _sweep
-from jflex._config import auto_poles, auto_Q
+from jflex.runs import _sweep
+from jflex.configuration._config import auto_poles, auto_Q
 
 
 def run_case(plant, d, cfg, case):

@@ -1,4 +1,4 @@
-"""The loop algebra written once (`jflex._loop_algebra`): the held exponential against the
+"""The loop algebra written once (`jflex.numerics._loop_algebra`): the held exponential against the
 closed forms of the φ functions, its NumPy twin against it, and the sampled loop against the
 loop written out by hand for a scalar plant."""
 
@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jflex._loop_algebra import (HeldObserver, HeldPlant, held_exponential, held_exponential_np, held_plant,
+from jflex.numerics._loop_algebra import (HeldObserver, HeldPlant, held_exponential, held_exponential_np, held_plant,
                                  sampled_loop)
 
 

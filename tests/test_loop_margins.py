@@ -151,8 +151,8 @@ def test_the_bode_phase_is_continuous_and_the_responses_own():
     """The phase from the zeros' and poles' angles equals the grid-unwrapped phase on a loop the
     grid resolves, and on the paper's observer loop (undamped plant modes) it stays a phase of
     L(jω) (mod 360°) while never jumping by a turn between neighbouring points."""
-    from jflex._loop_margins import as_loop, response, unwrapped_phase_deg
-    from jflex._margins import _loop_matrices
+    from jflex.synthesis._loop_margins import as_loop, response, unwrapped_phase_deg
+    from jflex.synthesis._margins import _loop_matrices
 
     s = ct.tf("s")
     L = ct.ss(5 * (s + 1) / (s * (s**2 + 0.4 * s + 4) * (s + 10)))

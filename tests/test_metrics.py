@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jflex._peaks import hermite_absmax, kinked_hermite_absmax, kinked_hermite_at, quintic_absmax, quintic_midpoint
+from jflex.simulation._peaks import hermite_absmax, kinked_hermite_absmax, kinked_hermite_at, quintic_absmax, quintic_midpoint
 
 H = 2.5e-3
 

@@ -59,7 +59,7 @@ def test_closed_form_equals_autodiff_lagrangian(N):
 
 @pytest.mark.parametrize("N", [1, 3])
 def test_gravity_jacobian_at_rest_equals_autodiff_lagrangian(N):
-    from jflex._plant import gravity_jacobian_at_rest
+    from jflex.plant._plant import gravity_jacobian_at_rest
 
     plant = random_plant(np.random.default_rng(10 + N), N)
     _, rest_ref = lagrangian_reference(plant)
@@ -110,7 +110,7 @@ def test_unforced_motion_conserves_energy():
     E = [float(jflex.energy(plant, s[:3], s[3:])) for s in sol.y.T]
     assert np.ptp(E) < 1e-8 * abs(E[0]) + 1e-10
     # and it is not trivially constant: the motion exchanges kinetic and potential energy
-    T = [float(jflex._plant.kinetic_energy(plant, s[:3], s[3:])) for s in sol.y.T]
+    T = [float(jflex.plant._plant.kinetic_energy(plant, s[:3], s[3:])) for s in sol.y.T]
     assert np.ptp(T) > 1e-3
 
 

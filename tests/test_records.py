@@ -1,4 +1,4 @@
-"""Measured records (`jflex._records`) and identification inputs (`jflex._excitation`): every
+"""Measured records (`jflex.identification._records`) and identification inputs (`jflex.identification._excitation`): every
 refusal is one line naming the file and the line or column (or the CLI flag); records round-trip
 bit for bit; the excitation signals are deterministic, bounded and put their power in the band."""
 
@@ -9,9 +9,9 @@ import threading
 import numpy as np
 import pytest
 
-from jflex._excitation import (LFSR_TAPS, MAX_LINES, SIGNALS, excitation, lfsr_bits, multisine_lines,
+from jflex.identification._excitation import (LFSR_TAPS, MAX_LINES, SIGNALS, excitation, lfsr_bits, multisine_lines,
                                parse_band, prbs_hold)
-from jflex._records import output_names, Record, check_records, parse_columns, read_record, write_record
+from jflex.identification._records import output_names, Record, check_records, parse_columns, read_record, write_record
 
 GOOD = "time,u,x\n0,0,0\n0.001,1,0.1\n0.002,2,0.2\n"
 
@@ -137,7 +137,7 @@ def test_round_trip_bit_for_bit(tmp_path):
     rng = np.random.default_rng(1)
     k = 500
     time = 12.345 + np.arange(k) / 1000.0
-    # every magnitude a record accepts: subnormal to 1e100 (jflex._records.LARGEST)
+    # every magnitude a record accepts: subnormal to 1e100 (jflex.identification._records.LARGEST)
     u = rng.normal(size=k) * 10.0 ** rng.integers(-300, 100, k)
     u[:3] = [-0.0, 5e-324, 1e100]
     outputs = {"theta2": rng.normal(size=k), "x": rng.normal(size=k) * 1e-9, "theta1": rng.normal(size=k)}

@@ -8,7 +8,7 @@ import pytest
 import scipy.linalg
 
 import jflex
-from jflex._scipy_reference import reference_rollout
+from jflex.simulation._scipy_reference import reference_rollout
 
 from _rig import RigParams, accelerations as rig_accelerations
 from test_discrete_design import _design_here, _two_mode_shaper, held
@@ -37,7 +37,7 @@ def test_the_stribeck_term_equals_the_independent_derivation():
         np.testing.assert_allclose(jflex.forward_dynamics(plant, q, dq, u), rig_accelerations(rig, q, dq, u),
                                    rtol=1e-10, atol=1e-10)
     # the friction force at rest-ward velocities: the breakaway level F_s, far above it F_c
-    from jflex._plant import cart_friction_force
+    from jflex.plant._plant import cart_friction_force
     assert float(cart_friction_force(plant, 1.0)) == pytest.approx(0.3 * 1.0 + 0.2 * np.tanh(100.0), rel=1e-12)
     assert float(cart_friction_force(plant, 1e-4)) == pytest.approx(0.3e-4 + 0.3 * np.tanh(0.01), rel=1e-4)
 

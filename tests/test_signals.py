@@ -11,7 +11,7 @@ import warnings
 
 import pytest
 
-from jflex._signals import Interrupted, deferred, interrupts
+from jflex.io._signals import Interrupted, deferred, interrupts
 from jflex.cli import _main
 from jflex.cli._io import Command
 
@@ -90,7 +90,7 @@ def test_a_signal_handed_to_another_thread_ends_a_wait_for_a_thread():
     only then, with the thread finished: the failure)."""
     import threading
 
-    from jflex._signals import join_responsively
+    from jflex.io._signals import join_responsively
 
     release, finished, entered = threading.Event(), threading.Event(), threading.Event()
 

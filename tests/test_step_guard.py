@@ -6,9 +6,9 @@ import json
 import numpy as np
 
 import jflex
-from jflex import _paper
-from jflex._step_guard import STEP_TOL, step_error, suggested_step
-from jflex._experiment import design_from_config, experiment, simulate_jit
+from jflex.report import _paper
+from jflex.runs._step_guard import STEP_TOL, step_error, suggested_step
+from jflex.configuration._experiment import design_from_config, experiment, simulate_jit
 from jflex.cli import main
 
 CASES = ["unshaped", "one_mode", "two_mode", "three_mode"]
@@ -54,8 +54,8 @@ def test_the_suggested_step_divides_the_horizon():
 def test_a_probe_that_diverges_is_the_finding_and_the_json_is_still_written(tmp_path, monkeypatch, capsys):
     """The probe at dt/2 reported as diverged (the test's stand-in for a loop that only the finer
     step destabilises): one warning line that says so, and the JSON written with the finding."""
-    real = jflex._step_guard.summary
-    monkeypatch.setattr(jflex._step_guard, "summary", lambda tr: {**real(tr), "diverged": True})
+    real = jflex.runs._step_guard.summary
+    monkeypatch.setattr(jflex.runs._step_guard, "summary", lambda tr: {**real(tr), "diverged": True})
     out = tmp_path / "r.json"
     code = main(["reproduce", "--no-plots", "--set", "simulation.t_final=1.6", "--json", str(out)])
     err = capsys.readouterr().err.strip().splitlines()

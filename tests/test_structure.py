@@ -1,5 +1,6 @@
 """The package graph flows one way: jflex never imports tuning, and no import cycle runs through
-jflex/ and tuning/, counting imports inside functions. No function is longer than 80 lines."""
+jflex/ and tuning/, counting imports inside functions, nor between jflex's subpackages. jflex/
+holds its public face and subpackages by purpose. No function is longer than 80 lines."""
 
 import ast
 from pathlib import Path
@@ -84,9 +85,9 @@ def _cycle(graph):
 def test_the_graph_is_read():
     """The walker sees the edges that are known to exist (so the tests below can fail)."""
     g = import_graph()
-    assert "jflex._plant" in g["jflex._linear"]
+    assert "jflex.plant._plant" in g["jflex.plant._linear"]
     assert "jflex" in g["tuning._problem"]
-    assert "jflex._beam" in g["jflex._config"]          # an import inside a function counts
+    assert "jflex.plant._beam" in g["jflex.configuration._config"]          # an import inside a function counts
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
 
 
@@ -97,6 +98,48 @@ def test_jflex_never_imports_tuning():
 
 def test_the_import_graph_has_no_cycle():
     assert _cycle(import_graph()) is None
+
+
+def _subpackage(module: str) -> str:
+    """The part of jflex a module belongs to: its subpackage (``jflex.plant`` for
+    ``jflex.plant._linear``), else the module itself (``jflex.schema``, ``jflex`` for the face)."""
+    parts = module.split(".")
+    return ".".join(parts[:2])
+
+
+def subpackage_graph() -> dict[str, set[str]]:
+    """jflex's import graph with each subpackage made one node (edges inside one dropped)."""
+    graph = {}
+    for m, ts in import_graph().items():
+        if m.startswith("jflex"):
+            node = _subpackage(m)
+            graph.setdefault(node, set()).update(_subpackage(t) for t in ts if t.startswith("jflex"))
+    return {n: ts - {n} for n, ts in graph.items()}
+
+
+def test_the_subpackages_import_one_way():
+    """No cycle runs between jflex's subpackages (and its top-level modules): each layer only
+    imports those below it."""
+    g = subpackage_graph()
+    assert "jflex.plant" in g["jflex.synthesis"] and "jflex.io" in g["jflex.runs"]      # the graph is read
+    assert _cycle(g) is None
+
+
+def test_the_base_layers_import_nothing_above_them():
+    """The files and the numerics import nothing else of jflex; the plant only the numerics."""
+    g = subpackage_graph()
+    assert g["jflex.io"] == set() and g["jflex.numerics"] == set() and g["jflex.schema"] == set()
+    assert g["jflex.plant"] == {"jflex.numerics"}
+
+
+def test_jflex_holds_its_face_and_subpackages():
+    """At most 8 files beside the subpackages, and each subpackage says what it holds."""
+    top = ROOT / "jflex"
+    files = sorted(f.name for f in top.glob("*.py"))
+    assert len(files) <= 8, files
+    for sub in (d for d in top.iterdir() if d.is_dir() and not d.name.startswith("__")):
+        init = sub / "__init__.py"
+        assert init.exists() and ast.get_docstring(ast.parse(init.read_text())), sub.name
 
 
 def test_tuning_uses_only_the_public_api_of_jflex():

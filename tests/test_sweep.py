@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jflex
-from jflex import _sweep
+from jflex.runs import _sweep
 from jflex.cli import main
 
 T = ["simulation.t_final=1.6"]
@@ -117,7 +117,7 @@ def test_cli_json_keys_and_grid(tmp_path, capsys):
 
 
 def test_host_devices_flags_respect_a_users_xla_flags(monkeypatch):
-    from jflex._devices import use_host_devices
+    from jflex.runs._devices import use_host_devices
 
     monkeypatch.setenv("XLA_FLAGS", "--mine")
     assert not use_host_devices() and os.environ["XLA_FLAGS"] == "--mine"

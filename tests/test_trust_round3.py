@@ -12,7 +12,7 @@ import pytest
 
 import jflex
 import jflex.python_control as jpc
-from jflex._report import fixed, margin_line
+from jflex.report._report import fixed, margin_line
 from jflex.cli import main
 
 

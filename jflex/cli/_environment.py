@@ -11,7 +11,7 @@ import re
 import sys
 import warnings
 
-from .._compile_cache import ENV, cache_dir
+from ..runs._compile_cache import ENV, cache_dir
 from ._paths import check_output_dir
 
 
@@ -55,7 +55,7 @@ def _check_xla_flags() -> None:
     """A user's ``XLA_FLAGS`` that XLA would refuse: XLA parses them when JAX starts its backend
     and aborts the process on an unknown one, so they are tried first in a process of their own
     (only when set by the user; jflex's own device flags are known)."""
-    from .._devices import HOST_DEVICE_FLAGS
+    from ..runs._devices import HOST_DEVICE_FLAGS
 
     flags = os.environ.get("XLA_FLAGS", "").strip()
     if not flags or re.fullmatch(re.escape(HOST_DEVICE_FLAGS.strip()).replace(r"\{n\}", "[0-9]+"), flags):
@@ -82,7 +82,7 @@ def _check_cache_dir() -> None:
 def _check_platform(args) -> None:
     platforms = os.environ.get("JAX_PLATFORMS", "").strip()
     if not platforms or platforms == "cpu" or getattr(args, "coordinator", None):
-        return          # (a worker of a run over processes starts JAX itself: jflex._distributed)
+        return          # (a worker of a run over processes starts JAX itself: jflex.runs._distributed)
     import jax
 
     try:

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Callable, NamedTuple
 
-from .._atomic import write_json
+from ..io._atomic import write_json
 from ..schema import INT_MAX
 
 
@@ -61,7 +61,7 @@ def compile_note(what: str) -> None:
     """Say, on an interactive terminal, that compilation is running and where it is cached."""
     if not sys.stderr.isatty():
         return
-    from .._compile_cache import cache_dir
+    from ..runs._compile_cache import cache_dir
 
     d = cache_dir()
     where = (f"the first run only: later runs load it from {d}" if d is not None

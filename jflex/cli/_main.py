@@ -6,7 +6,7 @@ import os
 import sys
 from importlib.metadata import entry_points
 
-from .._signals import Interrupted, exit_status, interrupts
+from ..io._signals import Interrupted, exit_status, interrupts
 from ._environment import check_environment, usable_streams, warnings_as_lines
 from ._io import Command, Parser
 from ._paths import check_outputs
@@ -33,7 +33,7 @@ def build_parser(cmds: list[Command] | None = None) -> Parser:
 def main(argv=None) -> int:
     """Run ``jflex`` on ``argv``: the command's exit code. Bad input (and a file that cannot be
     read or written) is one line and exit 2; Ctrl-C, SIGTERM and SIGHUP are one line and exit
-    128 + the signal's number (a run with ``--checkpoint`` keeps what it finished: `jflex._signals`).
+    128 + the signal's number (a run with ``--checkpoint`` keeps what it finished: `jflex.io._signals`).
     ``JFLEX_DEBUG=1`` (or ``true``) shows the traceback instead; any other value, ``0`` included,
     does not."""
     cmds = commands()
@@ -105,18 +105,18 @@ CLOSED_PIPE = 141
 
 def entry() -> int:
     """The ``jflex`` console script: `main` on ``sys.argv``, with one single-threaded CPU device
-    per core for ``jflex sweep`` (`jflex._devices`; a set ``XLA_FLAGS`` wins) and JAX's
-    persistent compilation cache (`jflex._compile_cache`; ``JFLEX_CACHE_DIR=off`` disables it).
+    per core for ``jflex sweep`` (`jflex.runs._devices`; a set ``XLA_FLAGS`` wins) and JAX's
+    persistent compilation cache (`jflex.runs._compile_cache`; ``JFLEX_CACHE_DIR=off`` disables it).
     A closed pipe (``jflex shaper … | head``) ends the output quietly. An interrupted run ends
     at once (``os._exit``, after flushing): XLA's threads may still be computing the chunk that
     was stopped, and the interpreter's teardown must not meet them."""
     usable_streams()
     if "sweep" in sys.argv[1:2] and not any(a.startswith("--processes") for a in sys.argv):
-        # (a launcher of workers leaves the devices to them: jflex._distributed.launch)
-        from .._devices import use_host_devices
+        # (a launcher of workers leaves the devices to them: jflex.runs._distributed.launch)
+        from ..runs._devices import use_host_devices
 
         use_host_devices()
-    from .._compile_cache import use_compilation_cache
+    from ..runs._compile_cache import use_compilation_cache
 
     use_compilation_cache()
     try:

@@ -6,10 +6,10 @@ import sys
 
 import numpy as np
 
-from .._cases import parse_case
-from .._config import resolve_config
-from .._experiment import experiment, simulate_jit
-from .._sampling import instability, sampled_radius
+from ..configuration._cases import parse_case
+from ..configuration._config import resolve_config
+from ..configuration._experiment import experiment, simulate_jit
+from ..synthesis._sampling import instability, sampled_radius
 from ._io import Command, add_common_arguments, compile_note, positive_int, save_json
 
 
@@ -81,7 +81,7 @@ def _unstable_sampled_loop(cfg: dict, exp) -> str | None:
     as `jflex reproduce` says them."""
     if exp.sampling is None:
         return None
-    from .._linear import linearize_jit
+    from ..plant._linear import linearize_jit
 
     c, model = cfg["controller"], linearize_jit(exp.plant)
     r = sampled_radius(model.A, model.B, exp.design, c["sample_period"], c["delay"],

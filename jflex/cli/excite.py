@@ -13,11 +13,11 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from .._budget import PAPER_STATES, SINGLE_STEPS_PER_S, Budget, check_budget
-from .._config import plant_from_config, resolve_config, sensors_from_config
-from .._excitation import SIGNALS, excitation, parse_band
-from .._forced import PD, forced_rollout_jit, hold_substeps, pd_rollout_jit
-from .._records import output_names, write_record
+from ..io._budget import PAPER_STATES, SINGLE_STEPS_PER_S, Budget, check_budget
+from ..configuration._config import plant_from_config, resolve_config, sensors_from_config
+from ..identification._excitation import SIGNALS, excitation, parse_band
+from ..identification._forced import PD, forced_rollout_jit, hold_substeps, pd_rollout_jit
+from ..identification._records import output_names, write_record
 from ._io import add_common_arguments, save_json, seed_int
 
 def add_arguments(p) -> None:
@@ -78,7 +78,7 @@ BYTES_PER_SAMPLE_STATE = 64.0
 
 
 def _check_size(args, plant, dt: float) -> None:
-    """The experiment's estimated time and memory, refused beyond the machine (`jflex._budget`)
+    """The experiment's estimated time and memory, refused beyond the machine (`jflex.io._budget`)
     unless ``--force``."""
     samples = args.duration * args.sample_rate
     if not (math.isfinite(samples) and samples > 0):

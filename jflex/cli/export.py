@@ -8,13 +8,13 @@ import os
 
 import numpy as np
 
-from .._c_code import check_prefix, header, source
-from .._config import resolve_config
-from .._experiment import experiment
-from .._export import check_record, exportable, tables
-from .._records import _NUMBER
+from ..firmware._c_code import check_prefix, header, source
+from ..configuration._config import resolve_config
+from ..configuration._experiment import experiment
+from ..firmware._export import check_record, exportable, tables
+from ..identification._records import _NUMBER
 from .._version import __version__
-from .._atomic import write_json, write_text_atomic
+from ..io._atomic import write_json, write_text_atomic
 from ._io import Command, add_common_arguments, save_json
 
 

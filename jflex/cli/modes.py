@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._beam import clamped_free_frequencies, natural_modes
-from .._config import plant_from_config, resolve_config
+from ..plant._beam import clamped_free_frequencies, natural_modes
+from ..configuration._config import plant_from_config, resolve_config
 from ._io import Command, add_common_arguments, positive_int, save_json
 
 

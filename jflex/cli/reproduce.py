@@ -6,17 +6,17 @@ import sys
 import time
 from pathlib import Path
 
-from .. import _paper, _report
-from .._step_guard import step_error
-from .._budget import LONG_RUN_S, check_budget, estimate
-from .._cases import CASES, TUNED
-from .._compensation import compensation_from_config
-from .._config import plant_from_config, resolve_config, shaper_from_config
-from .._experiment import design_from_config, experiment, simulate_jit
-from .._metrics import summary, table4_names
-from .._margins import sampled_margins
-from .._report import margin_line
-from .._sampling import CONTROLLER_KEYS, instability, sampled_radius, sampling_from_config
+from ..report import _paper, _report
+from ..runs._step_guard import step_error
+from ..io._budget import LONG_RUN_S, check_budget, estimate
+from ..configuration._cases import CASES, TUNED
+from ..simulation._compensation import compensation_from_config
+from ..configuration._config import plant_from_config, resolve_config, shaper_from_config
+from ..configuration._experiment import design_from_config, experiment, simulate_jit
+from ..simulation._metrics import summary, table4_names
+from ..synthesis._margins import sampled_margins
+from ..report._report import margin_line
+from ..synthesis._sampling import CONTROLLER_KEYS, instability, sampled_radius, sampling_from_config
 from ._io import Command, add_common_arguments, compile_note, save_json
 
 # plots take every other step (Figures 5–9 need no finer time grid)
@@ -94,7 +94,7 @@ def _controller_block(cfg: dict, d, res: dict) -> dict | None:
     if sampling_from_config(cfg) is None:
         print("CONTROLLER — continuous (controller.sample_period = 0)\n")
         return None
-    from .._linear import linearize_jit
+    from ..plant._linear import linearize_jit
 
     model = linearize_jit(d.plant)
     method = c["design"]
@@ -155,7 +155,7 @@ def run(args) -> int:
             print(f"jflex: warning: {est.message()}", file=sys.stderr)
     res["paper_table4"] = {c: dict(zip(_paper.TABLE4_KEYS, v)) for c, v in _paper.TABLE4.items()}
     if plots and all(c in trajs for c in CASES):
-        from .._linear import linearize_jit
+        from ..plant._linear import linearize_jit
         from ..plots import margins_figure, paper_figures
 
         paths = paper_figures({c: trajs[c] for c in CASES}, Path(args.out))

@@ -9,14 +9,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import _distributed as _distributed_mod
-from .. import _sweep
-from .._atomic import atomic_file
-from .._budget import LONG_RUN_S, check_budget, estimate
-from .._cases import CASES, parse_case
-from .._config import plant_from_config, resolve_config
-from .._identified import check_against, draw_identified, identified_distribution
-from .._metrics import FLAGS, metric_names
+from ..runs import _distributed as _distributed_mod
+from ..runs import _sweep
+from ..io._atomic import atomic_file
+from ..io._budget import LONG_RUN_S, check_budget, estimate
+from ..configuration._cases import CASES, parse_case
+from ..configuration._config import plant_from_config, resolve_config
+from ..identification._identified import check_against, draw_identified, identified_distribution
+from ..simulation._metrics import FLAGS, metric_names
 from ._io import Command, add_common_arguments, compile_note, count_int, positive_int, save_json, seed_int
 
 # JSON lists of per-sample values up to this many samples; above, they live in the .npz only

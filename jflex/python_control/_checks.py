@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 from control.exception import ControlArgument, ControlDimension, ControlSlycot, slycot_check
 
-from .._lqr import LqrError
+from ..synthesis._lqr import LqrError
 
 __all__ = ["LqrError", "traced", "matrix", "check_shape", "check_method", "system_args", "with_integrators"]
 

@@ -1,5 +1,5 @@
 """``stability_margins``, ``margin`` and ``disk_margins`` with python-control's signatures and
-conventions, on `jflex._loop_margins` (crossovers as zeros of rational functions, polished on the
+conventions, on `jflex.synthesis._loop_margins` (crossovers as zeros of rational functions, polished on the
 loop's response)."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from control import FRD, StateSpace, TransferFunction, ss
 from control.exception import ControlMIMONotImplemented
 from control.margins import stability_margins as _control_stability_margins   # (before any substitution)
 
-from .._loop_margins import Crossings, as_loop, closed_loop_stable, crossings, response, select
+from ..synthesis._loop_margins import Crossings, as_loop, closed_loop_stable, crossings, response, select
 
 _SYSDATA = "Margin sysdata must be either a linear system or a 3-sequence of mag, phase, omega."
 
@@ -120,7 +120,7 @@ def stability_margins(sysdata, returnall=False, epsw=0.0, method="best"):
 
     ``sysdata`` is a StateSpace or TransferFunction (continuous or discrete), an FRD, or
     ``(mag, phase_deg, omega)``. For an LTI loop the 'poly' and 'best' methods find every
-    crossover as a zero of a rational function (`jflex._loop_margins`) and polish it on the
+    crossover as a zero of a rational function (`jflex.synthesis._loop_margins`) and polish it on the
     response; 'frd' (and 'best' where python-control would fall back to it on a discrete loop,
     with its warning) searches python-control's default frequency grid and polishes on the exact
     response. Measured data are interpolated as python-control interpolates them. Not

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from control.exception import ControlDimension
 
-from .._place import place as _place
+from ..synthesis._place import place as _place
 from ._checks import matrix, traced
 
 

@@ -7,8 +7,8 @@ import warnings
 import jax.numpy as jnp
 import numpy as np
 
-from .._dlqr import checked_dare, dare_traced as _dare_traced
-from .._lqr import RESIDUAL_TOL, LqrError, care_traced as _care_traced, checked_care
+from ..synthesis._dlqr import checked_dare, dare_traced as _dare_traced
+from ..synthesis._lqr import RESIDUAL_TOL, LqrError, care_traced as _care_traced, checked_care
 from ._checks import check_method, check_shape, matrix, system_args, traced, with_integrators
 
 

@@ -185,7 +185,7 @@ def shortest_shaper(modes, bands, vtol: float = 0.05, *, n_impulses: int | None 
     the global search; ``grid_points`` per band for the constraints (the dense check uses 4001);
     ``progress`` a bar over the stages (11 searches on the duration, 4 polishes).
     """
-    from .._progress import progress as progress_bar
+    from ..io._progress import progress as progress_bar
 
     bar = progress_bar(SEARCHES + POLISHED, "shaper robust", "stage", progress)
     try:

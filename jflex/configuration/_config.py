@@ -1,0 +1,448 @@
+"""Configuration: the paper's defaults, TOML files, ``--set KEY=VALUE`` overrides, validation.
+
+A config is a plain nested dict of TOML values. `DEFAULTS` holds jflex's own sections; a package
+on top plugs in a section of its own (a `jflex.schema.Section` under the entry-point group
+``jflex.config``), so `config_defaults` is the one schema of every installed section.
+`resolve_config` merges overrides onto it and refuses unknown keys and ill-typed values with
+one-line ``ValueError`` messages; `plant_from_config` and friends turn sections into pytrees.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import tomllib
+from importlib.metadata import entry_points
+from pathlib import Path
+
+import numpy as np
+
+from ..plant._plant import Plant, make_plant
+from ..io._budget import steps_of
+from ..simulation._compensation import compensation_from_config
+from ..io._input_files import read_text
+from ..synthesis._sampling import check_controller
+from ..schema import Section, integer, number, number_list
+from ..shaping import Shaper, checked_shaper
+
+# the cart's friction law (`jflex.Plant`): viscous, Coulomb and its smoothing, the Stribeck term
+FRICTION_KEYS = ("cart_friction", "cart_coulomb", "coulomb_velocity", "cart_stiction", "stribeck_velocity")
+
+PAPER_OBSERVER_POLES = ["-20", "-22+60j", "-22-60j", "-60+69j", "-60-69j"]
+
+DEFAULTS: dict = {
+    "plant": {
+        "cart_mass": 1.0,
+        "link_masses": [0.05, 0.05],
+        "link_lengths": [1.0, 1.0],
+        "joint_stiffness": [5.0, 500.0],
+        "gravity": 9.8,
+        "joint_damping": [],       # N·m·s/rad, one per joint; [] = none
+        "cart_friction": 0.0,      # N·s/m, viscous
+        "cart_coulomb": 0.0,       # N, Coulomb friction (nonlinear plant only)
+        "coulomb_velocity": 0.01,  # m/s, the Coulomb law's smoothing: F_c·tanh(ẋ / v_s)
+        "cart_stiction": 0.0,      # N, breakaway force of the Stribeck term (≥ cart_coulomb); 0 = none
+        "stribeck_velocity": 0.02,  # m/s, the Stribeck velocity v_st: F_c + (F_s − F_c)·exp(−(ẋ/v_st)²)
+    },
+    # integral: the weight W on ξ = ∫ (x − r) dt (the LQR on the plant augmented by ξ); 0 = none
+    # integral_band (m): ξ̇ = e·exp(−(e/band)²), the integration fading out beyond it; 0 = ξ̇ = e
+    "lqr": {"Q": [5000.0, 500.0, 0.0, 20.0, 0.0, 0.0], "R": 50.0, "integral": 0.0, "integral_band": 0.0},
+    "observer": {"poles": list(PAPER_OBSERVER_POLES)},
+    "simulation": {
+        "t_final": 10.0,       # s
+        "dt": 0.001,           # s, integrator step (the stiff part is integrated exactly)
+        "move": 1.0,           # m, cart set point of the step
+        "saturation": 0.0,     # N, actuator limit |u| ≤ saturation; 0 = none
+        "noise_std": 0.0,      # m, white noise on the measured cart position (per step)
+        "noise_seed": 0,
+        "initial_angles": [],  # rad, initial pole disturbance θ(0) (relative angles); [] = rest
+        "settle_x_tol": 0.01,  # m, settling band of the cart
+        "settle_theta_tol_deg": 0.25,
+        "bound": 1e3,          # a state beyond this (m, rad, m/s, rad/s) counts as diverged
+    },
+    # the shaper of case "tuned" (jflex tune --write-config writes it); empty = none
+    "shaper": {"amplitudes": [], "times": []},
+    # what an identification experiment records beside x (jflex excite); x's noise and rounding
+    # are simulation.noise_std and controller.encoder_resolution
+    "sensors": {"theta_noise": 0.0},   # rad, white noise on each recorded angle
+    # the digital controller (jflex.synthesis._sampling); sample_period = 0: the continuous one
+    "controller": {
+        "sample_period": 0.0,       # s
+        "delay": 0.0,               # s, from a sample to its force (0 … sample_period)
+        "encoder_resolution": 0.0,  # m, quantum of the measured cart position; 0 = none
+        # "emulation": the continuous design run at the rate; "discrete": designed for it
+        # (dlqr on the sampled plant with the delay, a sampled observer; jflex.synthesis._discrete_design)
+        "design": "emulation",
+        # friction compensation u_c = g·(ĉ_v·v + F̂_c·tanh(v / v̂_s)) (jflex.simulation._compensation):
+        # "none", "estimate" (v the estimated cart velocity) or "nominal" (the design model's)
+        "friction_compensation": "none",
+        "compensation_gain": 1.0,   # g
+        # the controller's belief of the friction; unset: the plant's value at design time
+        "viscous": None,            # ĉ_v, N·s/m
+        "coulomb": None,            # F̂_c, N
+        "coulomb_velocity": None,   # v̂_s, m/s
+    },
+}
+
+
+def plugin_sections() -> list[Section]:
+    """The config sections that installed packages plug in (entry-point group ``jflex.config``)."""
+    return [ep.load() for ep in sorted(entry_points(group="jflex.config"), key=lambda e: e.name)]
+
+
+def config_defaults() -> dict:
+    """Every section's defaults: jflex's `DEFAULTS` and each plugged-in section's."""
+    out = copy.deepcopy(DEFAULTS)
+    out.update({s.name: copy.deepcopy(s.defaults) for s in plugin_sections()})
+    return out
+
+
+def _merge(base: dict, new: dict, path: str = "") -> dict:
+    out = copy.deepcopy(base)
+    for key, val in new.items():
+        where = f"{path}{key}"
+        if path == "plant." and key == "beam":
+            earlier = base.get("beam") if isinstance(base.get("beam"), dict) else {}
+            out[key] = _beam_table({**earlier, **val} if isinstance(val, dict) else val)
+            continue
+        if key not in base:
+            known = ", ".join(sorted(base))
+            raise ValueError(f"unknown config key '{where}' (known keys here: {known})")
+        if isinstance(base[key], dict):
+            if not isinstance(val, dict):
+                raise ValueError(f"config key '{where}' must be a table, got {val!r}")
+            out[key] = _merge(base[key], val, where + ".")
+        else:
+            out[key] = val
+    return out
+
+
+def _beam_table(val) -> dict:
+    """``[plant.beam]``: a uniform beam given by length, EI, rho_A and n_links (see `jflex.plant._beam`)."""
+    from ..plant._beam import BEAM_KEYS, BEAM_OPTIONAL
+
+    if not isinstance(val, dict):
+        raise ValueError(f"config key 'plant.beam' must be a table with {', '.join(BEAM_KEYS)}, got {val!r}")
+    unknown = sorted(set(val) - set(BEAM_KEYS) - set(BEAM_OPTIONAL))
+    if unknown:
+        raise ValueError(f"unknown config key 'plant.beam.{unknown[0]}' (known keys here: "
+                         f"{', '.join(BEAM_KEYS + BEAM_OPTIONAL)})")
+    missing = [k for k in BEAM_KEYS if k not in val]
+    if missing:
+        raise ValueError(f"plant.beam needs {', '.join(missing)} (a beam is given by {', '.join(BEAM_KEYS)})")
+    return dict(val)
+
+
+def parse_set(item: str) -> tuple[list[str], object]:
+    """Parse ``KEY=VALUE`` with VALUE a TOML literal (``plant.gravity=9.81``, ``lqr.R=10``)."""
+    if "=" not in item:
+        raise ValueError(f"--set '{item}' is malformed: expected KEY=VALUE with VALUE a TOML literal")
+    if "\n" in item or "\r" in item:
+        raise ValueError(f"override {item!r} holds a line break: give one KEY=VALUE per --set")
+    key, text = item.split("=", 1)
+    key = key.strip()
+    if not key or any(not part for part in key.split(".")):
+        raise ValueError(f"--set '{item}' is malformed: the key must be dotted, like plant.gravity")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except ValueError:      # TOMLDecodeError, or an integer of more digits than Python converts
+        shown = text if len(text) <= 60 else text[:60] + "…"
+        raise ValueError(f"--set '{key}={shown}': '{shown}' is not a TOML literal (try 9.81, [1, 2] or \"text\")") from None
+    return key.split("."), value
+
+
+def _nest(keys: list[str], value) -> dict:
+    out: dict = value
+    for k in reversed(keys):
+        out = {k: out}
+    return out
+
+
+def load_toml(path) -> dict:
+    where = f"config file '{path}'"
+    if str(path) == "":
+        raise ValueError("--config '' is empty: give a TOML file")
+    if not os.path.lexists(path):
+        raise ValueError(f"{where} does not exist")
+    text = read_text(path, where)
+    try:
+        return tomllib.loads(text)
+    except ValueError as e:     # TOMLDecodeError, or an integer of more digits than Python converts
+        raise ValueError(f"{where} is not valid TOML: {e}") from None
+
+
+def resolve_config(path=None, sets=(), base: dict | None = None, designs: bool = True) -> dict:
+    """Defaults ← TOML file ← each ``--set`` in order; validated. Returns the resolved dict.
+
+    Every section is checked, also by a command that uses only some of them; ``designs=False``
+    (a command that designs no controller: modes, excite, identify) checks ``lqr.Q`` and
+    ``observer.poles`` as values without asking them to fit the plant's size.
+    """
+    cfg = config_defaults() if base is None else copy.deepcopy(base)
+    if path is not None:
+        cfg = _merge(cfg, load_toml(path))
+    for item in sets:
+        keys, value = parse_set(item)
+        cfg = _merge(cfg, _nest(keys, value))
+    validate_config(cfg, designs)
+    return cfg
+
+
+def plant_from_config(cfg: dict) -> Plant:
+    """The `Plant` of a resolved config's ``[plant]`` section."""
+    p = cfg["plant"]
+    friction = {key: number(p[key], f"plant.{key}") for key in FRICTION_KEYS}
+    damping = number_list(p["joint_damping"], "plant.joint_damping") or None
+    _check_plant_range(p)
+    if "beam" in p:
+        from ..plant._beam import beam_plant
+
+        if damping is not None:
+            raise ValueError("plant.joint_damping is set beside [plant.beam]: a beam's damping is "
+                             "plant.beam.damping (s), each joint's damping that many seconds times its stiffness")
+        return beam_plant(**p["beam"], cart_mass=number(p["cart_mass"], "plant.cart_mass"),
+                          gravity=number(p["gravity"], "plant.gravity"), **friction)
+    return make_plant(
+        number(p["cart_mass"], "plant.cart_mass"),
+        number_list(p["link_masses"], "plant.link_masses"),
+        number_list(p["link_lengths"], "plant.link_lengths"),
+        number_list(p["joint_stiffness"], "plant.joint_stiffness"),
+        number(p["gravity"], "plant.gravity"),
+        damping, **friction)
+
+
+# a plant value's magnitude (SI units), when not zero: beyond these the model's products
+# (stiffness over mass times length squared, and their squares in the eigen-solvers) leave float64
+PLANT_RANGE = (1e-50, 1e50)
+
+
+def _check_plant_range(p: dict, prefix: str = "plant") -> None:
+    """Every number of ``[plant]`` (and ``[plant.beam]``) is zero or within `PLANT_RANGE`."""
+    lo, hi = PLANT_RANGE
+    for key, v in p.items():
+        if isinstance(v, dict):
+            _check_plant_range(v, f"{prefix}.{key}")
+            continue
+        for x in v if isinstance(v, list) else [v]:
+            if isinstance(x, (int, float)) and not isinstance(x, bool) and x != 0 and not lo <= abs(x) <= hi:
+                raise ValueError(f"{prefix}.{key} = {v!r} is out of range: a plant value is 0 or of "
+                                 f"magnitude {lo:g} … {hi:g} (SI units), so that the model stays within float64")
+
+
+# the magnitudes of LQR weights (Q's entries up to the largest, R's from the smallest): beyond,
+# the Riccati solution's products leave float64
+WEIGHT_RANGE = (1e-50, 1e50)
+
+
+def weight_matrix(value, n: int, where: str, definite: bool) -> np.ndarray:
+    """Q or R from a config value: a number, a diagonal list, or a full matrix; validated."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value]
+    def numbers(v):
+        return all(numbers(x) for x in v) if isinstance(v, list) else (
+            isinstance(v, (int, float)) and not isinstance(v, bool))
+    try:
+        arr = np.asarray(value, dtype=float) if isinstance(value, list) and numbers(value) else None
+    except ValueError:          # ragged rows
+        arr = None
+    if arr is None or arr.dtype == object:
+        raise ValueError(f"{where} = {value!r} is invalid: expected a diagonal list or an {n}x{n} matrix")
+    if arr.ndim == 1:
+        if arr.size != n:
+            raise ValueError(f"{where} has {arr.size} diagonal entries, expected {n} (one per state; "
+                             f"or {where} = \"auto\")" if n > 1 else f"{where} has {arr.size} entries, expected 1")
+        arr = np.diag(arr)
+    if arr.shape != (n, n):
+        raise ValueError(f"{where} has shape {arr.shape}, expected ({n}, {n}) or a diagonal of {n}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{where} contains non-finite values")
+    if np.max(np.abs(arr)) > WEIGHT_RANGE[1] or (definite and np.min(np.abs(np.diag(arr))) < WEIGHT_RANGE[0]):
+        raise ValueError(f"{where} = {value!r} is out of range: a weight's magnitude lies within "
+                         f"{WEIGHT_RANGE[0]:g} … {WEIGHT_RANGE[1]:g} (the Riccati solve multiplies them)")
+    if not np.allclose(arr, arr.T, rtol=1e-12, atol=0):
+        raise ValueError(f"{where} is not symmetric; a symmetric matrix is required")
+    eig = np.linalg.eigvalsh(arr)
+    scale = max(1.0, float(np.max(np.abs(eig))))
+    if definite and np.min(eig) <= 0:
+        raise ValueError(f"{where} = {value!r} is not positive definite (smallest eigenvalue {np.min(eig):.3g})")
+    if not definite and np.min(eig) < -1e-12 * scale:
+        raise ValueError(f"{where} = {value!r} is not positive semi-definite (smallest eigenvalue {np.min(eig):.3g})")
+    return arr
+
+
+def integral_weight(cfg: dict) -> float | None:
+    """``lqr.integral``: the weight on the integral of the cart position's error, None for 0 (no
+    integral action); a negative, non-finite or out-of-range weight is refused."""
+    W = number(cfg["lqr"]["integral"], "lqr.integral", "a number ≥ 0 (0: no integral action)", lo=0)
+    if W > WEIGHT_RANGE[1] or 0 < W < WEIGHT_RANGE[0]:
+        raise ValueError(f"lqr.integral = {W!r} is out of range: a weight's magnitude lies within "
+                         f"{WEIGHT_RANGE[0]:g} … {WEIGHT_RANGE[1]:g} (the Riccati solve multiplies them), or 0")
+    return W or None
+
+
+def integral_band(cfg: dict) -> float | None:
+    """``lqr.integral_band`` (m), None for 0 (the integrand ungated); refused without integral action."""
+    b = number(cfg["lqr"]["integral_band"], "lqr.integral_band", "a number ≥ 0 (m; 0: ungated)", lo=0)
+    if b and not integral_weight(cfg):
+        raise ValueError(f"lqr.integral_band = {b!r} gates an integral action, but lqr.integral = 0 (none)")
+    return b or None
+
+
+AUTO = "auto"
+
+
+def auto_Q(n_states: int) -> np.ndarray:
+    """``lqr.Q = "auto"``: the paper's weights on the cart position (5000), the first link
+    angle (500) and the cart velocity (20), zero elsewhere — for a pole of any number of links
+    (for two links it is the paper's Q)."""
+    N = n_states // 2 - 1
+    q = np.zeros(n_states)
+    q[0], q[1], q[N + 1] = 5000.0, 500.0, 20.0
+    return np.diag(q)
+
+
+def auto_poles(n_unmeasured: int) -> np.ndarray:
+    """``observer.poles = "auto"``: -20 and the pairs -(20 + 6k) ± (40 + 25k)i, k = 0 … N−1,
+    for the 2N+1 unmeasured states of an N-link pole (the rule of benchmarks/scaling.py; for
+    two links -20, -20 ± 40i, -26 ± 65i, close to the paper's -20, -22 ± 60i, -60 ± 69i)."""
+    N = (n_unmeasured - 1) // 2
+    pairs = [complex(-(20 + 6 * k), s * (40 + 25 * k)) for k in range(N) for s in (1, -1)]
+    return np.asarray([-20.0 + 0j] + pairs)
+
+
+def lqr_Q(cfg: dict, n_states: int) -> np.ndarray:
+    """Q of a config: a number, a diagonal, a full matrix, or ``"auto"`` (`auto_Q`)."""
+    if cfg["lqr"]["Q"] == AUTO:
+        return auto_Q(n_states)
+    return weight_matrix(cfg["lqr"]["Q"], n_states, "lqr.Q", definite=False)
+
+
+def observer_poles(cfg: dict, n_unmeasured: int) -> np.ndarray:
+    from ..synthesis._place import validate_poles
+
+    raw = cfg["observer"]["poles"]
+    if raw == AUTO:
+        return validate_poles(auto_poles(n_unmeasured), n_unmeasured, "observer.poles")
+    if not isinstance(raw, list):
+        raise ValueError(f"observer.poles = {raw!r} is invalid: expected a list like [\"-20\", \"-22+60j\"]")
+    vals = []
+    for v in raw:
+        if isinstance(v, bool):
+            raise ValueError(f"observer.poles entry {v!r} is not a number (write complex poles as \"-22+60j\")")
+        try:
+            vals.append(complex(v.replace(" ", "")) if isinstance(v, str) else complex(v))
+        except (ValueError, TypeError):
+            raise ValueError(f"observer.poles entry {v!r} is not a number (write complex poles as \"-22+60j\")") from None
+    poles = validate_poles(vals, n_unmeasured, "observer.poles")
+    if np.any(poles.real >= 0):
+        raise ValueError(f"observer.poles = {[str(v) for v in raw]} is invalid: every pole needs a negative real "
+                         f"part (an observer with a pole at Re ≥ 0 does not converge)")
+    return poles
+
+
+def shaper_from_config(cfg: dict, horizon: bool = True) -> Shaper | None:
+    """The config's ``[shaper]`` (``amplitudes``, ``times``), None when it is empty; with
+    ``horizon``, an impulse at or beyond ``simulation.t_final`` is refused: it never acts (``jflex
+    tune`` warns when it writes such a shaper: a ``tuning.shaper.max_duration`` beyond
+    ``simulation.t_final``)."""
+    s = cfg.get("shaper", {})
+    if s.get("amplitudes") in (None, []) and s.get("times") in (None, []):
+        return None
+    for key in ("amplitudes", "times"):
+        if not isinstance(s[key], list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                    for v in s[key]):
+            raise ValueError(f"shaper.{key} = {s[key]!r} is invalid: expected a list of numbers")
+    shaper = checked_shaper(s["amplitudes"], s["times"], "[shaper]")
+    t_final = float(cfg["simulation"]["t_final"]) if horizon else np.inf
+    last = float(np.max(np.asarray(shaper.times)[np.asarray(shaper.amplitudes) > 0]))
+    if last >= t_final:
+        raise ValueError(f"[shaper]: an impulse at t = {last:.6g} s (shaper.times) is at or beyond the horizon "
+                         f"simulation.t_final = {t_final:g} s, so it never acts; shorten the shaper or raise "
+                         f"simulation.t_final")
+    return shaper
+
+
+def sensors_from_config(cfg: dict) -> dict:
+    """The recorded outputs' noise and rounding: ``x_noise`` (m), ``encoder`` (m), ``theta_noise`` (rad)."""
+    x_noise = number(cfg["simulation"]["noise_std"], "simulation.noise_std", "a number ≥ 0 (m)", lo=0)
+    enc = number(cfg["controller"]["encoder_resolution"], "controller.encoder_resolution", "a number ≥ 0 (m)", lo=0)
+    theta = number(cfg["sensors"]["theta_noise"], "sensors.theta_noise", "a number ≥ 0 (rad)", lo=0)
+    return {"x_noise": x_noise, "encoder": enc, "theta_noise": theta}
+
+
+def validate_config(cfg: dict, designs: bool = True) -> None:
+    """Check every section that can be checked without designing anything (``designs``: also
+    that ``lqr.Q`` and ``observer.poles`` fit the plant's states)."""
+    plant = plant_from_config(cfg)
+    n = 2 * plant.n_dof
+    lqr_Q(cfg, n if designs else _own_size(cfg["lqr"]["Q"], n))
+    weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)
+    integral_weight(cfg)
+    integral_band(cfg)
+    observer_poles(cfg, n - 1 if designs else _own_size(cfg["observer"]["poles"], n - 1))
+    sim = cfg["simulation"]
+    for key in ("t_final", "dt", "bound"):
+        if number(sim[key], f"simulation.{key}", "a positive number") <= 0:
+            raise ValueError(f"simulation.{key} = {sim[key]!r} is invalid: it must be positive")
+    if sim["dt"] > sim["t_final"]:
+        raise ValueError(f"simulation.dt = {sim['dt']} is larger than simulation.t_final = {sim['t_final']}")
+    steps_of(cfg)                   # a count of steps that fits (t_final / dt may overflow to inf)
+    steps = sim["t_final"] / sim["dt"]
+    if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+        raise ValueError(f"simulation.t_final = {sim['t_final']} is not a whole number of steps "
+                         f"simulation.dt = {sim['dt']}; choose t_final as a multiple of dt")
+    for key in ("saturation", "noise_std", "settle_x_tol", "settle_theta_tol_deg"):
+        if number(sim[key], f"simulation.{key}", "a non-negative number") < 0:
+            raise ValueError(f"simulation.{key} = {sim[key]!r} is invalid: it must be ≥ 0")
+    number(sim["move"], "simulation.move")
+    integer(sim["noise_seed"], "simulation.noise_seed", 0)
+    ang = number_list(sim["initial_angles"], "simulation.initial_angles")
+    if ang and len(ang) != plant.n_links:
+        raise ValueError(f"simulation.initial_angles has {len(ang)} values, expected {plant.n_links} (one per link) or []")
+    shaper_from_config(cfg)
+    sensors_from_config(cfg)
+    check_controller(cfg["controller"], float(sim["dt"]))
+    compensation_from_config(cfg["controller"], plant)
+    if cfg["controller"]["sample_period"] > sim["t_final"]:
+        raise ValueError(f"controller.sample_period = {cfg['controller']['sample_period']!r} is longer than "
+                         f"simulation.t_final = {sim['t_final']!r}: the controller would never sample")
+    for section in plugin_sections():
+        section.validate(cfg)
+
+
+def _own_size(value, n: int) -> int:
+    """The size a list value gives itself (its length), else ``n``."""
+    return len(value) if isinstance(value, list) and value else n
+
+
+def to_toml(cfg: dict) -> str:
+    """Serialise a config dict (numbers, strings, lists, nested tables) as TOML; a None value
+    (an optional key not given) is left out."""
+
+    def lit(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(lit(x) for x in v) + "]"
+        if isinstance(v, float):
+            return repr(v)
+        return str(v)
+
+    lines: list[str] = []
+
+    def table(prefix, d):
+        # None: an optional key left out (TOML has no null)
+        scalars = {k: v for k, v in d.items() if not isinstance(v, dict) and v is not None}
+        if scalars or not prefix:
+            if prefix:
+                lines.append(f"[{prefix}]")
+            lines.extend(f"{k} = {lit(v)}" for k, v in scalars.items())
+            lines.append("")
+        for k, v in d.items():
+            if isinstance(v, dict):
+                table(f"{prefix}.{k}" if prefix else k, v)
+
+    table("", cfg)
+    return "\n".join(lines).strip() + "\n"
