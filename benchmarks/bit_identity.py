@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-TIMING = {"wall_s", "compile_s", "run_s", "elapsed_s", "jflex_version", "steps_per_s", "sim_s_per_s"}
+TIMING = {"wall_s", "compile_s", "run_s", "jflex_version"}
 RIG = ["--set", "plant.joint_damping=[0.01, 0.006]", "--set", "plant.cart_friction=0.3",
        "--set", "plant.cart_coulomb=0.2", "--set", "plant.coulomb_velocity=0.01"]
 DIGITAL = ["--set", "controller.sample_period=0.005", "--set", 'controller.design="discrete"']

@@ -107,11 +107,11 @@ def regulated_plant(hp: HeldPlant, period, integral: bool, xp=jnp):
     return Phi_a, G_a
 
 
-def observer_feedback(K, L, nx: int, xp=jnp):
-    """``(u_x, u_w)`` of the observer-based law ``u = −K x̂``, ``x̂ = (y, L y + w)`` with y the
-    cart's position: ``u = u_x·x + u_w·w``, ``u_x = −(K₀ + K₁L) e₁``, ``u_w = −K₁`` (``xp``
-    NumPy or jax.numpy)."""
-    return -(K[0] + K[1:] @ L) * xp.eye(1, nx)[0], -K[1:]
+def observer_feedback(K, L, e1):
+    """``(u_x, u_w)`` of the observer-based law ``u = −K x̂``, ``x̂ = (y, L y + w)`` with y = e₁·x
+    the cart's position: ``u = u_x·x + u_w·w``, ``u_x = −(K₀ + K₁L) e₁``, ``u_w = −K₁`` (NumPy or
+    JAX arrays alike)."""
+    return -(K[0] + K[1:] @ L) * e1, -K[1:]
 
 
 class HeldObserver(NamedTuple):
@@ -132,7 +132,7 @@ def sampled_loop(hp: HeldPlant, obs: HeldObserver, K, Ku, observer: bool, xp=np)
     nx, m = hp.Phi.shape[0], obs.Phi.shape[0]
     e1 = xp.eye(1, nx)[0]
     if observer:
-        Ux, Uw = observer_feedback(K, obs.L, nx, xp)
+        Ux, Uw = observer_feedback(K, obs.L, e1)
     else:
         Ux, Uw = -K, xp.zeros(m)
     top = xp.concatenate([hp.Phi + xp.outer(hp.G0, Ux), xp.outer(hp.G0, Uw), (hp.G1 - hp.G0 * Ku)[:, None]], axis=1)

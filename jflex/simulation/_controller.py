@@ -59,7 +59,7 @@ def closed_loop_linear(plant: Plant, design, observer, model=None):
     K, obs, cs = design.K, design.observer, controller_state(design)
     e1 = jnp.zeros(nx).at[0].set(1.0)
     observer = jnp.asarray(observer)
-    u_x_obs, u_w_obs = observer_feedback(K, obs.L, nx)
+    u_x_obs, u_w_obs = observer_feedback(K, obs.L, e1)
     if K.shape[0] != nx:   # a controller designed on another model: it sees the plant through y only
         u_x, u_w = u_x_obs, u_w_obs
     else:

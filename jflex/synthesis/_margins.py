@@ -23,7 +23,7 @@ import scipy.optimize
 
 from ._design import integral_plant
 from ..plant._linear import linearize
-from ..numerics._loop_algebra import HeldPlant, held_plant, regulated_plant, zoh_observer_matrices
+from ..numerics._loop_algebra import HeldPlant, held_plant, observer_feedback, regulated_plant, zoh_observer_matrices
 from ._loop_margins import as_loop, closed_loop_stable, crossings, response, select
 
 
@@ -61,7 +61,7 @@ def _controller_matrices(design, model=None, sample_period: float | None = None)
     """The controller from ``(r, y)`` to ``u`` (see `controller_statespace`)."""
     A, B, K, L, F, G, H = _matrices(design, model)
     K0, Ku = K[0], K[1:].reshape(1, -1)
-    ky = K0 + float(Ku[0] @ L)
+    ky = -float(observer_feedback(K, L, np.eye(1, A.shape[0])[0])[0][0])   # the law's gain on y
     D = np.array([[K0, -ky]])
     Ki = None if design.Ki is None else float(design.Ki)
     if sample_period is None:
