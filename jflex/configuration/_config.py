@@ -13,7 +13,6 @@ import copy
 import os
 import tomllib
 from importlib.metadata import entry_points
-from pathlib import Path
 
 import numpy as np
 

@@ -2,14 +2,14 @@
 
 The recipe: the `ClosedLoop` term (`jflex.simulation._closed_loop`), the exponential AB2-PEC integrator
 (`jflex.simulation._integrator`), the shaper's impulses between grid points (`jflex.simulation._impulses`), and the
-metric accumulators fed by each step's dense information (`jflex.simulation._accumulators`). Steps run in
-checkpointed blocks of about √(steps) (the gradient's memory policy); saving a `Trajectory` is
-separate from it. Every Table IV cell is within 2.8·10⁻⁴ of a tight DOP853 integration at 1 ms
-in every case (``benchmarks/accuracy.py``).
+metric accumulators fed by each step's dense information (`jflex.simulation._accumulators`), run by
+the loop skeleton both rollouts share (`jflex.simulation._skeleton`). Every Table IV cell is within
+2.8·10⁻⁴ of a tight DOP853 integration at 1 ms in every case (``benchmarks/accuracy.py``).
 """
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -23,13 +23,13 @@ from ._compensation import with_nominal_velocity
 from ..synthesis._design import Design
 from ._impulses import Impulses, block_inputs, shaped_step_impulses
 from ._integrator import StepInputs, StepState
-from ._metrics import Metrics
 from ._options import SimOptions
 from ..plant._plant import Plant
 from ._reference import STEP, Reference, command
 from ._sampled_rollout import sampled_rollout
 from ..synthesis._sampling import Sampling, check_sampling
-from ._scan_parts import Carry, Trajectory, batch_zero, checkpoint_block, noise, spread
+from ._scan_parts import Carry, Trajectory, batch_zero, noise, spread
+from ._skeleton import advance, first_carry, metrics_of, run_loop
 
 
 def _check(plant: Plant, design: Design, reference: Reference, observer) -> None:
@@ -70,11 +70,7 @@ def rollout(plant: Plant, design: Design, reference: Reference, options: SimOpti
     s = parts(plant, design, reference, options, t_final=t_final, dt=dt, observer=observer,
               compensation=compensation)
     carry, saved = run(s, save_every)
-    last = carry.state
-    fields = {}
-    for k, a in s.accs.items():
-        fields.update(a.finalize(carry.metrics[k], last))
-    metrics = Metrics(**fields)
+    metrics = metrics_of(s.accs, carry)
     if not save_every:
         return metrics, None
     return metrics, _trajectory(s.loop, reference, s.carry0.state, saved, save_every)
@@ -114,8 +110,7 @@ def parts(plant: Plant, design: Design, reference: Reference, options: SimOption
     controller_states = design.K.shape[0] - 1 + (design.Ki is not None)      # the observer's, and ξ
     y0 = integrator.initial_state(solver, loop, jnp.concatenate([x0, jnp.zeros(controller_states)]) + zero,
                                   nus[0], zero)
-    carry0 = Carry(y0, {k: a.init(y0, zero) for k, a in accs.items()})
-    return Parts(loop, solver, imp, accs, carry0, nus, h, n_steps)
+    return Parts(loop, solver, imp, accs, first_carry(accs, y0, zero), nus, h, n_steps)
 
 
 def only_metrics(s: Parts, names) -> Parts:
@@ -126,39 +121,26 @@ def only_metrics(s: Parts, names) -> Parts:
 
 
 def run(s: Parts, save_every: int = 0):
-    """The loop of `Parts` ``s`` from its first carry: ``(the last Carry, the per-step samples
-    (t, z, u) of every step if save_every else None)``. Steps run in checkpointed blocks of
-    about √(steps) (the gradient's memory policy); saving is separate from it."""
-    h, imp, block = s.h, s.imp, checkpoint_block(s.n_steps)
+    """The loop of `Parts` ``s`` from its first carry (`jflex.simulation._skeleton.run_loop`):
+    ``(the last Carry, the per-step samples (t, z, u) of every step if save_every else None)``."""
+    h, imp = s.h, s.imp
 
-    def step(carry: Carry, inputs: StepInputs):
-        return step_of(s, carry, inputs), None
-
-    def step_saved(carry: Carry, inputs: StepInputs):
-        c1 = step_of(s, carry, inputs)
-        return c1, (c1.state.k * h, c1.state.z, c1.state.u)
-
-    @jax.checkpoint
-    def run_block(carry: Carry, nu_pairs):
+    def inputs(state: StepState, nu_pairs) -> StepInputs:
         # The impulses' kicks are scattered into per-step inputs once a block, inside the
         # checkpoint: in reverse mode their cotangent is gathered once a block (a loop constant
         # read at every step would accumulate all the impulses' cotangents at every step), and
         # the backward pass recomputes them instead of keeping a kick per step of the rollout.
-        kicks, dus = block_inputs(imp, carry.state.k, block)
-        # each step checkpointed too: the backward pass of a block keeps only the carries and
-        # recomputes a step's intermediates where it needs them (measured 15–25 % faster than
-        # storing them, and less memory)
-        return lax.scan(jax.checkpoint(step_saved if save_every else step), carry,
-                        StepInputs(nu_pairs[:, 0], nu_pairs[:, 1], kicks, dus))
+        kicks, dus = block_inputs(imp, state.k, nu_pairs.shape[0])
+        return StepInputs(nu_pairs[:, 0], nu_pairs[:, 1], kicks, dus)
 
-    pairs = jnp.stack([s.nus[:-1], s.nus[1:]], axis=1).reshape(s.n_steps // block, block, 2)
-    return lax.scan(run_block, s.carry0, pairs)
+    sample = (lambda y: (y.k * h, y.z, y.u)) if save_every else None
+    return run_loop(functools.partial(integrator.step, s.solver, s.loop), s.accs, s.carry0, s.nus, s.n_steps,
+                    block_inputs=inputs, sample=sample)
 
 
 def step_of(s: Parts, carry: Carry, inputs: StepInputs) -> Carry:
     """One step of the loop and of every accumulator."""
-    y1, dense = integrator.step(s.solver, s.loop, carry.state, inputs)
-    return Carry(y1, {k: a.update(carry.metrics[k], dense) for k, a in s.accs.items()})
+    return advance(functools.partial(integrator.step, s.solver, s.loop), s.accs, carry, inputs)
 
 
 def _trajectory(loop, reference: Reference, y0: StepState, saved, every: int) -> Trajectory:

@@ -15,6 +15,7 @@ accelerations are affine in the force (one forward-mode derivative of the dynami
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import NamedTuple
 
 import jax
@@ -29,12 +30,12 @@ from ._integrator import Dense
 from ..numerics._linalg import matvec
 from ..plant._linear import linearize
 from ..numerics._loop_algebra import held_exponential, zoh_observer
-from ._metrics import Metrics
 from ..plant._plant import dynamics_constants, forward_dynamics, forward_dynamics_scalar
 from ._reference import STEP, Reference, command
 from ..synthesis._discrete_design import discrete_law
 from ..synthesis._sampling import Sampling, quantise
-from ._scan_parts import Carry, Trajectory, batch_zero, checkpoint_block, noise, spread
+from ._scan_parts import Trajectory, batch_zero, noise, spread
+from ._skeleton import first_carry, metrics_of, run_loop
 
 
 class SampledState(NamedTuple):
@@ -239,23 +240,13 @@ def sampled_rollout(plant, design, reference: Reference, options, sampling: Samp
     accs = {"peaks": held_peaks(plant.n_dof, h), **shared_metrics(plant.n_dof, reference, options, h, n_steps * h)}
     x0 = jnp.zeros(2 * plant.n_dof).at[1:plant.n_dof].set(options.initial_angles) + zero
     y0 = initial_state(loop, x0, nus[0], zero, design.K.shape[0] - 1 + (design.Ki is not None))
-    carry0 = Carry(y0, {k: a.init(y0, zero) for k, a in accs.items()})
-
-    def one(carry: Carry, pair):
-        y1, dense = step(loop, carry.state, (pair[0], pair[1]))
-        mets = {k: a.update(carry.metrics[k], dense) for k, a in accs.items()}
-        return Carry(y1, mets), ((y1.k * h, y1.z, y1.u, y1.w) if save_every else None)
-
-    block = checkpoint_block(n_steps)
-    pairs = jnp.stack([nus[:-1], nus[1:]], axis=1).reshape(n_steps // block, block, 2)
-    carry, saved = lax.scan(jax.checkpoint(lambda c, p: lax.scan(jax.checkpoint(one), c, p)), carry0, pairs)
-    last = carry.state
-    fields = {}
-    for k, a in accs.items():
-        fields.update(a.finalize(carry.metrics[k], last))
+    sample = (lambda y: (y.k * h, y.z, y.u, y.w)) if save_every else None
+    carry, saved = run_loop(functools.partial(step, loop), accs, first_carry(accs, y0, zero), nus, n_steps,
+                            sample=sample)
+    metrics = metrics_of(accs, carry)
     if not save_every:
-        return Metrics(**fields), None
-    return Metrics(**fields), _trajectory(loop, y0, saved, save_every)
+        return metrics, None
+    return metrics, _trajectory(loop, y0, saved, save_every)
 
 
 def _trajectory(loop: SampledLoop, y0: SampledState, saved, every: int) -> Trajectory:
