@@ -108,6 +108,33 @@ def test_tuning_plugs_its_section_and_command_into_jflex():
     assert "tune" in {c.name for c in jflex.cli._main.commands()}
 
 
+def test_every_section_is_checked_by_one_mechanism(monkeypatch):
+    """jflex's own sections are `Section`s like a plug-in's: `config_defaults` is made of their
+    defaults, and `validate_config` reaches each section only through its ``validate``. A section
+    whose check is swapped for one that refuses everything refuses a default config."""
+    from jflex.configuration import _config
+    from jflex.schema import Section
+
+    own = _config.own_sections()
+    assert [s.name for s in own] == list(jflex.DEFAULTS) and all(isinstance(s, Section) for s in own)
+    assert {s.name: s.defaults for s in own} == {k: v for k, v in jflex.config_defaults().items() if k != "tuning"}
+    cfg = jflex.config_defaults()
+    for name in jflex.DEFAULTS:
+        def refusing(designs=True, name=name):
+            return [s._replace(validate=_refuse(s.name)) if s.name == name else s for s in own]
+        monkeypatch.setattr(_config, "own_sections", refusing)
+        with pytest.raises(ValueError, match=f"^refused {name}$"):
+            _config.validate_config(cfg)
+    monkeypatch.undo()
+    _config.validate_config(cfg)
+
+
+def _refuse(name):
+    def check(cfg):
+        raise ValueError(f"refused {name}")
+    return check
+
+
 
 def test_a_closed_pipe_ends_quietly():
     """``jflex shaper … | true``: the reader is gone before the first write; no traceback, no

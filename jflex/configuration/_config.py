@@ -1,8 +1,9 @@
 """Configuration: the paper's defaults, TOML files, ``--set KEY=VALUE`` overrides, validation.
 
-A config is a plain nested dict of TOML values. `DEFAULTS` holds jflex's own sections; a package
-on top plugs in a section of its own (a `jflex.schema.Section` under the entry-point group
-``jflex.config``), so `config_defaults` is the one schema of every installed section.
+A config is a plain nested dict of TOML values. Every section is a `jflex.schema.Section` (its
+name, defaults and check): jflex's own (`own_sections`, their defaults `DEFAULTS`) and those a
+package on top plugs in under the entry-point group ``jflex.config``, so `config_defaults` is the
+one schema of every installed section and `validate_config` checks them all alike.
 `resolve_config` merges overrides onto it and refuses unknown keys and ill-typed values with
 one-line ``ValueError`` messages; `plant_from_config` and friends turn sections into pytrees.
 """
@@ -90,10 +91,8 @@ def plugin_sections() -> list[Section]:
 
 
 def config_defaults() -> dict:
-    """Every section's defaults: jflex's `DEFAULTS` and each plugged-in section's."""
-    out = copy.deepcopy(DEFAULTS)
-    out.update({s.name: copy.deepcopy(s.defaults) for s in plugin_sections()})
-    return out
+    """Every section's defaults: jflex's own (`DEFAULTS`) and each plugged-in section's."""
+    return {s.name: copy.deepcopy(s.defaults) for s in (*own_sections(), *plugin_sections())}
 
 
 def _merge(base: dict, new: dict, path: str = "") -> dict:
@@ -371,14 +370,34 @@ def sensors_from_config(cfg: dict) -> dict:
 
 def validate_config(cfg: dict, designs: bool = True) -> None:
     """Check every section that can be checked without designing anything (``designs``: also
-    that ``lqr.Q`` and ``observer.poles`` fit the plant's states)."""
-    plant = plant_from_config(cfg)
-    n = 2 * plant.n_dof
+    that ``lqr.Q`` and ``observer.poles`` fit the plant's states): jflex's own sections and the
+    plugged-in ones by one mechanism, each `Section`'s ``validate`` in turn."""
+    for section in (*own_sections(designs), *plugin_sections()):
+        section.validate(cfg)
+
+
+def own_sections(designs: bool = True) -> list[Section]:
+    """jflex's own sections as `Section`\ s, in `DEFAULTS`' order (``designs`` as in `validate_config`)."""
+    checks = {"plant": plant_from_config, "lqr": lambda cfg: _check_lqr(cfg, designs),
+              "observer": lambda cfg: _check_observer(cfg, designs), "simulation": _check_simulation,
+              "shaper": shaper_from_config, "sensors": sensors_from_config, "controller": _check_controller}
+    return [Section(name, DEFAULTS[name], checks[name]) for name in DEFAULTS]
+
+
+def _check_lqr(cfg: dict, designs: bool) -> None:
+    n = 2 * plant_from_config(cfg).n_dof
     lqr_Q(cfg, n if designs else _own_size(cfg["lqr"]["Q"], n))
     weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)
     integral_weight(cfg)
     integral_band(cfg)
+
+
+def _check_observer(cfg: dict, designs: bool) -> None:
+    n = 2 * plant_from_config(cfg).n_dof
     observer_poles(cfg, n - 1 if designs else _own_size(cfg["observer"]["poles"], n - 1))
+
+
+def _check_simulation(cfg: dict) -> None:
     sim = cfg["simulation"]
     for key in ("t_final", "dt", "bound"):
         if number(sim[key], f"simulation.{key}", "a positive number") <= 0:
@@ -396,17 +415,18 @@ def validate_config(cfg: dict, designs: bool = True) -> None:
     number(sim["move"], "simulation.move")
     integer(sim["noise_seed"], "simulation.noise_seed", 0)
     ang = number_list(sim["initial_angles"], "simulation.initial_angles")
-    if ang and len(ang) != plant.n_links:
-        raise ValueError(f"simulation.initial_angles has {len(ang)} values, expected {plant.n_links} (one per link) or []")
-    shaper_from_config(cfg)
-    sensors_from_config(cfg)
-    check_controller(cfg["controller"], float(sim["dt"]))
-    compensation_from_config(cfg["controller"], plant)
-    if cfg["controller"]["sample_period"] > sim["t_final"]:
-        raise ValueError(f"controller.sample_period = {cfg['controller']['sample_period']!r} is longer than "
+    n_links = plant_from_config(cfg).n_links
+    if ang and len(ang) != n_links:
+        raise ValueError(f"simulation.initial_angles has {len(ang)} values, expected {n_links} (one per link) or []")
+
+
+def _check_controller(cfg: dict) -> None:
+    sim, c = cfg["simulation"], cfg["controller"]
+    check_controller(c, float(sim["dt"]))
+    compensation_from_config(c, plant_from_config(cfg))
+    if c["sample_period"] > sim["t_final"]:
+        raise ValueError(f"controller.sample_period = {c['sample_period']!r} is longer than "
                          f"simulation.t_final = {sim['t_final']!r}: the controller would never sample")
-    for section in plugin_sections():
-        section.validate(cfg)
 
 
 def _own_size(value, n: int) -> int:
