@@ -57,8 +57,8 @@ def _setting(args, cfg: dict, names) -> Setting:
 
 
 def _print(d) -> None:
-    print(f"  predicted std of each value (the design model's information; the PRBS of the same amplitude and band "
-          f"beside it):")
+    print("  predicted std of each value (the design model's information; the PRBS of the same amplitude and band "
+          "beside it):")
     print(f"  {'':28s}{'value':>12s}{'designed':>12s}{'PRBS':>12s}")
     for key, v, s, p in zip(d.keys, d.values, d.std, d.prbs_std):
         print(f"  {key:28s}{v:12.5g}{s:12.3g}{p:12.3g}")

@@ -377,7 +377,7 @@ def validate_config(cfg: dict, designs: bool = True) -> None:
 
 
 def own_sections(designs: bool = True) -> list[Section]:
-    """jflex's own sections as `Section`\ s, in `DEFAULTS`' order (``designs`` as in `validate_config`)."""
+    """jflex's own sections as `Section` objects, in `DEFAULTS`' order (``designs`` as in `validate_config`)."""
     checks = {"plant": plant_from_config, "lqr": lambda cfg: _check_lqr(cfg, designs),
               "observer": lambda cfg: _check_observer(cfg, designs), "simulation": _check_simulation,
               "shaper": shaper_from_config, "sensors": sensors_from_config, "controller": _check_controller}
