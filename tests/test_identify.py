@@ -102,3 +102,54 @@ def test_six_values_of_a_damped_frictional_rig_come_back_within_three_std():
     # the noise levels come back from the residuals: 1e-5 on the angles, and on x with the
     # encoder's rounding, √(1e-10 + 1e-12/12)
     np.testing.assert_allclose(list(res["noise_std"].values()), 1e-5, rtol=0.1)
+
+
+def _in_record_order(prob, y):
+    """Segment outputs (S, L, ny) laid out along their record (one record here)."""
+    seg = prob.segments
+    out = np.full((int(np.max(seg.start)) + seg.u.shape[1], y.shape[2]), np.nan)
+    for s in range(y.shape[0]):
+        rows = seg.mask[s, :, 0] > 0
+        out[seg.start[s]:seg.start[s] + int(rows.sum())] = y[s][rows]
+    return out[~np.isnan(out[:, 0])]
+
+
+def test_the_start_is_judged_on_each_record_run_from_rest_through_its_segments():
+    """`chained`, the outputs the start's comparison reads: each record from rest, every later
+    segment from the end of the one before. On a noise-free rig record from rest, cut in 0.5 s
+    segments or not, it is the rig's own run (measured: within 1e-12); each segment from its
+    own data-based state (rates fitted to its first samples) drifts by millimetres."""
+    from tuning._identification import chained
+
+    rig = RigParams(1.0, np.array([0.05, 0.05]), np.array([1.0, 1.0]), np.array(TRUE_K), 9.8, np.array([0.004, 0.004]))
+    _, u = jflex.excitation("prbs", 2.0, 1000.0, 2.0, (0.1, 200.0), seed=4)
+    clean = record(rig, u, T, seed=0, x_noise=0.0, outputs=("x", "theta1", "theta2"), pd=(20.0, 4.0))
+    rec = jflex.Record("rig.csv", clean["time"], clean["u"], {k: clean[k] for k in ("x", "theta1", "theta2")}, T)
+    measured = np.stack([clean[k] for k in ("x", "theta1", "theta2")], axis=1)
+    keys = [f"plant.joint_stiffness[0]={TRUE_K[0]}", f"plant.joint_stiffness[1]={TRUE_K[1]}"]
+    for segment in (0.5, 0.0):
+        prob, fits, X0 = _problem(rec, keys, segment)
+        X0[prob.segments.first, 0] = 0.0          # the rig's start (the fit leaves the cart's position free)
+        theta = np.log([f.start for f in fits])
+        np.testing.assert_allclose(_in_record_order(prob, chained(prob, theta, X0)), measured, rtol=0, atol=1e-9)
+    prob, fits, X0 = _problem(rec, keys, 0.5)
+    own = _in_record_order(prob, np.asarray(evaluate(prob, theta, X0)[0]))
+    assert np.max(np.abs(own - measured)[:, 0]) > 1e-3        # measured: 3.6 mm of the cart's drift
+
+
+def test_a_dip_of_the_force_spectrum_is_not_taken_for_a_mode():
+    """A finite record's force spectrum has deep dips, and the response estimate ``S_uy / S_uu``
+    divides the noise by one there: a peak no mode made. A white force with a notch at 500 rad/s
+    and an output it does not move: the frequency start finds no resonance at the notch."""
+    from tuning import _frequency_start
+
+    rng = np.random.default_rng(3)
+    n = 8192
+    U = np.fft.rfft(rng.normal(size=n))
+    w = 2 * np.pi * np.fft.rfftfreq(n, T)
+    k = int(np.argmin(np.abs(w - 500.0)))
+    U[k - 1:k + 2] *= 1e-3
+    u = np.fft.irfft(U, n)
+    rec = jflex.Record("notch.csv", np.arange(n) * T, u, {"x": 1e-3 * rng.normal(size=n)}, T)
+    found = _frequency_start.measured_modes([rec], np.array([520.0]))[0]
+    assert not abs(found - w[k]) < 0.01 * w[k], found

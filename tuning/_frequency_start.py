@@ -21,23 +21,32 @@ from ._fit_keys import plant_at
 
 SEARCH = 4.0 / 3.0       # a mode looks for its peak within ω/SEARCH … ω·SEARCH
 RESOLUTION = 4           # a mode needs at least this many frequency bins below it
+DIP = 0.1                # a bin where the force has under this share of its median power is left out
 
 
 def _response(record, name: str):
+    """``(ω (rad/s), |S_uy / S_uu|, S_uu)`` of output ``name``."""
     fs = 1.0 / record.sample_period
     n = int(2 ** int(np.floor(np.log2(max(16, record.u.size)))))
     f, Puu = welch(record.u, fs, nperseg=n)
     _, Puy = csd(record.u, record.outputs[name], fs, nperseg=n)
-    return 2 * np.pi * f, np.abs(Puy) / np.maximum(Puu, 1e-300)
+    return 2 * np.pi * f, np.abs(Puy) / np.maximum(Puu, 1e-300), Puu
 
 
-def _peak(w, G, near: float):
+def _peak(w, G, near: float, Puu):
+    """The peak of ``G`` within ``near/SEARCH … near·SEARCH`` (rad/s), None where there is none.
+    Bins where the force has under `DIP` of its median power there are left out: the estimate
+    of a finite record has deep dips, and dividing by one makes a peak of the noise."""
     sel = np.nonzero((w > near / SEARCH) & (w < near * SEARCH))[0]
+    if sel.size:
+        sel = sel[Puu[sel] >= DIP * np.median(Puu[sel])]
     if sel.size < 3 or w[1] * RESOLUTION > near:
         return None
     i = sel[np.argmax(G[sel])]
     if i in (sel[0], sel[-1]):
         return None                       # no peak inside the window: an edge of a slope
+    if not np.all(np.isin([i - 1, i + 1], sel)):
+        return w[i]                       # a neighbour left out: no interpolation through it
     a, b, c = np.log(G[i - 1:i + 2])
     shift = 0.5 * (a - c) / (a - 2 * b + c) if a - 2 * b + c < 0 else 0.0
     return w[i] + shift * (w[1] - w[0])
@@ -49,8 +58,8 @@ def measured_modes(records, model_omegas) -> np.ndarray:
     found = []
     for r in records:
         for name in r.outputs:
-            w, G = _response(r, name)
-            found.append([_peak(w, G, om) or np.nan for om in model_omegas])
+            w, G, Puu = _response(r, name)
+            found.append([_peak(w, G, om, Puu) or np.nan for om in model_omegas])
     arr = np.asarray(found, dtype=float)
     return np.array([np.nanmedian(col) if np.any(np.isfinite(col)) else np.nan for col in arr.T])
 

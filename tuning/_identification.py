@@ -118,9 +118,10 @@ def prepare(cfg: dict, records, fit_items, *, initial: str, segment: float, nois
 
 def _start(prob, fits, records, X0) -> np.ndarray:
     """The fit's start: the frequency-domain start (`frequency_start`), kept only where its
-    outputs are nearer the records than the given start's (each segment run from its data-based
-    state): the peaks of a record whose force has power on a few lines only (a designed
-    experiment) or of an output a mode barely moves can be the noise's, not the plant's."""
+    outputs are nearer the records than the given start's (each record run through its segments
+    from its start, `chained`): the peaks of a record whose force has power on a few lines only
+    (a designed experiment) or of an output a mode barely moves can be the noise's, not the
+    plant's."""
     given = np.log([f.start for f in fits])
     moved = np.clip(frequency_start(prob.plant, fits, records, given), prob.bounds[:, 0], prob.bounds[:, 1])
     if np.array_equal(moved, given):
@@ -129,10 +130,32 @@ def _start(prob, fits, records, X0) -> np.ndarray:
     scale = np.sqrt(np.sum((seg.mask * seg.y) ** 2, axis=(0, 1)) / np.sum(seg.mask, axis=(0, 1)))
 
     def misfit(theta):
-        yh, _ = evaluate(prob, theta, X0)
-        return float(np.sum((seg.mask * (seg.y - np.asarray(yh)) / np.maximum(scale, 1e-300)) ** 2))
+        return float(np.sum((seg.mask * (seg.y - chained(prob, theta, X0)) / np.maximum(scale, 1e-300)) ** 2))
 
     return moved if misfit(moved) <= misfit(given) else given
+
+
+def chained(prob: Problem, theta, X0) -> np.ndarray:
+    """The model's outputs (S, L, ny) with each record run through its segments in turn: its
+    first segment from its data-based state ``X0``, at rest where the fit holds it there, each
+    later one from the end of the one before, as the fit's continuity makes them. (Each segment
+    from its own data-based state instead, a velocity differenced from a noisy position drifts the
+    cart by millimetres over a segment: a comparison of two starts would then read that drift.)"""
+    seg = prob.segments
+    X = np.asarray(X0, dtype=float).copy()
+    wave = np.nonzero(seg.first)[0]
+    if not prob.estimate_initial:
+        X[wave, 1:] = prob.rest[wave, 1:]
+    out = np.zeros(seg.y.shape)
+    while wave.size:
+        sub = seg._replace(u=seg.u[wave], y=seg.y[wave], mask=seg.mask[wave], record=seg.record[wave],
+                           first=seg.first[wave], nxt=-np.ones(wave.size, dtype=int), start=seg.start[wave])
+        yh, end = evaluate(prob._replace(segments=sub, rest=prob.rest[wave]), theta, X[wave])
+        out[wave] = yh
+        nxt = seg.nxt[wave]
+        X[nxt[nxt >= 0]] = end[nxt >= 0]
+        wave = nxt[nxt >= 0]
+    return out
 
 
 def identify_plant(cfg: dict, records, fit_items, *, initial: str = "rest", noise=(), segment: float = 0.5,
