@@ -285,7 +285,7 @@ def test_a_worker_without_its_launcher_ends_at_once():
     """The launcher gone before the worker asked for its parent-death signal: the worker sees
     another parent and ends (status PEER_LOST) instead of running on alone."""
     env = dict(os.environ, **{dist.LAUNCHER_PID: "1" if os.getpid() != 1 else "2"})
-    code = "from jflex import _distributed as d; d.die_with_launcher(); print('ran on')"
+    code = "from jflex.runs import _distributed as d; d.die_with_launcher(); print('ran on')"
     r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=SAFETY_S)
     assert r.returncode == dist.PEER_LOST and "ran on" not in r.stdout, r
     env[dist.LAUNCHER_PID] = str(os.getpid())                 # its launcher is this test: it runs on
