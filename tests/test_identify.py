@@ -133,7 +133,7 @@ def test_the_start_is_judged_on_each_record_run_from_rest_through_its_segments()
         theta = np.log([f.start for f in fits])
         np.testing.assert_allclose(_in_record_order(prob, chained(prob, theta, X0)), measured, rtol=0, atol=1e-9)
     prob, fits, X0 = _problem(rec, keys, 0.5)
-    own = _in_record_order(prob, np.asarray(evaluate(prob, theta, X0)[0]))
+    own = _in_record_order(prob, np.asarray(evaluate(prob, np.log([f.start for f in fits]), X0)[0]))
     assert np.max(np.abs(own - measured)[:, 0]) > 1e-3        # measured: 3.6 mm of the cart's drift
 
 

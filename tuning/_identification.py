@@ -16,7 +16,7 @@ from ._fit_keys import FitKey, config_at, parse_fits, positive_number
 from ._frequency_start import frequency_start
 from ._output_error import FLOOR_STEP_IN_STD, STEP_IN_STD, Fit, Problem, evaluate, identify
 from ._residuals import LAGS, correlations, share_outside
-from ._segments import cut, initial_states, segment_length
+from ._segments import cut, initial_states, segment_length, subset
 
 
 class Identification(NamedTuple):
@@ -148,9 +148,7 @@ def chained(prob: Problem, theta, X0) -> np.ndarray:
         X[wave, 1:] = prob.rest[wave, 1:]
     out = np.zeros(seg.y.shape)
     while wave.size:
-        sub = seg._replace(u=seg.u[wave], y=seg.y[wave], mask=seg.mask[wave], record=seg.record[wave],
-                           first=seg.first[wave], nxt=-np.ones(wave.size, dtype=int), start=seg.start[wave])
-        yh, end = evaluate(prob._replace(segments=sub, rest=prob.rest[wave]), theta, X[wave])
+        yh, end = evaluate(prob._replace(segments=subset(seg, wave), rest=prob.rest[wave]), theta, X[wave])
         out[wave] = yh
         nxt = seg.nxt[wave]
         X[nxt[nxt >= 0]] = end[nxt >= 0]

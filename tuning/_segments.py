@@ -79,12 +79,18 @@ def initial_states(seg: Segments, n_dof: int, period: float) -> np.ndarray:
     return X
 
 
-def truncated(seg: Segments, samples: int) -> tuple[Segments, np.ndarray]:
-    """The segments that start within the first ``samples`` of their record, and their indices
-    in ``seg`` (a horizon of the continuation in `tuning._output_error.identify`)."""
-    keep = np.nonzero(seg.start < samples)[0]
+def subset(seg: Segments, keep: np.ndarray) -> Segments:
+    """The segments ``keep`` (indices into ``seg``, in order), each ``nxt`` pointing into the
+    subset, or −1 where the next segment is not in it."""
     new_index = -np.ones(seg.u.shape[0], dtype=int)
     new_index[keep] = np.arange(keep.size)
     nxt = np.where(seg.nxt[keep] >= 0, new_index[np.maximum(seg.nxt[keep], 0)], -1)
     return seg._replace(u=seg.u[keep], y=seg.y[keep], mask=seg.mask[keep], record=seg.record[keep],
-                        first=seg.first[keep], nxt=nxt, start=seg.start[keep]), keep
+                        first=seg.first[keep], nxt=nxt, start=seg.start[keep])
+
+
+def truncated(seg: Segments, samples: int) -> tuple[Segments, np.ndarray]:
+    """The segments that start within the first ``samples`` of their record, and their indices
+    in ``seg`` (a horizon of the continuation in `tuning._output_error.identify`)."""
+    keep = np.nonzero(seg.start < samples)[0]
+    return subset(seg, keep), keep

@@ -134,13 +134,17 @@ def run(s: Parts, save_every: int = 0):
         return StepInputs(nu_pairs[:, 0], nu_pairs[:, 1], kicks, dus)
 
     sample = (lambda y: (y.k * h, y.z, y.u)) if save_every else None
-    return run_loop(functools.partial(integrator.step, s.solver, s.loop), s.accs, s.carry0, s.nus, s.n_steps,
-                    block_inputs=inputs, sample=sample)
+    return run_loop(_step(s), s.accs, s.carry0, s.nus, s.n_steps, block_inputs=inputs, sample=sample)
+
+
+def _step(s: Parts):
+    """The integrator's step of `Parts` ``s``: ``(state, inputs) -> (state, dense)``."""
+    return functools.partial(integrator.step, s.solver, s.loop)
 
 
 def step_of(s: Parts, carry: Carry, inputs: StepInputs) -> Carry:
     """One step of the loop and of every accumulator."""
-    return advance(functools.partial(integrator.step, s.solver, s.loop), s.accs, carry, inputs)
+    return advance(_step(s), s.accs, carry, inputs)
 
 
 def _trajectory(loop, reference: Reference, y0: StepState, saved, every: int) -> Trajectory:
