@@ -104,10 +104,10 @@ from .synthesis._sampling import sampled_closed_loop as sampled_closed_loop
 from .synthesis._sampling import sampled_radius as sampled_radius
 from .synthesis._sampling import Sampling as Sampling
 from .synthesis._sampling import sampling as sampling
-from .synthesis._sampling import sampling_from_config as sampling_from_config
 
 # configuration
 from .configuration._config import config_defaults as config_defaults
+from .configuration._config import config_with as config_with
 from .configuration._config import DEFAULTS as DEFAULTS
 from .configuration._config import integral_band as integral_band
 from .configuration._config import integral_weight as integral_weight
@@ -117,6 +117,10 @@ from .configuration._config import resolve_config as resolve_config
 from .configuration._config import sensors_from_config as sensors_from_config
 from .configuration._config import shaper_from_config as shaper_from_config
 from .configuration._config import to_toml as to_toml
+from .configuration._controller_section import compensation_from_config as compensation_from_config
+from .configuration._controller_section import sampling_from_config as sampling_from_config
+from .configuration._sections import as_config as as_config
+from .configuration._sections import Config as Config
 
 # identification data: excitation, records, the forced rollout, identified distributions
 from .identification._excitation import excitation as excitation
@@ -153,9 +157,9 @@ from .shaping import zvdd as zvdd
 from .report._report import design_report as design_report
 
 __all__ = [
-    "__version__", "bias_forces", "care", "Case", "case_inputs", "CASES", "check_identified", "check_records",
+    "__version__", "as_config", "bias_forces", "care", "Case", "case_inputs", "CASES", "check_identified", "check_records",
     "check_stabilisable", "closed_loop_linear", "closed_loop_matrix", "closed_loop_modes", "compensation",
-    "Compensation", "config_defaults", "controller_statespace", "convolve", "coriolis", "ctrb", "damp",
+    "Compensation", "compensation_from_config", "Config", "config_defaults", "config_with", "controller_statespace", "convolve", "coriolis", "ctrb", "damp",
     "dare", "dare_check", "default_options", "DEFAULTS", "Design", "design", "design_from_config",
     "design_report", "dlqr", "dlqr_gain", "draw_identified", "energy", "excitation", "EXCITATION_SIGNALS",
     "Experiment", "experiment", "forced_rollout", "forced_rollout_jit", "forward_dynamics", "gravity_forces",

@@ -10,7 +10,8 @@ from typing import Callable, NamedTuple
 
 class Section(NamedTuple):
     """A config section: its ``name`` (the TOML table), its ``defaults`` (TOML values, nested
-    tables allowed) and ``validate(cfg)``, which raises a one-line ``ValueError`` naming the key."""
+    tables allowed) and ``validate(cfg)``, given the `jflex.Config` (its own table is
+    ``cfg.table(name)``), which raises a one-line ``ValueError`` naming the key."""
 
     name: str
     defaults: dict

@@ -201,3 +201,23 @@ def test_the_method_map_lists_every_module():
     listed = _mapped_modules()
     assert not modules - listed, f"modules missing from docs/method.md's map: {sorted(modules - listed)}"
     assert not listed - modules, f"docs/method.md's map lists modules that do not exist: {sorted(listed - modules)}"
+
+
+def test_the_config_dict_is_read_only_in_the_configuration_package():
+    """The raw config enters at the boundary: outside jflex/configuration/, code reads the
+    `jflex.Config`'s typed sections (``cfg.simulation.dt``), never the dict by its keys
+    (``cfg[…]``, ``cfg.get(…)``, ``res.config[…]``); a plug-in's code reads its own table
+    (``cfg.table("tuning")``)."""
+    import re
+
+    read = re.compile(r"\b(cfg|config)(\[|\.get\()")
+    found = []
+    for f in _modules().values():
+        rel = f.relative_to(ROOT).as_posix()
+        if rel.startswith("jflex/configuration/"):
+            continue
+        for i, line in enumerate(f.read_text().splitlines(), 1):
+            code = line.split("#", 1)[0]
+            if read.search(code) and '"""' not in code and "``" not in code:
+                found.append(f"{rel}:{i}: {line.strip()}")
+    assert not found, "config read by its keys outside the configuration package:\n" + "\n".join(found)

@@ -67,9 +67,10 @@ def test_a_tuned_shaper_past_the_replay_horizon_is_said(capsys):
     from tuning.cli import _report_late_shaper
 
     cfg = jflex.resolve_config(sets=['tuning.tune=["R", "shaper"]', "simulation.t_final=3.2"])
-    _report_late_shaper(SimpleNamespace(shaper={"times": [0.0, 3.1]}), cfg)
+    spec = tuning.tuning_spec(cfg, running=False)
+    _report_late_shaper(SimpleNamespace(shaper={"times": [0.0, 3.1]}), cfg, spec)
     assert capsys.readouterr().err == ""
-    _report_late_shaper(SimpleNamespace(shaper={"times": [0.0, 3.47]}), cfg)
+    _report_late_shaper(SimpleNamespace(shaper={"times": [0.0, 3.47]}), cfg, spec)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("jflex: warning: the tuned shaper's impulse at t = 3.47 s")
     assert "simulation.t_final = 3.2 s" in err[0] and "tuning.shaper.max_duration" in err[0]
@@ -111,10 +112,10 @@ def test_a_non_finite_objective_stops_the_run_with_a_warning(tmp_path, capsys):
 def test_a_start_that_is_not_finite_is_a_failure(capsys):
     from tuning.cli import _report_stop
 
-    cfg = jflex.resolve_config()
-    assert _report_stop(SimpleNamespace(stopped=(0, "gradient"), steps=5, best_step=-1), cfg) is True
-    assert _report_stop(SimpleNamespace(stopped=(2, "gradient"), steps=5, best_step=-1), cfg) is False
-    assert _report_stop(SimpleNamespace(stopped=None), cfg) is False
+    spec = tuning.tuning_spec(jflex.resolve_config(), running=False)
+    assert _report_stop(SimpleNamespace(stopped=(0, "gradient"), steps=5, best_step=-1), spec) is True
+    assert _report_stop(SimpleNamespace(stopped=(2, "gradient"), steps=5, best_step=-1), spec) is False
+    assert _report_stop(SimpleNamespace(stopped=None), spec) is False
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "the gradient is not finite at the start (step 0)" in err[0]
     assert err[1].startswith("jflex: warning: the gradient became non-finite at step 2 of 5")

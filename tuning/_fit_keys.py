@@ -3,7 +3,6 @@ checked, started, and set into a `jflex.Plant` (traced) or a config (concrete)."
 
 from __future__ import annotations
 
-import copy
 import re
 from typing import NamedTuple
 
@@ -128,16 +127,16 @@ def plant_at(plant: jflex.Plant, fits: list[FitKey], values) -> jflex.Plant:
     return out
 
 
-def config_at(cfg: dict, fits: list[FitKey], values) -> dict:
+def config_at(cfg: jflex.Config | dict, fits: list[FitKey], values) -> jflex.Config:
     """The config with the fitted values in place (``--write-config``)."""
-    out = copy.deepcopy(cfg)
-    p = out["plant"]
-    n = len(p["link_masses"]) if "beam" not in p else p["beam"]["n_links"]
+    p = jflex.as_config(cfg).plant
+    n = len(p.link_masses) if p.beam is None else p.beam["n_links"]
+    fitted: dict = {}
     for f, v in zip(fits, values):
         if f.index is None:
-            p[f.field] = float(v)
+            fitted[f.field] = float(v)
             continue
-        current = list(p.get(f.field) or [0.0] * n)
+        current = list(fitted.get(f.field) or getattr(p, f.field) or [0.0] * n)
         current[f.index] = float(v)
-        p[f.field] = current
-    return out
+        fitted[f.field] = current
+    return jflex.config_with(cfg, {"plant": fitted}, validate=False)

@@ -106,7 +106,7 @@ def prepare(cfg: dict, records, fit_items, *, initial: str, segment: float, nois
         if abs(r.sample_period - T) > 1e-9 * T:
             raise ValueError(f"record '{r.file}' is sampled every {r.sample_period:g} s, record "
                              f"'{records[0].file}' every {T:g} s: records of one fit share a sample period")
-    substeps = jflex.hold_substeps(T, cfg["simulation"]["dt"])
+    substeps = jflex.hold_substeps(T, jflex.as_config(cfg).simulation.dt)
     seg = cut(records, plant.n_links, segment_length(records, segment))
     rest = np.zeros((seg.u.shape[0], 2 * plant.n_dof))
     rest[:, 0] = seg.y[:, 0, seg.outputs.index("x")]

@@ -26,7 +26,7 @@ class Problem(NamedTuple):
     shaper (None when the shaper follows the modes), ``integral`` the config's integral weight
     (None: no integral action) and ``integral_band`` its gate; the experiment holds the config's friction compensation."""
 
-    cfg: dict
+    cfg: jflex.Config
     spec: TuningSpec
     experiment: jflex.Experiment
     model: jflex.LinearModel
@@ -88,9 +88,10 @@ def identified_plants(plant: jflex.Plant, dist, samples: int, seed: int):
     return jax.vmap(lambda v: plant_at(plant, keys, v))(values)
 
 
-def make_problem(cfg: dict, seed: int | None = None, t_final: float | None = None) -> Problem:
+def make_problem(cfg: jflex.Config | dict, seed: int | None = None, t_final: float | None = None) -> Problem:
     """Validate ``cfg`` (``[tuning]`` included) and build the `Problem`; ``seed`` overrides
     ``tuning.seed`` (the robust batch's draw), ``t_final`` the tuning horizon (s; a grown one)."""
+    cfg = jflex.as_config(cfg)
     spec = tuning_spec(cfg)
     if seed is not None:
         spec = spec._replace(seed=int(seed))

@@ -71,6 +71,7 @@ class RobustSpec(NamedTuple):
     distribution: str = "box"
     identified: object = None      # a jflex.Identified with distribution "identified"
     coulomb_error: float = 0.0
+    identified_file: object = ""   # tuning.robust.identified as written (whatever the distribution)
 
 
 class ShaperSpec(NamedTuple):
@@ -106,15 +107,17 @@ class TuningSpec(NamedTuple):
     shaper: ShaperSpec
 
 
-def tuning_spec(cfg: dict, running: bool = True) -> TuningSpec:
-    """Validate ``cfg["tuning"]``; one-line ``ValueError`` naming the bad key and what is accepted.
+def tuning_spec(cfg: jflex.Config | dict, running: bool = True) -> TuningSpec:
+    """Validate the config's ``[tuning]``; one-line ``ValueError`` naming the bad key and what is accepted.
     ``running``: the tuning rollouts run (``tune``, a co-design), so what the section asks of the
     rest of the config and of files is checked too: ``tuning.t_final`` a whole number of
     ``simulation.dt``, what ``tuning.tune`` tunes present in ``[lqr]`` and ``[controller]``, the
     plant's corners few enough for ``vertices``, the files of ``tuning.robust.identified`` and
     ``tuning.shaper.init`` read. A command that runs
     none (``reproduce``, ``modes``, ``sweep``, …) checks the section's own values alone."""
-    t, r = cfg["tuning"], cfg["tuning"]["robust"]
+    cfg = jflex.as_config(cfg)
+    t = cfg.table("tuning")
+    r = t["robust"]
 
     def num(sec, key, what, where="tuning", **bounds):
         return number(sec[key], f"{where}.{key}", "a number" + what, **bounds)
@@ -126,7 +129,7 @@ def tuning_spec(cfg: dict, running: bool = True) -> TuningSpec:
     if running:
         _check_tunable(tune, cfg)
     t_final = num(t, "t_final", " > 0 (s)", lo=0.0, lo_open=True)
-    dt = cfg["simulation"]["dt"]
+    dt = cfg.simulation.dt
     steps = t_final / dt
     if not steps <= jflex.MAX_STEPS:
         raise ValueError(f"tuning.t_final = {t_final} is {steps:.3g} steps of dt = {dt}: beyond what jflex can run")
@@ -144,7 +147,7 @@ def tuning_spec(cfg: dict, running: bool = True) -> TuningSpec:
         stiffness_error=float(r["stiffness_error"]), mass_error=float(r["mass_error"]),
         worst_temperature=num(r, "worst_temperature", " ≥ 0 (s)", wr, lo=0.0),
         vertices=_vertices(r["vertices"], cfg, running), **_distribution(r, cfg, running),
-        coulomb_error=_coulomb_error(r, cfg))
+        coulomb_error=_coulomb_error(r, cfg), identified_file=r.get("identified"))
     return TuningSpec(
         steps=integer(t["steps"], "tuning.steps", 0),
         optimizer=choice(t["optimizer"], "tuning.optimizer", OPTIMIZERS),
@@ -168,28 +171,28 @@ def tuning_spec(cfg: dict, running: bool = True) -> TuningSpec:
         shaper=_shaper_spec(t, tuple(tune), cfg, running))
 
 
-def _coulomb_error(r: dict, cfg: dict) -> float:
+def _coulomb_error(r: dict, cfg: jflex.Config) -> float:
     e = number(r["coulomb_error"], "tuning.robust.coulomb_error", "a number in [0, 1) (a fraction)", lo=0.0, hi=1.0)
     if e >= 1.0:
         raise ValueError(f"tuning.robust.coulomb_error = {e!r} is invalid: expected a number in [0, 1) (a fraction)")
     return e
 
 
-def _check_tunable(tune: list, cfg: dict) -> None:
+def _check_tunable(tune: list, cfg: jflex.Config) -> None:
     """``integral`` and ``compensation`` tune what the config has: a weight to start from, a
     compensation whose gain to scale."""
-    if "integral" in tune and not cfg["lqr"]["integral"]:
+    if "integral" in tune and not cfg.lqr.integral:
         raise ValueError("tuning.tune holds \"integral\" but lqr.integral = 0 (no integral action): give its "
                          "starting weight, e.g. lqr.integral = 1e4")
-    if "compensation" in tune and cfg["controller"]["friction_compensation"] == "none":
+    if "compensation" in tune and cfg.controller.friction_compensation == "none":
         raise ValueError("tuning.tune holds \"compensation\" but controller.friction_compensation = \"none\": "
                          "choose \"estimate\" or \"nominal\"")
-    if "compensation" in tune and not cfg["controller"]["compensation_gain"] > 0:
+    if "compensation" in tune and not cfg.controller.compensation_gain > 0:
         raise ValueError("tuning.tune holds \"compensation\", which tunes the gain's logarithm, but "
                          "controller.compensation_gain = 0: start it above 0")
 
 
-def _distribution(r: dict, cfg: dict, running: bool = True) -> dict:
+def _distribution(r: dict, cfg: jflex.Config, running: bool = True) -> dict:
     """``distribution`` and, for ``"identified"``, the distribution read from ``identified`` (only
     its name checked when the tuning does not run)."""
     dist = choice(r["distribution"], "tuning.robust.distribution", DISTRIBUTIONS)
@@ -212,7 +215,7 @@ def _distribution(r: dict, cfg: dict, running: bool = True) -> dict:
 VERTICES_MAX_LINKS = 4   # 2^8 = 256 corner plants
 
 
-def _vertices(value, cfg: dict, running: bool = True) -> bool:
+def _vertices(value, cfg: jflex.Config, running: bool = True) -> bool:
     if not isinstance(value, bool):
         raise ValueError(f"tuning.robust.vertices = {value!r} is invalid: true or false is accepted")
     if not value or not running:
@@ -224,7 +227,7 @@ def _vertices(value, cfg: dict, running: bool = True) -> bool:
     return value
 
 
-def _start_shaper(init: str, cfg: dict, where: str, horizon: float) -> jflex.Shaper:
+def _start_shaper(init: str, cfg: jflex.Config, where: str, horizon: float) -> jflex.Shaper:
     """The start of a tuned shaper read from the config's ``[shaper]`` or from a shaper file."""
     if init != "config":
         return jflex.shaper_from_file(init, where, horizon, "tuning.t_final")
@@ -237,7 +240,7 @@ def _start_shaper(init: str, cfg: dict, where: str, horizon: float) -> jflex.Sha
     return shaper
 
 
-def _shaper_spec(t: dict, tune: tuple[str, ...], cfg: dict, running: bool = True) -> ShaperSpec:
+def _shaper_spec(t: dict, tune: tuple[str, ...], cfg: jflex.Config, running: bool = True) -> ShaperSpec:
     s, w = t["shaper"], "tuning.shaper"
     impulses = integer(s["impulses"], f"{w}.impulses", IMPULSES[0])
     if impulses > IMPULSES[1]:

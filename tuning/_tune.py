@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import time
 from typing import Callable, NamedTuple
 
@@ -97,29 +96,32 @@ def _moved(params: dict, start: dict, key: str) -> np.ndarray:
     return np.asarray(params[key]) != np.asarray(start[key])
 
 
-def tuned_config(problem: Problem, params: dict) -> dict:
+def tuned_config(problem: Problem, params: dict) -> jflex.Config:
     """The config with the tuned weights written back (numbers a TOML file can hold). An entry
     the tuner did not move keeps the config's own value: a zero of Q stays zero (not its start
     at ``tuning.zero_floor``), and the start (no step kept) gives the config back exactly."""
     q, r, poles = weights(params, problem.q_diag, problem.r, problem.poles)
     start = start_params(problem)
-    cfg = copy.deepcopy(problem.cfg)
+    lqr, changes = {}, {}
     if _moved(params, start, "log_integral").any():
-        cfg["lqr"]["integral"] = float(np.exp(params["log_integral"]))
+        lqr["integral"] = float(np.exp(params["log_integral"]))
     if _moved(params, start, "log_compensation").any():
-        cfg["controller"]["compensation_gain"] = float(np.exp(params["log_compensation"]))
+        changes["controller"] = {"compensation_gain": float(np.exp(params["log_compensation"]))}
     moved_q = _moved(params, start, "log_q")
     if moved_q.any():
-        cfg["lqr"]["Q"] = [float(v) for v in np.where(moved_q, np.asarray(q), problem.q_diag)]
+        lqr["Q"] = [float(v) for v in np.where(moved_q, np.asarray(q), problem.q_diag)]
     if _moved(params, start, "log_r").any():
-        cfg["lqr"]["R"] = float(r)
+        lqr["R"] = float(r)
     if _moved(params, start, "log_observer").any():
-        cfg["observer"]["poles"] = [_pole_text(complex(p)) for p in np.asarray(poles)]
+        changes["observer"] = {"poles": [_pole_text(complex(p)) for p in np.asarray(poles)]}
     if "shaper_logits" in params:
         sh = params_shaper(params, problem.spec.shaper.max_duration)
-        cfg["shaper"] = {"amplitudes": [float(v) for v in np.asarray(sh.amplitudes)],
-                         "times": [float(v) for v in np.asarray(sh.times)]}
-    return cfg
+        changes["shaper"] = {"amplitudes": [float(v) for v in np.asarray(sh.amplitudes)],
+                             "times": [float(v) for v in np.asarray(sh.times)]}
+    if lqr:
+        changes["lqr"] = lqr
+    # (not validated again: the tuner's values are the checked start's, moved in their logarithms)
+    return jflex.config_with(problem.cfg, changes, validate=False)
 
 
 def tuned_case(problem: Problem) -> str:
@@ -140,7 +142,7 @@ def _pole_text(p: complex) -> str:
     return f"{p.real!r}{'+' if p.imag >= 0 else '-'}{abs(p.imag)!r}j"
 
 
-def evaluate(cfg: dict, case: str, plants=None, design: jflex.Design | None = None) -> tuple[dict, dict | None]:
+def evaluate(cfg: jflex.Config, case: str, plants=None, design: jflex.Design | None = None) -> tuple[dict, dict | None]:
     """Ordinary rollouts of a config's design (``design``, default designed from ``cfg``):
     ``(summary, robust)``; ``robust`` holds the worst case and mean of the batch ``plants`` (the
     nominal design on each) when given."""
@@ -168,9 +170,9 @@ class Tuner:
     `settle_objective`); ``optimizer`` an optax transformation (default from ``[tuning]``).
     """
 
-    def __init__(self, cfg: dict | None = None, *, steps: int | None = None, seed: int | None = None,
+    def __init__(self, cfg: jflex.Config | dict | None = None, *, steps: int | None = None, seed: int | None = None,
                  objective: Objective | None = None, optimizer: optax.GradientTransformation | None = None):
-        self.cfg = jflex.resolve_config() if cfg is None else cfg
+        self.cfg = jflex.resolve_config() if cfg is None else jflex.as_config(cfg)
         self.problem = make_problem(self.cfg, seed)
         spec = self.problem.spec
         self.steps = spec.steps if steps is None else int(steps)
@@ -215,7 +217,7 @@ class Tuner:
         t_s = max(before["t_s"], robust["worst"]["t_s"] if robust else 0.0)
         if spec.horizon != "grow" or t_s < spec.t_final or self.grown is not None:
             return
-        dt, t_max = float(self.cfg["simulation"]["dt"]), float(self.cfg["simulation"]["t_final"])
+        dt, t_max = float(self.cfg.simulation.dt), float(self.cfg.simulation.t_final)
         horizon = min(t_max, dt * np.ceil(1.5 * t_s / dt - 1e-9))
         if horizon <= spec.t_final:
             return
@@ -314,7 +316,7 @@ class Tuner:
                           stop, spec.t_final, self.grown)
 
 
-def tune_lqr(cfg: dict | None = None, *, steps: int | None = None, seed: int | None = None,
+def tune_lqr(cfg: jflex.Config | dict | None = None, *, steps: int | None = None, seed: int | None = None,
              objective: Objective | None = None, optimizer: optax.GradientTransformation | None = None,
              checkpoint=None, resume: bool = False, progress: bool = True,
              callback: Callable[[int, dict], None] | None = None) -> TuneResult:

@@ -49,7 +49,7 @@ def _estimated(plant, record, substeps: int) -> np.ndarray:
 def validated(cfg: dict, record, initial: str = "rest") -> Validated:
     """The config's plant on ``record`` (`jflex.Record`), from its estimated initial state."""
     plant = jflex.with_terms(jflex.plant_from_config(cfg))
-    substeps = jflex.hold_substeps(record.sample_period, cfg["simulation"]["dt"])
+    substeps = jflex.hold_substeps(record.sample_period, jflex.as_config(cfg).simulation.dt)
     x0 = (_from_rest if initial == "rest" else _estimated)(plant, record, substeps)
     xs = np.asarray(jflex.forced_rollout_jit(plant, record.u, record.sample_period, x0=x0, substeps=substeps))
     names = jflex.output_names(plant.n_links)

@@ -10,6 +10,7 @@ import numpy as np
 import jflex
 from jflex.cli import Command, add_common_arguments, check_not_inputs, count_int, save_json, seed_int
 
+from ._spec import TuningSpec, tuning_spec
 from ._tune import tune_lqr
 
 
@@ -38,15 +39,14 @@ def _table(before: dict, after: dict, n_links: int) -> str:
     return "\n".join(lines)
 
 
-def _check_budget(cfg: dict, args) -> None:
+def _check_budget(cfg: jflex.Config, spec: TuningSpec, args) -> None:
     """Each step: value and gradient of the tuning rollouts (about four forward passes), over
     the robust batch when there is one."""
-    t = cfg["tuning"]
-    steps = t["steps"] if args.steps is None else args.steps
-    batch = 1 + (t["robust"]["samples"] if t["robust"]["mode"] != "none" else 0)
-    horizon = {**cfg, "simulation": {**cfg["simulation"], "t_final": t["t_final"]}}
+    steps = spec.steps if args.steps is None else args.steps
+    batch = 1 + (spec.robust.samples if spec.robust.mode != "none" else 0)
     n = 2 * jflex.plant_from_config(cfg).n_dof
-    b = jflex.internal.estimate_budget(horizon, n, rollouts=max(steps, 1) * batch * 4, batched=batch > 1)
+    b = jflex.internal.estimate_budget(spec.t_final, cfg.simulation.dt, n, rollouts=max(steps, 1) * batch * 4,
+                                       batched=batch > 1)
     jflex.internal.check_budget(b, args.force, f"tune ({steps} steps)")
 
 
@@ -67,7 +67,7 @@ def _report_divergence(res, case: str, skip: bool = False) -> None:
                   f"diverged", file=sys.stderr)
 
 
-def _report_stop(res, cfg: dict) -> bool:
+def _report_stop(res, spec: TuningSpec) -> bool:
     """One line on stderr when a non-finite objective or gradient stopped the run: a warning
     after a finite step (the best step before it is kept); True when the start itself is not
     finite (nothing was tuned: a failure)."""
@@ -76,63 +76,62 @@ def _report_stop(res, cfg: dict) -> bool:
     k, what = res.stopped
     if k == 0:
         print(f"jflex: the {what} is not finite at the start (step 0): nothing was tuned; check the "
-              f"start design over tuning.t_final = {cfg['tuning']['t_final']:g} s", file=sys.stderr)
+              f"start design over tuning.t_final = {spec.t_final:g} s", file=sys.stderr)
         return True
     kept = f"step {res.best_step}" if res.best_step >= 0 else "the start (no feasible step)"
     print(f"jflex: warning: the {what} became non-finite at step {k} of {res.steps}: stopped there and kept "
-          f"{kept}; lower tuning.learning_rate (now {cfg['tuning']['learning_rate']:g})", file=sys.stderr)
+          f"{kept}; lower tuning.learning_rate (now {spec.learning_rate:g})", file=sys.stderr)
     return False
 
 
-def _report_unsettled(res, cfg: dict) -> None:
+def _report_unsettled(res, cfg: jflex.Config) -> None:
     """One line on stderr when the tuned design's ordinary rollout (that did not diverge) does
     not settle within the horizon, and what to change."""
     if res.after["settled"] or res.after["diverged"]:
         return
     start = "" if not res.before["settled"] else f"; the start settles at {res.before['t_s']:.4f} s"
     print(f"jflex: the tuned design does not settle within the horizon simulation.t_final = "
-          f"{cfg['simulation']['t_final']:g} s{start or ' (nor does the start)'}: raise simulation.t_final "
+          f"{cfg.simulation.t_final:g} s{start or ' (nor does the start)'}: raise simulation.t_final "
           f"(and tuning.t_final, so that the tuning rollouts see it settle)", file=sys.stderr)
 
 
-def _report_late_shaper(res, cfg: dict) -> None:
+def _report_late_shaper(res, cfg: jflex.Config, spec: TuningSpec) -> None:
     """One warning line when the tuned shaper has an impulse at or beyond simulation.t_final:
     the ordinary rollouts (and a replay of the written config) end before it acts."""
-    t_final, last = cfg["simulation"]["t_final"], res.shaper["times"][-1]
-    if "shaper" in cfg["tuning"]["tune"] and last >= t_final:
+    t_final, last = cfg.simulation.t_final, res.shaper["times"][-1]
+    if "shaper" in spec.tune and last >= t_final:
         print(f"jflex: warning: the tuned shaper's impulse at t = {last:.6g} s is at or beyond simulation.t_final = "
               f"{t_final:g} s: it never acts in the ordinary rollouts or a replay; keep "
               f"tuning.shaper.max_duration below simulation.t_final", file=sys.stderr)
 
 
-def _sampled_loop(cfg: dict, res) -> dict | None:
+def _sampled_loop(cfg: jflex.Config, spec: TuningSpec, res) -> dict | None:
     """With a digital controller: the sampled loop's least stable eigenvalue of the start and of
     the tuned design (observer-based unless the case is unshaped), printed; None otherwise. A
     tuned design whose sampled loop is unstable is said in one line on stderr."""
-    c = cfg["controller"]
-    if float(c["sample_period"]) == 0 or res.design is None:
+    c = cfg.controller
+    if float(c.sample_period) == 0 or res.design is None:
         return None
-    observer = cfg["tuning"]["case"] != "unshaped"
+    observer = spec.case != "unshaped"
     out = {}
     for when, d in (("before", jflex.design_from_config(cfg)), ("after", res.design)):
         model = jflex.linearize(d.plant)
-        out[when] = jflex.sampled_radius(model.A, model.B, d, c["sample_period"], c["delay"], observer,
-                                         method=c["design"])
-    print(f"sampled loop (controller.sample_period = {c['sample_period']:g} s): largest eigenvalue modulus "
+        out[when] = jflex.sampled_radius(model.A, model.B, d, c.sample_period, c.delay, observer,
+                                         method=c.design)
+    print(f"sampled loop (controller.sample_period = {c.sample_period:g} s): largest eigenvalue modulus "
           f"{out['before']['radius']:.6f} before, {out['after']['radius']:.6f} tuned (< 1: stable)")
     if not out["after"]["stable"]:
-        diverged = _divergences(res, cfg["tuning"]["case"])
-        print(f"jflex: the tuned design's {jflex.sampling_instability(out['after'], c['sample_period'])}"
+        diverged = _divergences(res, spec.case)
+        print(f"jflex: the tuned design's {jflex.sampling_instability(out['after'], c.sample_period)}"
               + (f"; {', '.join(diverged)}" if diverged else ""), file=sys.stderr)
     return out
 
 
-def _check_outputs_against_config(args, cfg: dict) -> None:
+def _check_outputs_against_config(args, spec: TuningSpec) -> None:
     """No output names a file the config reads (the shaper's start, the identified distribution)."""
-    t = cfg["tuning"]
-    init = t["shaper"]["init"]
+    init = spec.shaper.init
     inputs = [("tuning.shaper.init", init if init not in ("modes", "config") else None),
-              ("tuning.robust.identified", t["robust"].get("identified"))]
+              ("tuning.robust.identified", spec.robust.identified_file)]
     outputs = [(flag, getattr(args, attr)) for attr, flag in (("json", "--json"), ("plot", "--plot"),
                                                              ("write_config", "--write-config"))]
     check_not_inputs([(f, p) for f, p in outputs if p], [(w, p) for w, p in inputs if isinstance(p, str)])
@@ -142,28 +141,29 @@ def run(args) -> int:
     if args.resume and args.checkpoint is None:     # before any design or compilation
         raise ValueError("--resume needs --checkpoint DIR (the folder of the interrupted run)")
     cfg = jflex.resolve_config(args.config, args.set)
-    _check_outputs_against_config(args, cfg)
-    _check_budget(cfg, args)
+    spec = tuning_spec(cfg, running=False)         # (checked by resolve_config; its files are read by the tuner)
+    _check_outputs_against_config(args, spec)
+    _check_budget(cfg, spec, args)
     res = tune_lqr(cfg, steps=args.steps, seed=args.seed, checkpoint=args.checkpoint,
                    resume=args.resume, progress=not args.no_progress)
-    case = cfg["tuning"]["case"]
+    case = spec.case
     if res.grown is not None:
         print(f"the start settles at t_s = {res.grown[0]:.3f} s, at or past tuning.t_final = "
-              f"{cfg['tuning']['t_final']:g} s, where the smooth settling time is flat: tuned over "
+              f"{spec.t_final:g} s, where the smooth settling time is flat: tuned over "
               f"{res.grown[1]:g} s instead (tuning.horizon = \"grow\")")
-    sampled = _sampled_loop(cfg, res)
+    sampled = _sampled_loop(cfg, spec, res)
     unstable = sampled is not None and not sampled["after"]["stable"]      # (its line says why)
     _report_divergence(res, case, skip=unstable)
-    failed = _report_stop(res, cfg)
+    failed = _report_stop(res, spec)
     if not unstable:
         _report_unsettled(res, cfg)
-    _report_late_shaper(res, cfg)
-    shaped = "shaper" in cfg["tuning"]["tune"]
+    _report_late_shaper(res, cfg, spec)
+    shaped = "shaper" in spec.tune
     done = f"{res.stopped[0]} of {res.steps}" if res.stopped else f"{res.steps}"
     print(f"tuned {done} steps ({res.wall_s:.1f} s); kept step {res.best_step} "
-          f"(best feasible: |u| ≤ {cfg['tuning']['u_max']} N, |θ| ≤ {cfg['tuning']['theta_max_deg']}°)")
+          f"(best feasible: |u| ≤ {spec.u_max} N, |θ| ≤ {spec.theta_max_deg}°)")
     print(f"{case} before, {'the tuned shaper' if shaped else case} after; ordinary rollouts of "
-          f"{cfg['simulation']['t_final']} s:")
+          f"{cfg.simulation.t_final} s:")
     n_links = jflex.plant_from_config(cfg).n_links
     print(_table(res.before, res.after, n_links))
     sh = res.shaper
@@ -174,21 +174,21 @@ def run(args) -> int:
         print(_table(res.robust_before["worst"], res.robust_after["worst"], n_links))
     report = jflex.design_report(res.config, res.design)
     out = {
-        "Q": res.config["lqr"]["Q"], "R": res.config["lqr"]["R"], "K": report["lqr_gain"],
-        "observer_poles": res.config["observer"]["poles"], "shapers": report["shapers"],
+        "Q": res.config.lqr.Q, "R": res.config.lqr.R, "K": report["lqr_gain"],
+        "observer_poles": res.config.observer.poles, "shapers": report["shapers"],
         "shaper": res.shaper,
         "case": case, "steps": res.steps, "best_step": res.best_step,
         "stopped": None if res.stopped is None else dict(zip(("step", "non_finite"), res.stopped)),
-        "seed": cfg["tuning"]["seed"] if args.seed is None else args.seed,
+        "seed": spec.seed if args.seed is None else args.seed,
         "history": res.history, "before": res.before, "after": res.after,
         "robust_before": res.robust_before, "robust_after": res.robust_after,
-        "traces": res.traces, "wall_s": res.wall_s, "config": res.config,
+        "traces": res.traces, "wall_s": res.wall_s, "config": res.config.to_dict(),
         "tuning_horizon": res.horizon, "grown": None if res.grown is None else dict(zip(("t_s", "horizon"), res.grown)),
     }
     if res.design.Ki is not None:
-        out["integral"], out["Ki"] = res.config["lqr"]["integral"], float(res.design.Ki)
-    if res.config["controller"]["friction_compensation"] != "none":
-        out["compensation_gain"] = res.config["controller"]["compensation_gain"]
+        out["integral"], out["Ki"] = res.config.lqr.integral, float(res.design.Ki)
+    if res.config.controller.friction_compensation != "none":
+        out["compensation_gain"] = res.config.controller.compensation_gain
     if sampled is not None:
         out["sampled_loop"] = sampled
     if args.write_config:
@@ -199,7 +199,7 @@ def run(args) -> int:
         save_json(args.json, out, indent="")
     plot = args.plot or (str(Path(args.json).with_suffix(".png")) if args.json else None)
     if plot:
-        convergence_plot(res.history, cfg["tuning"]["u_max"], plot)
+        convergence_plot(res.history, spec.u_max, plot)
         print(f"wrote {plot}")
     return 0 if res.after["settled"] and not res.after["diverged"] and not unstable and not failed else 1
 

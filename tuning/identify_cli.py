@@ -78,7 +78,7 @@ def run(args) -> int:
                          callback=progress)
     if not args.no_progress and sys.stderr.isatty():
         sys.stderr.write("\n")
-    res = {"config": cfg, **out.results}
+    res = {"config": cfg.to_dict(), **out.results}
     _print(res)
     if held_out:
         done, res["validation"] = validation(out.config, held_out, args.initial)

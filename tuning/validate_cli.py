@@ -67,7 +67,7 @@ def run(args) -> int:
         validation_figure(done, args.plot)
         print(f"  wrote {args.plot}")
     if args.json:
-        save_json(args.json, {"config": cfg, "initial": args.initial, "validation": results})
+        save_json(args.json, {"config": cfg.to_dict(), "initial": args.initial, "validation": results})
     return 0
 
 

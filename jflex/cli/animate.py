@@ -9,6 +9,7 @@ import numpy as np
 from ..configuration._cases import parse_case
 from ..configuration._config import resolve_config
 from ..configuration._experiment import experiment, simulate_jit
+from ..configuration._sections import Config
 from ..synthesis._sampling import instability, sampled_radius
 from ._io import Command, add_common_arguments, compile_note, positive_int, save_json
 
@@ -50,9 +51,9 @@ def run(args) -> int:
     if args.fps > MAX_FPS:
         raise ValueError(f"--fps {args.fps} is invalid: a GIF shows 1 … {MAX_FPS} frames per second")
     cfg = resolve_config(args.config, args.set)
-    frames = cfg["simulation"]["t_final"] * args.fps
+    frames = cfg.simulation.t_final * args.fps
     if frames > MAX_FRAMES:
-        raise ValueError(f"--fps {args.fps} over simulation.t_final = {cfg['simulation']['t_final']:g} s is "
+        raise ValueError(f"--fps {args.fps} over simulation.t_final = {cfg.simulation.t_final:g} s is "
                          f"{frames:.0f} frames, more than {MAX_FRAMES:,}: lower --fps or shorten the horizon")
     case = parse_case(args.case, cfg)         # before the design: a bad case costs no compilation
     exp = experiment(cfg, case)
@@ -69,24 +70,24 @@ def run(args) -> int:
     print(f"wrote {args.out_file} ({np.asarray(tr.t).size} frames, {args.fps} per simulated second)")
     diverged = bool(unstable) or bool(np.asarray(m.diverged))
     if args.json:
-        save_json(args.json, {"config": cfg, "case": args.case, "file": str(args.out_file),
+        save_json(args.json, {"config": cfg.to_dict(), "case": args.case, "file": str(args.out_file),
                               "frames": int(np.asarray(tr.t).size), "fps": args.fps, "exaggerate": args.exaggerate,
                               "diverged": diverged, "x_max": float(np.asarray(m.q_max)[0]),
                               "t_settle": float(np.asarray(m.t_settle))}, indent="")
     return 1 if diverged else 0
 
 
-def _unstable_sampled_loop(cfg: dict, exp) -> str | None:
+def _unstable_sampled_loop(cfg: Config, exp) -> str | None:
     """The words for the case's sampled loop when it is unstable (None: continuous, or stable),
     as `jflex reproduce` says them."""
     if exp.sampling is None:
         return None
     from ..plant._linear import linearize_jit
 
-    c, model = cfg["controller"], linearize_jit(exp.plant)
-    r = sampled_radius(model.A, model.B, exp.design, c["sample_period"], c["delay"],
-                       observer=bool(exp.observer), method=c["design"])
-    return None if r["stable"] else instability(r, c["sample_period"])
+    c, model = cfg.controller, linearize_jit(exp.plant)
+    r = sampled_radius(model.A, model.B, exp.design, c.sample_period, c.delay,
+                       observer=bool(exp.observer), method=c.design)
+    return None if r["stable"] else instability(r, c.sample_period)
 
 
 def write_animation(tr, lengths, title: str, path, fps: int, exaggerate: float = 1.0) -> None:

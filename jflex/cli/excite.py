@@ -15,6 +15,7 @@ import numpy as np
 
 from ..io._budget import PAPER_STATES, SINGLE_STEPS_PER_S, Budget, check_budget
 from ..configuration._config import plant_from_config, resolve_config, sensors_from_config
+from ..configuration._sections import Config
 from ..identification._excitation import SIGNALS, excitation, parse_band
 from ..identification._forced import PD, forced_rollout_jit, hold_substeps, pd_rollout_jit
 from ..identification._records import output_names, write_record
@@ -110,7 +111,7 @@ def plain_signal(args) -> Signal:
                   {"signal": args.signal, "amplitude": args.amplitude, "band": list(parse_band(args.band))})
 
 
-def prepared(args) -> tuple[dict, object, dict, list[str]]:
+def prepared(args) -> tuple[Config, object, dict, list[str]]:
     """The resolved config, its plant and sensors, and the recorded outputs, every flag checked
     (the size too) before anything is computed."""
     cfg = resolve_config(args.config, args.set, designs=False)
@@ -118,8 +119,8 @@ def prepared(args) -> tuple[dict, object, dict, list[str]]:
     names = _outputs(args.outputs, plant.n_links)
     if args.loop == "pd":
         pd_gains(args.pd)
-    _check_size(args, plant, float(cfg["simulation"]["dt"]))
-    args.dt = float(cfg["simulation"]["dt"])
+    _check_size(args, plant, float(cfg.simulation.dt))
+    args.dt = float(cfg.simulation.dt)
     return cfg, plant, sensors, names
 
 
@@ -132,7 +133,7 @@ def run(args, design=None) -> int:
     T = 1.0 / args.sample_rate
     rng = np.random.default_rng(args.seed)
     xs, us, y = _simulate(plant, signal.u, T, args, sensors, rng)
-    bound = float(cfg["simulation"]["bound"])
+    bound = float(cfg.simulation.bound)
     if not np.all(np.isfinite(xs)) or np.max(np.abs(xs)) > bound:
         raise ValueError(f"the experiment diverged (a state beyond simulation.bound = {bound:g}): lower "
                          f"--amplitude, or use --loop pd")
@@ -149,7 +150,7 @@ def run(args, design=None) -> int:
           f"loop {args.loop}; x spans {np.ptp(y):.4g} m, |u| ≤ {np.max(np.abs(us)):.4g} N")
     print(f"  wrote {args.out_file}")
     if args.json:
-        save_json(args.json, {"config": cfg, "file": str(args.out_file), "samples": int(signal.t.size),
+        save_json(args.json, {"config": cfg.to_dict(), "file": str(args.out_file), "samples": int(signal.t.size),
                               "sample_period": T, **signal.extra, "loop": args.loop, "outputs": names,
                               "x_span": float(np.ptp(y)), "u_max": float(np.max(np.abs(us))),
                               "wall_s": time.perf_counter() - start})

@@ -82,7 +82,7 @@ def run(args) -> int:
     for suffix in (".h", ".c", ".json", "_check.csv"):
         print(f"  wrote {base}{suffix}")
     if args.json:
-        save_json(args.json, {"config": cfg, "case": args.case, "prefix": prefix, "precision": args.precision,
+        save_json(args.json, {"config": cfg.to_dict(), "case": args.case, "prefix": prefix, "precision": args.precision,
                               "files": [base + s for s in (".h", ".c", ".json", "_check.csv")],
                               "samples": int(rec["time"].size), "period_s": t.period, "delay_s": t.delay})
     return 0

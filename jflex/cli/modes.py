@@ -26,7 +26,7 @@ def run(args) -> int:
     where = "cart held still" if args.fixed_base else "cart free"
     print(f"{plant.n_links}-link pole, {where}, gravity {'off' if args.no_gravity else 'on'}: "
           f"{omega.size} oscillatory modes, {n_rigid} rigid-body, {n_unstable} unstable")
-    beam = cfg["plant"].get("beam")
+    beam = cfg.plant.beam
     exact = (clamped_free_frequencies(beam["length"], beam["EI"], beam["rho_A"])
              if beam and args.fixed_base and args.no_gravity else None)
     for i, w in enumerate(omega[: args.count]):
@@ -34,7 +34,7 @@ def run(args) -> int:
         if exact is not None and i < exact.size:
             line += f"   Euler–Bernoulli {exact[i]:12.5f} rad/s ({100 * (w - exact[i]) / exact[i]:+.3f} %)"
         print(line)
-    out = {"config": cfg, "omega_n": omega.tolist(), "zeta": zeta.tolist(), "n_links": plant.n_links,
+    out = {"config": cfg.to_dict(), "omega_n": omega.tolist(), "zeta": zeta.tolist(), "n_links": plant.n_links,
            "fixed_base": bool(args.fixed_base), "gravity": not args.no_gravity,
            "rigid_body_modes": n_rigid, "unstable_modes": n_unstable, "mode_shapes": shapes.T.tolist()}
     if exact is not None:

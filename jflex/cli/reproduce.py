@@ -10,13 +10,14 @@ from ..report import _paper, _report
 from ..runs._step_guard import step_error
 from ..io._budget import LONG_RUN_S, check_budget, estimate
 from ..configuration._cases import CASES, TUNED
-from ..simulation._compensation import compensation_from_config
 from ..configuration._config import plant_from_config, resolve_config, shaper_from_config
+from ..configuration._controller_section import compensation_from_config, sampling_from_config
+from ..configuration._sections import Config
 from ..configuration._experiment import design_from_config, experiment, simulate_jit
 from ..simulation._metrics import summary, table4_names
 from ..synthesis._margins import sampled_margins
 from ..report._report import margin_line
-from ..synthesis._sampling import CONTROLLER_KEYS, instability, sampled_radius, sampling_from_config
+from ..synthesis._sampling import CONTROLLER_KEYS, instability, sampled_radius
 from ._io import Command, add_common_arguments, compile_note, save_json
 
 # plots take every other step (Figures 5–9 need no finer time grid)
@@ -32,7 +33,7 @@ def add_arguments(p) -> None:
                         "cell moves by more than 0.5 %%)")
 
 
-def _print_design(cfg: dict, res: dict, d) -> None:
+def _print_design(cfg: Config, res: dict, d) -> None:
     print(_report.table1(cfg, d.plant), "\n")
     print(_report.table2(cfg, d.K, d.observer.L, d.Ki), "\n")
     print(_report.eigen_block([complex(*z) for z in res["open_loop_eigs"]],
@@ -42,7 +43,7 @@ def _print_design(cfg: dict, res: dict, d) -> None:
     print(_report.margins_block(res["margins"]), "\n")
 
 
-def _run_cases(cfg: dict, d, cases: list[str], save_every: int, radius: dict | None):
+def _run_cases(cfg: Config, d, cases: list[str], save_every: int, radius: dict | None):
     """``(summaries, trajectories, status)`` of the cases' rollouts; the divergences are one line
     on stderr together and exit status 1. With a sampled controller, ``radius`` holds the sampled
     loop's largest eigenvalue modulus by kind of feedback: a case whose loop has one ≥ 1 is
@@ -60,11 +61,11 @@ def _run_cases(cfg: dict, d, cases: list[str], save_every: int, radius: dict | N
             left.append(case)
         elif traj is not None:
             trajs[case] = traj
-    said = [f"the {_names(cs)} {_rollouts(cs)} diverged: the {instability(w, cfg['controller']['sample_period'])}"
+    said = [f"the {_names(cs)} {_rollouts(cs)} diverged: the {instability(w, cfg.controller.sample_period)}"
             for w, cs in unstable.values()]
     if left:
         said.append(", ".join(f"the {c} rollout diverged at t = {full[c]['t_diverged']:.4f} s" for c in left)
-                    + f" (a state left ±{cfg['simulation']['bound']:g} or became non-finite)")
+                    + f" (a state left ±{cfg.simulation.bound:g} or became non-finite)")
     if said:
         print("jflex: " + "; ".join(said), file=sys.stderr)
     return full, trajs, 1 if said else 0
@@ -78,12 +79,12 @@ def _rollouts(items: list[str]) -> str:
     return "rollout" if len(items) == 1 else "rollouts"
 
 
-def _controller_block(cfg: dict, d, res: dict) -> dict | None:
+def _controller_block(cfg: Config, d, res: dict) -> dict | None:
     """Print and record the controller's implementation (JSON ``controller``); for a sampled
     one, the sampled loop's largest eigenvalue modulus with and without the observer."""
-    c = cfg["controller"]
-    res["controller"] = {k: float(c[k]) for k in CONTROLLER_KEYS}
-    comp = compensation_from_config(c, d.plant)
+    c = cfg.controller
+    res["controller"] = {k: float(getattr(c, k)) for k in CONTROLLER_KEYS}
+    comp = compensation_from_config(cfg, d.plant)
     if comp is not None:
         res["controller"]["friction_compensation"] = {"mode": comp.mode, "gain": float(comp.gain),
                                                       "viscous": float(comp.viscous), "coulomb": float(comp.coulomb),
@@ -97,17 +98,17 @@ def _controller_block(cfg: dict, d, res: dict) -> dict | None:
     from ..plant._linear import linearize_jit
 
     model = linearize_jit(d.plant)
-    method = c["design"]
-    radius = {kind: sampled_radius(model.A, model.B, d, c["sample_period"], c["delay"], observer=obs, method=method)
+    method = c.design
+    radius = {kind: sampled_radius(model.A, model.B, d, c.sample_period, c.delay, observer=obs, method=method)
               for kind, obs in (("observer", True), ("state_feedback", False))}
     res["controller"]["design"] = method
     res["controller"]["sampled_loop"] = radius
-    sampled = sampled_margins(d, model, c["sample_period"], c["delay"], method)
+    sampled = sampled_margins(d, model, c.sample_period, c.delay, method)
     res.setdefault("margins", {})["sampled"] = sampled
-    enc = f"{c['encoder_resolution']:g} m" if c["encoder_resolution"] else "none"
+    enc = f"{c.encoder_resolution:g} m" if c.encoder_resolution else "none"
     how = ("designed for its rate (dlqr on the sampled plant, sampled observer)" if method == "discrete"
            else "the continuous design emulated")
-    print(f"CONTROLLER — sampled every {1e3 * c['sample_period']:g} ms, force {1e3 * c['delay']:g} ms after its "
+    print(f"CONTROLLER — sampled every {1e3 * c.sample_period:g} ms, force {1e3 * c.delay:g} ms after its "
           f"sample, encoder resolution {enc}; {how}\n  largest eigenvalue modulus of the sampled loop (< 1: stable): "
           f"observer-based {radius['observer']['radius']:.6f}, full-state {radius['state_feedback']['radius']:.6f}")
     print("  margins of the sampled loop (at the plant input, at the samples):\n"
@@ -115,10 +116,10 @@ def _controller_block(cfg: dict, d, res: dict) -> dict | None:
     return radius
 
 
-def _check_budget(cfg: dict, args) -> None:
+def _check_budget(cfg: Config, args) -> None:
     """Up to five cases, each run again at dt/2 by the step check (three times the steps)."""
     plant = plant_from_config(cfg)
-    b = estimate(cfg, 2 * plant.n_dof, rollouts=5 * (1 if args.no_step_check else 3),
+    b = estimate(cfg.simulation.t_final, cfg.simulation.dt, 2 * plant.n_dof, rollouts=5 * (1 if args.no_step_check else 3),
                  saved_every=0 if args.no_plots else PLOT_EVERY)
     check_budget(b, args.force, "reproduce")
     if b.wall_s > LONG_RUN_S:
@@ -142,8 +143,8 @@ def run(args) -> int:
     names = table4_names(d.plant.n_links)
     rows = {c: (None if s["diverged"] else {k: s[k] for k in names}) for c, s in full.items()}
     print(_report.table4(rows, names))
-    sim = cfg["simulation"]
-    print(f"  horizon t_final = {sim['t_final']} s, dt = {sim['dt']} s, "
+    sim = cfg.simulation
+    print(f"  horizon t_final = {sim.t_final} s, dt = {sim.dt} s, "
           f"{time.perf_counter() - t0:.1f} s of simulation incl. compilation")
     print("  settling time t_s (cart within 1 cm, |θ1| < 0.25°): "
           + ", ".join(f"{c} {full[c]['t_s']:.3f} s{'' if full[c]['settled'] else ' (not settled)'}" for c in cases))

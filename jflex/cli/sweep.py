@@ -80,7 +80,7 @@ def _json(args, cfg, varies, values, metrics, summary, timing, npz) -> dict:
             "metrics": (f"in {npz}" if big else dict(metrics)),
             "summary": summary, "wall_s": timing["wall_s"], "compile_s": timing["compile_s"],
             "run_s": timing["run_s"], "devices": jax.device_count(), "processes": jax.process_count(),
-            "t_final": cfg["simulation"]["t_final"], "config": cfg}
+            "t_final": cfg.simulation.t_final, "config": cfg.to_dict()}
 
 
 def _distributed(args) -> int | None:
@@ -110,7 +110,7 @@ def _distributed(args) -> int | None:
 def _on_grid(varies, values, cfg):
     """The draws with the controller's instants on the integration grid, saying so when that
     moved any."""
-    dt = cfg["simulation"]["dt"]
+    dt = cfg.simulation.dt
     snapped = _sweep.on_grid(varies, values, dt)
     moved = [v.key for j, v in enumerate(varies) if not np.array_equal(snapped[:, j], values[:, j])]
     if moved:
@@ -170,10 +170,10 @@ def _checked(args) -> _Plan:
     varies = _sweep.parse_varies(args.vary, plant, cfg) if args.vary or ident is None else []
     S = args.samples if args.samples is not None else args.grid ** len(varies)
     # per sample: the drawn values, about 20 metrics, and (batched) the chunk's states
-    b = estimate(cfg, 2 * plant.n_dof, rollouts=S, batched=True, per_sample_floats=len(varies) + 20)
+    b = estimate(cfg.simulation.t_final, cfg.simulation.dt, 2 * plant.n_dof, rollouts=S, batched=True, per_sample_floats=len(varies) + 20)
     check_budget(b, args.force, f"sweep of {S:,} samples")
     keys = [v.key for v in varies] + (list(ident.keys) if ident is not None else [])
-    digital = cfg["controller"]["sample_period"] > 0 or any(k.startswith("controller.") for k in keys)
+    digital = cfg.controller.sample_period > 0 or any(k.startswith("controller.") for k in keys)
     names = [k for k in metric_names(plant.n_links) if k not in FLAGS] + (["sampled_radius"] if digital else [])
     if args.metric not in names:
         raise ValueError(f"--metric '{args.metric}' is unknown: one of {', '.join(names)}")
@@ -221,7 +221,7 @@ def run(args) -> int:
     setup = _sweep.setup(cfg, varies, args.case, redesign=args.redesign, chunk=min(args.chunk, values.shape[0]))
     import jax
 
-    print(f"sweep: {values.shape[0]} samples of {args.case}, {cfg['simulation']['t_final']} s each, "
+    print(f"sweep: {values.shape[0]} samples of {args.case}, {cfg.simulation.t_final} s each, "
           f"chunks of {setup.chunk} on {jax.device_count()} device(s) ({jax.devices()[0].platform})"
           + (", redesigned per sample" if args.redesign else ""))
     if _distributed_mod.is_main_process():
@@ -259,10 +259,10 @@ def _report(args, cfg, setup, varies, values, metrics, summary, timing) -> None:
         why = (f"; {unstable} of them with an unstable sampled loop (largest eigenvalue modulus ≥ 1, "
                f"metric sampled_radius)" if unstable else "")
         print(f"jflex: {summary['diverged']} of {values.shape[0]} samples diverged (a state left "
-              f"±{cfg['simulation']['bound']:g} or became non-finite{why}); their metrics are left out of the table",
+              f"±{cfg.simulation.bound:g} or became non-finite{why}); their metrics are left out of the table",
               file=sys.stderr)
     print(_table(summary))
-    rate = values.shape[0] * cfg['simulation']['t_final'] / max(timing["run_s"], 1e-9)
+    rate = values.shape[0] * cfg.simulation.t_final / max(timing["run_s"], 1e-9)
     shown = f"{rate:.0f}" if rate >= 10 else f"{rate:.2g}"
     print(f"  {summary['diverged']} diverged, {summary['unsettled']} not settled; "
           f"{timing['run_s']:.2f} s after {timing['compile_s']:.2f} s of compilation "

@@ -16,6 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ._config import shaper_from_config
+from ._sections import as_config
 from ..synthesis._design import Design, mode_shapers
 from ..io._input_files import read_text
 from ..plant._linear import LinearModel
@@ -95,7 +96,7 @@ def check_horizon(shaper: Shaper, horizon: float, where: str, key: str) -> None:
                          f"{horizon:g} s, so it never acts; shorten the shaper or raise {key}")
 
 
-def parse_case(case: str | Case, cfg: dict | None = None) -> Case:
+def parse_case(case: str | Case, cfg=None) -> Case:
     """A `Case` from a name of `CASES`, ``tuned`` (the ``[shaper]`` of ``cfg``) or the path of a
     shaper ``.json`` file (read once here; with ``cfg``, an impulse at or beyond its
     ``simulation.t_final`` is refused, as `jflex.resolve_config` refuses one of ``[shaper]``)."""
@@ -111,7 +112,7 @@ def parse_case(case: str | Case, cfg: dict | None = None) -> Case:
                              "as jflex tune --write-config FILE.toml writes it")
         return Case(TUNED, None, shaper)
     if str(case).endswith(".json"):
-        horizon = None if cfg is None else float(cfg["simulation"]["t_final"])
+        horizon = None if cfg is None else float(as_config(cfg).simulation.t_final)
         return Case(str(case), None, shaper_from_file(case, horizon=horizon))
     raise ValueError(f"case '{case}' is unknown: one of {', '.join(CASES)}, {TUNED} or a shaper .json file "
                      f"is accepted")

@@ -1,11 +1,12 @@
 """Configuration: the paper's defaults, TOML files, ``--set KEY=VALUE`` overrides, validation.
 
-A config is a plain nested dict of TOML values. Every section is a `jflex.schema.Section` (its
+A config is written as a nested dict of TOML values. Every section is a `jflex.schema.Section` (its
 name, defaults and check): jflex's own (`own_sections`, their defaults `DEFAULTS`) and those a
 package on top plugs in under the entry-point group ``jflex.config``, so `config_defaults` is the
 one schema of every installed section and `validate_config` checks them all alike.
-`resolve_config` merges overrides onto it and refuses unknown keys and ill-typed values with
-one-line ``ValueError`` messages; `plant_from_config` and friends turn sections into pytrees.
+`resolve_config` merges overrides onto it, refuses unknown keys and ill-typed values with
+one-line ``ValueError`` messages and returns the `Config` (`jflex.configuration._sections`) that
+the code below reads; `plant_from_config` and friends turn sections into pytrees.
 """
 
 from __future__ import annotations
@@ -19,11 +20,11 @@ import numpy as np
 
 from ..plant._plant import Plant, make_plant
 from ..io._budget import steps_of
-from ..simulation._compensation import compensation_from_config
 from ..io._input_files import read_text
-from ..synthesis._sampling import check_controller
 from ..schema import Section, integer, number, number_list
 from ..shaping import Shaper, checked_shaper
+from ._controller_section import check_controller_section
+from ._sections import Config, as_config, raw_of
 
 # the cart's friction law (`jflex.Plant`): viscous, Coulomb and its smoothing, the Stribeck term
 FRICTION_KEYS = ("cart_friction", "cart_coulomb", "coulomb_velocity", "cart_stiction", "stribeck_velocity")
@@ -169,26 +170,34 @@ def load_toml(path) -> dict:
         raise ValueError(f"{where} is not valid TOML: {e}") from None
 
 
-def resolve_config(path=None, sets=(), base: dict | None = None, designs: bool = True) -> dict:
-    """Defaults ← TOML file ← each ``--set`` in order; validated. Returns the resolved dict.
+def resolve_config(path=None, sets=(), base: dict | Config | None = None, designs: bool = True) -> Config:
+    """Defaults (or ``base``) ← TOML file ← each ``--set`` in order; validated. Returns the `Config`.
 
     Every section is checked, also by a command that uses only some of them; ``designs=False``
     (a command that designs no controller: modes, excite, identify) checks ``lqr.Q`` and
     ``observer.poles`` as values without asking them to fit the plant's size.
     """
-    cfg = config_defaults() if base is None else copy.deepcopy(base)
+    cfg = config_defaults() if base is None else copy.deepcopy(raw_of(base))
     if path is not None:
         cfg = _merge(cfg, load_toml(path))
     for item in sets:
         keys, value = parse_set(item)
         cfg = _merge(cfg, _nest(keys, value))
     validate_config(cfg, designs)
-    return cfg
+    return Config(cfg)
+
+
+def config_with(cfg: dict | Config, changes: dict, designs: bool = True, validate: bool = True) -> Config:
+    """``cfg`` with the nested tables of ``changes`` merged onto it (``{"lqr": {"R": 10.0}}``; an
+    unknown key is refused), validated as `resolve_config` validates unless not ``validate``
+    (a probe of a validated config, such as the same run at half the step)."""
+    merged = _merge(raw_of(cfg), changes)
+    return resolve_config(base=merged, designs=designs) if validate else Config(merged)
 
 
 def plant_from_config(cfg: dict) -> Plant:
     """The `Plant` of a resolved config's ``[plant]`` section."""
-    p = cfg["plant"]
+    p = raw_of(cfg)["plant"]
     friction = {key: number(p[key], f"plant.{key}") for key in FRICTION_KEYS}
     damping = number_list(p["joint_damping"], "plant.joint_damping") or None
     _check_plant_range(p)
@@ -271,7 +280,7 @@ def weight_matrix(value, n: int, where: str, definite: bool) -> np.ndarray:
 def integral_weight(cfg: dict) -> float | None:
     """``lqr.integral``: the weight on the integral of the cart position's error, None for 0 (no
     integral action); a negative, non-finite or out-of-range weight is refused."""
-    W = number(cfg["lqr"]["integral"], "lqr.integral", "a number ≥ 0 (0: no integral action)", lo=0)
+    W = number(raw_of(cfg)["lqr"]["integral"], "lqr.integral", "a number ≥ 0 (0: no integral action)", lo=0)
     if W > WEIGHT_RANGE[1] or 0 < W < WEIGHT_RANGE[0]:
         raise ValueError(f"lqr.integral = {W!r} is out of range: a weight's magnitude lies within "
                          f"{WEIGHT_RANGE[0]:g} … {WEIGHT_RANGE[1]:g} (the Riccati solve multiplies them), or 0")
@@ -280,7 +289,7 @@ def integral_weight(cfg: dict) -> float | None:
 
 def integral_band(cfg: dict) -> float | None:
     """``lqr.integral_band`` (m), None for 0 (the integrand ungated); refused without integral action."""
-    b = number(cfg["lqr"]["integral_band"], "lqr.integral_band", "a number ≥ 0 (m; 0: ungated)", lo=0)
+    b = number(raw_of(cfg)["lqr"]["integral_band"], "lqr.integral_band", "a number ≥ 0 (m; 0: ungated)", lo=0)
     if b and not integral_weight(cfg):
         raise ValueError(f"lqr.integral_band = {b!r} gates an integral action, but lqr.integral = 0 (none)")
     return b or None
@@ -310,15 +319,16 @@ def auto_poles(n_unmeasured: int) -> np.ndarray:
 
 def lqr_Q(cfg: dict, n_states: int) -> np.ndarray:
     """Q of a config: a number, a diagonal, a full matrix, or ``"auto"`` (`auto_Q`)."""
-    if cfg["lqr"]["Q"] == AUTO:
+    Q = raw_of(cfg)["lqr"]["Q"]
+    if Q == AUTO:
         return auto_Q(n_states)
-    return weight_matrix(cfg["lqr"]["Q"], n_states, "lqr.Q", definite=False)
+    return weight_matrix(Q, n_states, "lqr.Q", definite=False)
 
 
 def observer_poles(cfg: dict, n_unmeasured: int) -> np.ndarray:
     from ..synthesis._place import validate_poles
 
-    raw = cfg["observer"]["poles"]
+    raw = raw_of(cfg)["observer"]["poles"]
     if raw == AUTO:
         return validate_poles(auto_poles(n_unmeasured), n_unmeasured, "observer.poles")
     if not isinstance(raw, list):
@@ -343,6 +353,7 @@ def shaper_from_config(cfg: dict, horizon: bool = True) -> Shaper | None:
     ``horizon``, an impulse at or beyond ``simulation.t_final`` is refused: it never acts (``jflex
     tune`` warns when it writes such a shaper: a ``tuning.shaper.max_duration`` beyond
     ``simulation.t_final``)."""
+    cfg = raw_of(cfg)
     s = cfg.get("shaper", {})
     if s.get("amplitudes") in (None, []) and s.get("times") in (None, []):
         return None
@@ -362,6 +373,7 @@ def shaper_from_config(cfg: dict, horizon: bool = True) -> Shaper | None:
 
 def sensors_from_config(cfg: dict) -> dict:
     """The recorded outputs' noise and rounding: ``x_noise`` (m), ``encoder`` (m), ``theta_noise`` (rad)."""
+    cfg = raw_of(cfg)
     x_noise = number(cfg["simulation"]["noise_std"], "simulation.noise_std", "a number ≥ 0 (m)", lo=0)
     enc = number(cfg["controller"]["encoder_resolution"], "controller.encoder_resolution", "a number ≥ 0 (m)", lo=0)
     theta = number(cfg["sensors"]["theta_noise"], "sensors.theta_noise", "a number ≥ 0 (rad)", lo=0)
@@ -371,7 +383,8 @@ def sensors_from_config(cfg: dict) -> dict:
 def validate_config(cfg: dict, designs: bool = True) -> None:
     """Check every section that can be checked without designing anything (``designs``: also
     that ``lqr.Q`` and ``observer.poles`` fit the plant's states): jflex's own sections and the
-    plugged-in ones by one mechanism, each `Section`'s ``validate`` in turn."""
+    plugged-in ones by one mechanism, each `Section`'s ``validate`` in turn, given the `Config`."""
+    cfg = as_config(cfg)
     for section in (*own_sections(designs), *plugin_sections()):
         section.validate(cfg)
 
@@ -384,27 +397,28 @@ def own_sections(designs: bool = True) -> list[Section]:
     return [Section(name, DEFAULTS[name], checks[name]) for name in DEFAULTS]
 
 
-def _check_lqr(cfg: dict, designs: bool) -> None:
+def _check_lqr(cfg: Config, designs: bool) -> None:
     n = 2 * plant_from_config(cfg).n_dof
-    lqr_Q(cfg, n if designs else _own_size(cfg["lqr"]["Q"], n))
-    weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)
+    lqr = raw_of(cfg)["lqr"]
+    lqr_Q(cfg, n if designs else _own_size(lqr["Q"], n))
+    weight_matrix(lqr["R"], 1, "lqr.R", definite=True)
     integral_weight(cfg)
     integral_band(cfg)
 
 
-def _check_observer(cfg: dict, designs: bool) -> None:
+def _check_observer(cfg: Config, designs: bool) -> None:
     n = 2 * plant_from_config(cfg).n_dof
-    observer_poles(cfg, n - 1 if designs else _own_size(cfg["observer"]["poles"], n - 1))
+    observer_poles(cfg, n - 1 if designs else _own_size(raw_of(cfg)["observer"]["poles"], n - 1))
 
 
-def _check_simulation(cfg: dict) -> None:
-    sim = cfg["simulation"]
+def _check_simulation(cfg: Config) -> None:
+    sim = raw_of(cfg)["simulation"]
     for key in ("t_final", "dt", "bound"):
         if number(sim[key], f"simulation.{key}", "a positive number") <= 0:
             raise ValueError(f"simulation.{key} = {sim[key]!r} is invalid: it must be positive")
     if sim["dt"] > sim["t_final"]:
         raise ValueError(f"simulation.dt = {sim['dt']} is larger than simulation.t_final = {sim['t_final']}")
-    steps_of(cfg)                   # a count of steps that fits (t_final / dt may overflow to inf)
+    steps_of(sim["t_final"], sim["dt"])     # a count of steps that fits (t_final / dt may overflow to inf)
     steps = sim["t_final"] / sim["dt"]
     if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
         raise ValueError(f"simulation.t_final = {sim['t_final']} is not a whole number of steps "
@@ -420,13 +434,8 @@ def _check_simulation(cfg: dict) -> None:
         raise ValueError(f"simulation.initial_angles has {len(ang)} values, expected {n_links} (one per link) or []")
 
 
-def _check_controller(cfg: dict) -> None:
-    sim, c = cfg["simulation"], cfg["controller"]
-    check_controller(c, float(sim["dt"]))
-    compensation_from_config(c, plant_from_config(cfg))
-    if c["sample_period"] > sim["t_final"]:
-        raise ValueError(f"controller.sample_period = {c['sample_period']!r} is longer than "
-                         f"simulation.t_final = {sim['t_final']!r}: the controller would never sample")
+def _check_controller(cfg: Config) -> None:
+    check_controller_section(cfg, plant_from_config(cfg))
 
 
 def _own_size(value, n: int) -> int:
@@ -434,9 +443,10 @@ def _own_size(value, n: int) -> int:
     return len(value) if isinstance(value, list) and value else n
 
 
-def to_toml(cfg: dict) -> str:
-    """Serialise a config dict (numbers, strings, lists, nested tables) as TOML; a None value
-    (an optional key not given) is left out."""
+def to_toml(cfg: dict | Config) -> str:
+    """Serialise a config (a `Config`, or a dict of numbers, strings, lists, nested tables) as
+    TOML; a None value (an optional key not given) is left out."""
+    cfg = raw_of(cfg)
 
     def lit(v):
         if isinstance(v, bool):

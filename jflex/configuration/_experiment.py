@@ -11,7 +11,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._cases import Case, case_inputs, parse_case
-from ..simulation._compensation import Compensation, compensation_from_config
+from ..simulation._compensation import Compensation
+from ._controller_section import compensation_from_config, sampling_from_config
 from ._config import integral_band, integral_weight, lqr_Q, observer_poles, plant_from_config, weight_matrix
 from ..synthesis._design import Design, design, integral_plant, integral_weights
 from ..synthesis._discrete_design import shaping_modes
@@ -23,7 +24,8 @@ from ..synthesis._place import check_placement
 from ..plant._plant import Plant
 from ..simulation._reference import Reference
 from ..simulation._rollout import rollout, rollout_jit
-from ..synthesis._sampling import Sampling, sampling_from_config
+from ..synthesis._sampling import Sampling
+from ._sections import Config, as_config, raw_of
 
 _design_jit = jax.jit(design)
 
@@ -55,12 +57,12 @@ class Experiment:
         return dataclasses.replace(self, **changes)
 
 
-def design_from_config(cfg: dict) -> Design:
+def design_from_config(cfg: Config | dict) -> Design:
     """Validate a resolved config's plant, weights and poles and design on its plant."""
     plant = plant_from_config(cfg)
     n = 2 * plant.n_dof
     Q = lqr_Q(cfg, n)
-    R = weight_matrix(cfg["lqr"]["R"], 1, "lqr.R", definite=True)
+    R = weight_matrix(raw_of(cfg)["lqr"]["R"], 1, "lqr.R", definite=True)
     W = integral_weight(cfg)
     poles = observer_poles(cfg, n - 1)
     model = linearize_jit(plant)
@@ -81,24 +83,25 @@ def design_from_config(cfg: dict) -> Design:
     return d
 
 
-def experiment(cfg: dict, case: str | Case, design: Design | None = None, *,
+def experiment(cfg: Config | dict, case: str | Case, design: Design | None = None, *,
                t_final: float | None = None) -> Experiment:
     """The `Experiment` of a resolved config and a case (a `jflex.CASES` name, ``tuned`` for the
     config's ``[shaper]``, or a shaper file):
     the config's plant under ``design`` (default: designed from the config) with the config's
     friction compensation (its beliefs from the design's plant), over
     ``simulation.t_final`` or the given ``t_final`` (s)."""
+    cfg = as_config(cfg)
     d = design_from_config(cfg) if design is None else design
-    sim = cfg["simulation"]
+    sim = cfg.simulation
     plant = d.plant if design is None else plant_from_config(cfg)   # designed on the config's plant
     samp = sampling_from_config(cfg)
-    ref, observer = case_inputs(d, parse_case(case, cfg), sim["move"], linearize_jit(d.plant),
+    ref, observer = case_inputs(d, parse_case(case, cfg), sim.move, linearize_jit(d.plant),
                                 shaping_modes(d, samp) if samp is not None and samp.design == "discrete" else None)
     if not observer and d.K.shape[0] != 2 * plant.n_dof:
         raise ValueError("the unshaped case is full-state feedback and needs a design of the plant's own size")
     return Experiment(plant, d, ref, options_from_config(sim, plant.n_links), jnp.asarray(observer),
-                      float(sim["t_final"] if t_final is None else t_final), float(sim["dt"]), samp,
-                      compensation_from_config(cfg["controller"], d.plant))
+                      float(sim.t_final if t_final is None else t_final), float(sim.dt), samp,
+                      compensation_from_config(cfg, d.plant))
 
 
 def simulate(exp: Experiment, save_every: int = 0):

@@ -6,7 +6,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from collections.abc import Mapping
+
 from ._config import DEFAULTS
+from ._sections import SimulationSection, section_record
 from ..simulation._options import SimOptions
 
 # the options that no config key sets
@@ -14,15 +17,18 @@ RESIDUAL_START_MAX = 5.0   # s: the residual vibration is measured from min(this
 SMOOTH_SETTLING = {"soft_rate": 10.0, "soft_width": 0.1}
 
 
-def options_from_config(sim: dict, n_links: int) -> SimOptions:
-    """The `SimOptions` of a resolved ``[simulation]`` section (validated by `resolve_config`)."""
-    ang = sim["initial_angles"] or [0.0] * n_links
+def options_from_config(sim: SimulationSection | Mapping, n_links: int) -> SimOptions:
+    """The `SimOptions` of a resolved ``[simulation]`` section (``config.simulation``, or its
+    table; validated by `resolve_config`)."""
+    if isinstance(sim, Mapping):
+        sim = section_record(SimulationSection, sim)
+    ang = list(sim.initial_angles) or [0.0] * n_links
     return _options(
-        saturation=sim["saturation"], noise_std=sim["noise_std"],
-        noise_key=jax.random.PRNGKey(int(sim["noise_seed"])), initial_angles=jnp.asarray(ang, dtype=float),
-        bound=sim["bound"], settle_x_tol=sim["settle_x_tol"],
-        settle_theta_tol=np.deg2rad(sim["settle_theta_tol_deg"]),
-        residual_start=min(RESIDUAL_START_MAX, 0.5 * sim["t_final"]), feedforward=1.0, **SMOOTH_SETTLING)
+        saturation=sim.saturation, noise_std=sim.noise_std,
+        noise_key=jax.random.PRNGKey(int(sim.noise_seed)), initial_angles=jnp.asarray(ang, dtype=float),
+        bound=sim.bound, settle_x_tol=sim.settle_x_tol,
+        settle_theta_tol=np.deg2rad(sim.settle_theta_tol_deg),
+        residual_start=min(RESIDUAL_START_MAX, 0.5 * sim.t_final), feedforward=1.0, **SMOOTH_SETTLING)
 
 
 def default_options(n_links: int, **kw) -> SimOptions:

@@ -8,6 +8,7 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -55,8 +56,9 @@ def write_json(path, obj) -> None:
 
 
 def _finite(o):
-    """``o`` with every float that is not finite replaced by None (arrays become lists)."""
-    if isinstance(o, dict):
+    """``o`` with every float that is not finite replaced by None (arrays become lists; a
+    mapping, such as a `jflex.Config`, a dict)."""
+    if isinstance(o, Mapping):
         return {k: _finite(v) for k, v in o.items()}
     if isinstance(o, (list, tuple)):
         return [_finite(v) for v in o]

@@ -54,21 +54,21 @@ def machine_memory() -> float:
         return 8.0 * 2**30
 
 
-def steps_of(cfg: dict) -> int:
-    """``t_final / dt`` of a validated config, refused beyond `MAX_STEPS`."""
-    sim = cfg["simulation"]
-    steps = sim["t_final"] / sim["dt"]
+def steps_of(t_final: float, dt: float) -> int:
+    """``t_final / dt`` (a horizon and a step, s, both positive), refused beyond `MAX_STEPS`."""
+    steps = t_final / dt
     if not steps <= MAX_STEPS:
         raise ValueError(f"simulation.t_final / simulation.dt = {steps:.3g} steps is beyond what jflex "
                          f"can run ({MAX_STEPS:,}); lengthen dt or shorten t_final")
     return int(round(steps))
 
 
-def estimate(cfg: dict, n_states: int, rollouts: int = 1, saved_every: int = 0, batched: bool = False,
-             per_sample_floats: int = 0) -> Budget:
-    """The `Budget` of ``rollouts`` rollouts of the config (``saved_every`` > 0: trajectories
-    kept every that many steps; ``per_sample_floats`` kept per rollout, as a sweep does)."""
-    steps = steps_of(cfg)
+def estimate(t_final: float, dt: float, n_states: int, rollouts: int = 1, saved_every: int = 0,
+             batched: bool = False, per_sample_floats: int = 0) -> Budget:
+    """The `Budget` of ``rollouts`` rollouts over ``t_final`` at steps of ``dt`` (s; ``saved_every``
+    > 0: trajectories kept every that many steps; ``per_sample_floats`` kept per rollout, as a
+    sweep does)."""
+    steps = steps_of(t_final, dt)
     scale = (max(n_states, PAPER_STATES) / PAPER_STATES) ** 2
     rate = BATCH_STEPS_PER_S if batched else SINGLE_STEPS_PER_S
     wall = rollouts * steps * scale / rate

@@ -13,6 +13,7 @@ import hashlib
 import json
 import os
 import zipfile
+from collections.abc import Mapping
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -28,8 +29,17 @@ CHECKSUM = "checksum"
 def fingerprint(*parts) -> str:
     """A short hash of JSON-able ``parts`` (a config, the run's settings): a checkpoint saved
     under one fingerprint is refused by a run with another."""
-    key = json.dumps(list(parts), sort_keys=True, default=str)
+    key = json.dumps([_plain(p) for p in parts], sort_keys=True, default=str)
     return hashlib.sha256(key.encode()).hexdigest()[:16]
+
+
+def _plain(o):
+    """A mapping (a `jflex.Config`) as a dict, all the way down: its values, not its ``str``."""
+    if isinstance(o, Mapping):
+        return {k: _plain(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_plain(v) for v in o]
+    return o
 
 
 def run_identity() -> dict:

@@ -9,7 +9,8 @@ from ..synthesis._design import Design, closed_loop_matrix
 from ..synthesis._discrete_design import shaping_modes
 from ..plant._linear import ctrb, linearize_jit, matrix_rank, obsv
 from ..synthesis._margins import margins
-from ..synthesis._sampling import sampling_from_config
+from ..configuration._controller_section import sampling_from_config
+from ..configuration._sections import Config, as_config, plain
 from ..shaping import zvd
 
 
@@ -39,26 +40,26 @@ def _listed(x) -> float | list[float]:
     return float(a) if a.ndim == 0 else [float(v) for v in a]
 
 
-def table1(cfg: dict, plant=None) -> str:
+def table1(cfg: Config | dict, plant=None) -> str:
     """Table I of the values used beside the paper's; with ``[plant.beam]`` the masses, lengths
     and stiffnesses are those of the beam's links (``plant``, the design's `Plant`)."""
-    p = cfg["plant"]
-    used = dict(p)
-    if "beam" in p and plant is not None:
-        used.update({k: _listed(getattr(plant, k)) for k in ("link_masses", "link_lengths", "joint_stiffness")})
-    rows = [("Mass of the cart (kg)", p["cart_mass"], _paper.TABLE1["cart_mass"]),
+    p = as_config(cfg).plant
+    used = {k: plain(getattr(p, k)) for k in ("link_masses", "link_lengths", "joint_stiffness")}
+    if p.beam is not None and plant is not None:
+        used.update({k: _listed(getattr(plant, k)) for k in used})
+    rows = [("Mass of the cart (kg)", p.cart_mass, _paper.TABLE1["cart_mass"]),
             ("Link masses (kg)", used["link_masses"], _paper.TABLE1["link_masses"]),
             ("Link lengths (m)", used["link_lengths"], _paper.TABLE1["link_lengths"]),
             ("Joint stiffness (N·m/rad)", used["joint_stiffness"], _paper.TABLE1["joint_stiffness"]),
-            ("Gravity (m/s²)", p["gravity"], "9.8 (not printed; docs/paper-notes.md)")]
-    extra = [("Joint damping (N·m·s/rad)", p.get("joint_damping")), ("Cart friction (N·s/m)", p.get("cart_friction")),
-             ("Cart Coulomb friction (N)", p.get("cart_coulomb")), ("Cart stiction (N)", p.get("cart_stiction"))]
+            ("Gravity (m/s²)", p.gravity, "9.8 (not printed; docs/paper-notes.md)")]
+    extra = [("Joint damping (N·m·s/rad)", plain(p.joint_damping)), ("Cart friction (N·s/m)", p.cart_friction),
+             ("Cart Coulomb friction (N)", p.cart_coulomb), ("Cart stiction (N)", p.cart_stiction)]
     rows += [(name, v, "0 (none)") for name, v in extra if v and any(x != 0 for x in np.atleast_1d(v))]
     out = ["TABLE I — system parameters", f"  {'parameter':<28}{'used':<26}paper"]
     out += [f"  {name:<28}{str(v):<26}{ref}" for name, v, ref in rows]
-    if p.get("cart_coulomb") or p.get("cart_stiction"):
-        stiction = f", stiction {p['cart_stiction']} N at v_st = {p['stribeck_velocity']} m/s" if p.get("cart_stiction") else ""
-        out.append(f"  Coulomb friction ({p.get('cart_coulomb', 0)} N, v_s = {p['coulomb_velocity']} m/s{stiction}) acts in "
+    if p.cart_coulomb or p.cart_stiction:
+        stiction = f", stiction {p.cart_stiction} N at v_st = {p.stribeck_velocity} m/s" if p.cart_stiction else ""
+        out.append(f"  Coulomb friction ({p.cart_coulomb} N, v_s = {p.coulomb_velocity} m/s{stiction}) acts in "
                    f"the nonlinear plant only: the design is for the viscous terms")
     return "\n".join(out)
 
@@ -68,12 +69,12 @@ def _poles(poles) -> str:
     return poles if isinstance(poles, str) else f"[{', '.join(str(p) for p in poles)}]"
 
 
-def table2(cfg: dict, K, L, Ki=None) -> str:
-    K, L = np.asarray(K), np.asarray(L)
-    integral = f"   integral = {cfg['lqr']['integral']}" if Ki is not None else ""
+def table2(cfg: Config | dict, K, L, Ki=None) -> str:
+    K, L, cfg = np.asarray(K), np.asarray(L), as_config(cfg)
+    integral = f"   integral = {cfg.lqr.integral}" if Ki is not None else ""
     out = ["TABLE II — controller parameters",
-           f"  Q = {cfg['lqr']['Q']}   R = {cfg['lqr']['R']}{integral}",
-           f"  observer poles = {_poles(cfg['observer']['poles'])}",
+           f"  Q = {plain(cfg.lqr.Q)}   R = {plain(cfg.lqr.R)}{integral}",
+           f"  observer poles = {_poles(plain(cfg.observer.poles))}",
            f"  {'':<10}{'computed':>12}{'Section VI':>12}{'Table II':>10}"]
     for i, k in enumerate(K):
         s6 = _paper.SECTION6_K[i] if i < len(_paper.SECTION6_K) else float("nan")
@@ -142,7 +143,7 @@ def _pairs(eigs) -> list[list[float]]:
     return [[float(z.real), float(z.imag)] for z in eigs]
 
 
-def design_report(cfg: dict, d: Design) -> dict:
+def design_report(cfg: Config | dict, d: Design) -> dict:
     """The design chain's facts as JSON: eigenvalues, ranks, gains and the ZVD shaper of every
     closed-loop mode (Tables II–III)."""
     model = linearize_jit(d.plant)
@@ -150,7 +151,7 @@ def design_report(cfg: dict, d: Design) -> dict:
     shapers = [{"omega_n": float(w), "zeta": float(z), "amplitudes": np.asarray(s.amplitudes).tolist(),
                 "times": np.asarray(s.times).tolist()}
                for w, z, s in zip(np.asarray(wn), np.asarray(zeta), [zvd(w, z) for w, z in zip(wn, zeta)])]
-    return {"config": cfg,
+    return {"config": as_config(cfg).to_dict(),
             "open_loop_eigs": _pairs(_eigs(model.A)),
             "closed_loop_eigs": _pairs(_eigs(closed_loop_matrix(d, model))),
             "ctrb_rank": matrix_rank(ctrb(model.A, model.B)),

@@ -9,10 +9,12 @@ a 0.1 ms run up to dt = 5 ms, and an underestimate but still far above `STEP_TOL
 
 from __future__ import annotations
 
-import copy
 import math
 from typing import NamedTuple
 
+from ..configuration._config import config_with
+from ..configuration._experiment import experiment, simulate_jit
+from ..configuration._sections import Config, as_config
 from ..simulation._metrics import summary, table4_names
 
 # the Table IV cells are printed to four figures; the guard speaks above half a percent
@@ -71,14 +73,11 @@ def suggested_step(dt: float, error: float, t_final: float) -> float:
     return target
 
 
-def step_error(cfg: dict, design, cases, full: dict[str, dict]) -> StepEstimate:
+def step_error(cfg: Config, design, cases, full: dict[str, dict]) -> StepEstimate:
     """Rerun ``cases`` (names) at half of ``cfg``'s step and compare their Table IV cells with
     ``full`` (the `jflex.summary` of each case at the step); diverged cases are left out."""
-    from ..configuration._experiment import experiment, simulate_jit
-
-    sim = cfg["simulation"]
-    half = copy.deepcopy(cfg)
-    half["simulation"]["dt"] = sim["dt"] / 2
+    sim = as_config(cfg).simulation
+    half = config_with(cfg, {"simulation": {"dt": sim.dt / 2}}, validate=False)
     names = table4_names(design.plant.n_links)
     worst = (0.0, "", "")
     for case in cases:
@@ -92,6 +91,6 @@ def step_error(cfg: dict, design, cases, full: dict[str, dict]) -> StepEstimate:
             err = abs(full[case][k] - probe[k]) / max(abs(probe[k]), 1e-12)
             worst = max(worst, (float(err), case, k))
     err, case, cell = worst
-    dt = float(sim["dt"])
-    sugg = None if err <= STEP_TOL else suggested_step(dt, err, float(sim["t_final"]))
+    dt = float(sim.dt)
+    sugg = None if err <= STEP_TOL else suggested_step(dt, err, float(sim.t_final))
     return StepEstimate(dt, dt / 2, err, case, cell, sugg)

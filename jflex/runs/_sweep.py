@@ -26,6 +26,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from ..configuration._cases import Case, padded, parse_case
 from ..io._checkpoint_files import fingerprint, folder_lock, interrupted, load_checked, run_identity, save_checked
 from ..configuration._config import observer_poles
+from ..configuration._sections import Config, as_config
 from ..synthesis._design import design, mode_shaper
 from ._distributed import is_main_process
 from ..configuration._experiment import Experiment, experiment, simulate, simulate_jit
@@ -68,7 +69,7 @@ def _bound(text: str, nominal: float, item: str) -> float:
         raise ValueError(f"vary '{item}': '{text}' is not a number (or a percentage like -20%)") from None
 
 
-def parse_vary(item: str, plant: Plant, cfg: dict | None = None) -> Vary:
+def parse_vary(item: str, plant: Plant, cfg: Config | None = None) -> Vary:
     """Parse ``plant.KEY[i]=LOW:HIGH`` (absolute values, or ``-20%:+20%`` of the nominal value)
     or ``controller.KEY=LOW:HIGH`` (``cfg``, the resolved config, gives its nominal values)."""
     if item.replace(" ", "").startswith("controller."):
@@ -106,7 +107,7 @@ def parse_vary(item: str, plant: Plant, cfg: dict | None = None) -> Vary:
     return Vary(item.split("=", 1)[0].strip(), field, index, low, high)
 
 
-def _parse_controller_vary(item: str, cfg: dict | None) -> Vary:
+def _parse_controller_vary(item: str, cfg: Config | None) -> Vary:
     """``controller.KEY=LOW:HIGH``: each end held to the rules of ``[controller]``."""
     m = _VARY_CONTROLLER.match(item.replace(" ", ""))
     if not m or cfg is None:
@@ -115,7 +116,7 @@ def _parse_controller_vary(item: str, cfg: dict | None) -> Vary:
     field = m.group(1)
     if field not in CONTROLLER_KEYS:
         raise ValueError(f"vary '{item}': unknown controller key '{field}' (one of {', '.join(CONTROLLER_KEYS)})")
-    nominal = float(cfg["controller"][field])
+    nominal = float(getattr(as_config(cfg).controller, field))
     low, high = _bound(m.group(2), nominal, item), _bound(m.group(3), nominal, item)
     if not (np.isfinite(low) and np.isfinite(high)):
         raise ValueError(f"vary '{item}': the range must be finite")
@@ -127,15 +128,16 @@ def _parse_controller_vary(item: str, cfg: dict | None) -> Vary:
     return Vary(item.split("=", 1)[0].strip(), f"controller.{field}", None, low, high)
 
 
-def _check_controller_ranges(varies: list[Vary], cfg: dict) -> None:
+def _check_controller_ranges(varies: list[Vary], cfg: Config) -> None:
     """Each end of every controller range, rounded to the grid as the draws are, passes
     `check_controller` with the shortest period: a delay within it, a resolution ≥ 0, a period of
     at least one step; a delay or resolution swept needs a sampled controller."""
     ranges = {v.field.split(".", 1)[1]: v for v in varies if v.field.startswith("controller.")}
     if not ranges:
         return
-    dt = float(cfg["simulation"]["dt"])
-    base = {k: float(cfg["controller"][k]) for k in CONTROLLER_KEYS}
+    cfg = as_config(cfg)
+    dt = float(cfg.simulation.dt)
+    base = {k: float(getattr(cfg.controller, k)) for k in CONTROLLER_KEYS}
     period = ranges["sample_period"].low if "sample_period" in ranges else base["sample_period"]
     period = round(period / dt) * dt
     for key, v in ranges.items():
@@ -145,7 +147,7 @@ def _check_controller_ranges(varies: list[Vary], cfg: dict) -> None:
         if key == "sample_period" and v.low < dt * (1 - 1e-9):
             raise ValueError(f"vary '{v.key}={v.low:g}:{v.high:g}': the range reaches {v.low:g} s, below "
                              f"simulation.dt = {dt:g} s (a period needs at least one integration step)")
-        t_final = float(cfg["simulation"]["t_final"])
+        t_final = float(cfg.simulation.t_final)
         if v.high > t_final:
             raise ValueError(f"vary '{v.key}={v.low:g}:{v.high:g}': the range reaches {v.high:g} s, beyond "
                              f"simulation.t_final = {t_final:g} s (the controller would never act)")
@@ -180,7 +182,7 @@ def _check_plant_value(plant: Plant, field: str, index: int | None, value: float
         raise ValueError(f"vary '{item}': the range reaches {value:g}, but {e}") from None
 
 
-def parse_varies(items, plant: Plant, cfg: dict | None = None) -> list[Vary]:
+def parse_varies(items, plant: Plant, cfg: Config | None = None) -> list[Vary]:
     """The ``--vary`` items, each parsed and checked (controller keys need the resolved ``cfg``)."""
     if not items:
         raise ValueError("a sweep needs at least one --vary plant.KEY=LOW:HIGH (the plant values it ranges over)")
@@ -313,7 +315,7 @@ def _swept_sampling(base: Sampling | None, varies: list[Vary], method: str = "em
                     design=method)
 
 
-def setup(cfg: dict, varies: list[Vary], case: str | Case, *, redesign: bool = False, chunk: int = 1024) -> SweepSetup:
+def setup(cfg: Config, varies: list[Vary], case: str | Case, *, redesign: bool = False, chunk: int = 1024) -> SweepSetup:
     """Design on the nominal config and a compile-ready chunk function (sharded over devices)."""
     case = parse_case(case, cfg)
     if redesign and case.n_modes is None:
@@ -321,7 +323,7 @@ def setup(cfg: dict, varies: list[Vary], case: str | Case, *, redesign: bool = F
     if chunk < 1:
         raise ValueError(f"chunk = {chunk} is invalid: expected a positive integer")
     exp = experiment(cfg, case)
-    exp = exp.replace(sampling=_swept_sampling(exp.sampling, varies, cfg["controller"]["design"]))
+    exp = exp.replace(sampling=_swept_sampling(exp.sampling, varies, as_config(cfg).controller.design))
     poles = jnp.asarray(observer_poles(cfg, 2 * exp.plant.n_dof - 1))
     n_dev = jax.device_count()
     chunk = int(-(-chunk // n_dev) * n_dev)
@@ -462,7 +464,7 @@ def summarise(varies: list[Vary], values: np.ndarray, metrics: dict) -> dict:
     return out
 
 
-def trajectory(s: SweepSetup, row, redesign: bool = False, cfg: dict | None = None, save_every: int = 10):
+def trajectory(s: SweepSetup, row, redesign: bool = False, cfg: Config | None = None, save_every: int = 10):
     """The saved `Trajectory` of one sample ``row`` of the sweep ``s`` (for the worst-case plot);
     ``cfg`` gives the observer poles when ``redesign``."""
     keys = tuple((v.field, v.index) for v in s.varies)

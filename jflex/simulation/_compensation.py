@@ -119,32 +119,3 @@ def with_nominal_velocity(comp: Compensation | None, design, reference: Referenc
     if comp is None or comp.mode != "nominal":
         return comp
     return dataclasses.replace(comp, v_nominal=nominal_velocity(design, reference, h, n_steps), h=float(h))
-
-
-def compensation_from_config(ctrl: dict, plant) -> Compensation | None:
-    """The friction compensation of a resolved ``[controller]`` section on the design's ``plant``
-    (its beliefs default to the plant's friction values); ``ValueError`` in one line naming the
-    key for an unknown mode, a negative or non-finite gain or belief, or a compensation with no
-    friction to compensate."""
-    from ..schema import choice, number
-
-    mode = choice(ctrl["friction_compensation"], "controller.friction_compensation", MODES)
-    gain = number(ctrl["compensation_gain"], "controller.compensation_gain", "a number ≥ 0", lo=0)
-    plant_values = {"viscous": plant.cart_friction, "coulomb": plant.cart_coulomb,
-                    "coulomb_velocity": plant.coulomb_velocity}
-    belief = {}
-    for key, from_plant in plant_values.items():
-        given = ctrl[key]
-        if given is None:
-            belief[key] = 0.0 if from_plant is None else float(from_plant)
-        elif key == "coulomb_velocity":
-            belief[key] = number(given, f"controller.{key}", "a positive number (m/s)", lo=0, lo_open=True)
-        else:
-            belief[key] = number(given, f"controller.{key}", f"a number ≥ 0 ({'N·s/m' if key == 'viscous' else 'N'})",
-                                 lo=0)
-    if mode == "none":
-        return None
-    if belief["viscous"] == 0 and belief["coulomb"] == 0:
-        raise ValueError(f"controller.friction_compensation = \"{mode}\" has no friction to compensate: the plant's "
-                         f"cart_friction and cart_coulomb are 0; set controller.viscous or controller.coulomb")
-    return compensation(mode, belief["viscous"], belief["coulomb"], belief["coulomb_velocity"], gain)

@@ -97,14 +97,6 @@ def check_sampling(s: Sampling, dt: float) -> None:
         check_controller({"sample_period": T, "delay": tau, "encoder_resolution": res, "design": s.design}, dt)
 
 
-def sampling_from_config(cfg: dict) -> Sampling | None:
-    """The config's digital controller, None for the continuous one (``sample_period = 0``)."""
-    c = cfg["controller"]
-    if float(c["sample_period"]) == 0:
-        return None
-    return sampling(c["sample_period"], c["delay"], c["encoder_resolution"], c["design"])
-
-
 def quantise(y, resolution):
     """``y`` on the encoder's grid (nearest multiple of ``resolution``; none at 0). The gradient
     passes straight through (the staircase's own derivative is zero almost everywhere)."""
