@@ -12,6 +12,35 @@ if os.environ.get("JFLEX_TEST_XLA_CACHE"):      # tests/_processes.py: a cache s
 import jflex  # noqa: E402
 
 
+def _map_limit() -> int:
+    try:
+        with open("/proc/sys/vm/max_map_count") as f:
+            return int(f.read())
+    except (OSError, ValueError):       # not Linux: no such limit to keep away from
+        return 0
+
+
+def _mappings() -> int:
+    with open("/proc/self/maps") as f:
+        return sum(1 for _ in f)
+
+
+# Every program XLA compiles for the CPU maps its code into memory (about three mappings), and a
+# jit cache keeps it. An xdist worker that runs half the suite compiles thousands; past the kernel's
+# limit of mappings a process has (vm.max_map_count, 65530 by default) the next compilation
+# crashes with a segmentation fault (seen twice in test_sweep's redesign, about 850 tests into a
+# worker, whose mappings had grown by ~2,000 a minute). So between tests, a worker past half the
+# limit empties JAX's caches: its later programs compile again, to the same code.
+MAP_LIMIT = _map_limit()
+
+
+@pytest.fixture(autouse=True)
+def _mappings_kept_below_the_limit():
+    yield
+    if MAP_LIMIT and _mappings() > MAP_LIMIT // 2:
+        jax.clear_caches()
+
+
 @pytest.fixture
 def cli_error(capsys):
     """Run ``jflex ARGV``; assert exit status 2 and exactly one line on stderr; return it."""

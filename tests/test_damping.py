@@ -2,7 +2,6 @@
 closed loop against an independent SciPy integration of the damped, frictional plant."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.linalg

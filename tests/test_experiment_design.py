@@ -7,7 +7,6 @@ same over ten seeds of six values."""
 
 import json
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest

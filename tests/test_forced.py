@@ -7,7 +7,7 @@ import pytest
 
 import jflex
 
-from _rig import RigParams, simulate_forced, simulate_pd
+from _rig import RigParams, simulate_forced
 
 TRUE = dict(joint_damping=[0.01, 0.006], cart_friction=0.3, cart_coulomb=0.2, coulomb_velocity=0.01)
 

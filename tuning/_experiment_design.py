@@ -210,7 +210,7 @@ def _std(plant, fits, values, u_exc, st: Setting) -> np.ndarray:
     return values * np.sqrt(np.diag(np.linalg.inv(F)))
 
 
-def design_experiment(cfg: dict, fit_items, st: Setting, *, criterion: str = "d-optimal", steps: int = 100,
+def design_experiment(cfg: jflex.Config | dict, fit_items, st: Setting, *, criterion: str = "d-optimal", steps: int = 100,
                       seed: int = 0, callback=None) -> Designed:
     """The experiment of ``st`` whose excitation optimises ``criterion`` for the values
     ``fit_items`` (``--fit`` items) at their starts; ``callback(step, objective)`` after each

@@ -92,7 +92,7 @@ def _slowest_period(plant) -> float:
     return float(2 * np.pi / wn[0]) if wn.size else 0.0
 
 
-def prepare(cfg: dict, records, fit_items, *, initial: str, segment: float, noise=()) -> tuple[Problem, list[FitKey], dict]:
+def prepare(cfg: jflex.Config | dict, records, fit_items, *, initial: str, segment: float, noise=()) -> tuple[Problem, list[FitKey], dict]:
     """The `Problem` of ``records``, the fitted keys and the given noise levels, every check on
     them done first (one line each)."""
     if isinstance(segment, bool) or not isinstance(segment, (int, float)) or not math.isfinite(segment) or segment < 0:
@@ -156,7 +156,7 @@ def chained(prob: Problem, theta, X0) -> np.ndarray:
     return out
 
 
-def identify_plant(cfg: dict, records, fit_items, *, initial: str = "rest", noise=(), segment: float = 0.5,
+def identify_plant(cfg: jflex.Config | dict, records, fit_items, *, initial: str = "rest", noise=(), segment: float = 0.5,
                    callback=None) -> Identification:
     """Fit ``fit_items`` (``plant.KEY[i][=START]``) to ``records`` (`jflex.Record`) from the
     config's plant: the frequency-domain start, then the output-error fit (`tuning._output_error`)."""

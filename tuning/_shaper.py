@@ -77,7 +77,7 @@ def pad_to(A: np.ndarray, t: np.ndarray, impulses: int) -> jflex.Shaper:
 
 
 def initial_shaper(init: str, design: jflex.Design, n_modes: int, impulses: int, max_duration: float,
-                   model=None, cfg: dict | None = None) -> jflex.Shaper:
+                   model=None, cfg: jflex.Config | dict | None = None) -> jflex.Shaper:
     """The start of the tuned shaper: ``init = "modes"`` (ZVD/ZV on the ``n_modes`` lowest
     closed-loop modes of ``design``, convolved), ``"config"`` (the config ``cfg``'s ``[shaper]``)
     or a shaper file's path, padded to ``impulses``."""

@@ -46,7 +46,7 @@ def _estimated(plant, record, substeps: int) -> np.ndarray:
     return fit.X[0]
 
 
-def validated(cfg: dict, record, initial: str = "rest") -> Validated:
+def validated(cfg: jflex.Config | dict, record, initial: str = "rest") -> Validated:
     """The config's plant on ``record`` (`jflex.Record`), from its estimated initial state."""
     plant = jflex.with_terms(jflex.plant_from_config(cfg))
     substeps = jflex.hold_substeps(record.sample_period, jflex.as_config(cfg).simulation.dt)

@@ -48,7 +48,7 @@ def _check(args) -> None:
                          f"number of metres")
 
 
-def _setting(args, cfg: dict, names) -> Setting:
+def _setting(args, cfg: jflex.Config | dict, names) -> Setting:
     pd = excite.pd_gains(args.pd)
     return Setting(float(args.duration), float(args.sample_rate), float(args.amplitude), jflex.parse_band(args.band),
                    args.loop, (float(pd.kp), float(pd.kd)), float(args.track or 0.0), tuple(names),
@@ -66,7 +66,7 @@ def _print(d) -> None:
         print(f"  scaled by {d.scale:.3f} to keep the design model's cart within the track")
 
 
-def _designed(args, cfg: dict, names) -> excite.Signal:
+def _designed(args, cfg: jflex.Config | dict, names) -> excite.Signal:
     st = _setting(args, cfg, names)
     bar = jflex.internal.progress(args.design_steps + 1, f"design ({args.design})", "step", not args.no_progress)
     d = design_experiment(cfg, args.fit, st, criterion=args.design, steps=args.design_steps, seed=args.seed,

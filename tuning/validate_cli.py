@@ -12,7 +12,7 @@ from ._residuals import LAGS, MOST_OUTSIDE
 from ._validation import summary, validated
 
 
-def validation(cfg: dict, records, initial: str) -> tuple[list, dict]:
+def validation(cfg: jflex.Config | dict, records, initial: str) -> tuple[list, dict]:
     """Every record validated, and the JSON's ``validation`` {file: `summary`}."""
     done = [validated(cfg, r, initial) for r in records]
     return done, {v.record.file: summary(v) for v in done}

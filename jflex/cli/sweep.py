@@ -15,6 +15,7 @@ from ..io._atomic import atomic_file
 from ..io._budget import LONG_RUN_S, check_budget, estimate
 from ..configuration._cases import CASES, parse_case
 from ..configuration._config import plant_from_config, resolve_config
+from ..configuration._sections import Config
 from ..identification._identified import check_against, draw_identified, identified_distribution
 from ..simulation._metrics import FLAGS, metric_names
 from ._io import Command, add_common_arguments, compile_note, count_int, positive_int, save_json, seed_int
@@ -151,7 +152,7 @@ def _with_identified(dist, varies, values, seed: int):
 class _Plan(NamedTuple):
     """What a sweep's command line asks for, every part checked."""
 
-    cfg: dict
+    cfg: Config
     plant: object
     ident: object
     varies: list

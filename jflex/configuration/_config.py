@@ -195,7 +195,7 @@ def config_with(cfg: dict | Config, changes: dict, designs: bool = True, validat
     return resolve_config(base=merged, designs=designs) if validate else Config(merged)
 
 
-def plant_from_config(cfg: dict) -> Plant:
+def plant_from_config(cfg: Config | dict) -> Plant:
     """The `Plant` of a resolved config's ``[plant]`` section."""
     p = raw_of(cfg)["plant"]
     friction = {key: number(p[key], f"plant.{key}") for key in FRICTION_KEYS}
@@ -277,7 +277,7 @@ def weight_matrix(value, n: int, where: str, definite: bool) -> np.ndarray:
     return arr
 
 
-def integral_weight(cfg: dict) -> float | None:
+def integral_weight(cfg: Config | dict) -> float | None:
     """``lqr.integral``: the weight on the integral of the cart position's error, None for 0 (no
     integral action); a negative, non-finite or out-of-range weight is refused."""
     W = number(raw_of(cfg)["lqr"]["integral"], "lqr.integral", "a number ≥ 0 (0: no integral action)", lo=0)
@@ -287,7 +287,7 @@ def integral_weight(cfg: dict) -> float | None:
     return W or None
 
 
-def integral_band(cfg: dict) -> float | None:
+def integral_band(cfg: Config | dict) -> float | None:
     """``lqr.integral_band`` (m), None for 0 (the integrand ungated); refused without integral action."""
     b = number(raw_of(cfg)["lqr"]["integral_band"], "lqr.integral_band", "a number ≥ 0 (m; 0: ungated)", lo=0)
     if b and not integral_weight(cfg):
@@ -317,7 +317,7 @@ def auto_poles(n_unmeasured: int) -> np.ndarray:
     return np.asarray([-20.0 + 0j] + pairs)
 
 
-def lqr_Q(cfg: dict, n_states: int) -> np.ndarray:
+def lqr_Q(cfg: Config | dict, n_states: int) -> np.ndarray:
     """Q of a config: a number, a diagonal, a full matrix, or ``"auto"`` (`auto_Q`)."""
     Q = raw_of(cfg)["lqr"]["Q"]
     if Q == AUTO:
@@ -325,7 +325,7 @@ def lqr_Q(cfg: dict, n_states: int) -> np.ndarray:
     return weight_matrix(Q, n_states, "lqr.Q", definite=False)
 
 
-def observer_poles(cfg: dict, n_unmeasured: int) -> np.ndarray:
+def observer_poles(cfg: Config | dict, n_unmeasured: int) -> np.ndarray:
     from ..synthesis._place import validate_poles
 
     raw = raw_of(cfg)["observer"]["poles"]
@@ -348,7 +348,7 @@ def observer_poles(cfg: dict, n_unmeasured: int) -> np.ndarray:
     return poles
 
 
-def shaper_from_config(cfg: dict, horizon: bool = True) -> Shaper | None:
+def shaper_from_config(cfg: Config | dict, horizon: bool = True) -> Shaper | None:
     """The config's ``[shaper]`` (``amplitudes``, ``times``), None when it is empty; with
     ``horizon``, an impulse at or beyond ``simulation.t_final`` is refused: it never acts (``jflex
     tune`` warns when it writes such a shaper: a ``tuning.shaper.max_duration`` beyond
@@ -371,7 +371,7 @@ def shaper_from_config(cfg: dict, horizon: bool = True) -> Shaper | None:
     return shaper
 
 
-def sensors_from_config(cfg: dict) -> dict:
+def sensors_from_config(cfg: Config | dict) -> dict:
     """The recorded outputs' noise and rounding: ``x_noise`` (m), ``encoder`` (m), ``theta_noise`` (rad)."""
     cfg = raw_of(cfg)
     x_noise = number(cfg["simulation"]["noise_std"], "simulation.noise_std", "a number ≥ 0 (m)", lo=0)
@@ -380,7 +380,7 @@ def sensors_from_config(cfg: dict) -> dict:
     return {"x_noise": x_noise, "encoder": enc, "theta_noise": theta}
 
 
-def validate_config(cfg: dict, designs: bool = True) -> None:
+def validate_config(cfg: Config | dict, designs: bool = True) -> None:
     """Check every section that can be checked without designing anything (``designs``: also
     that ``lqr.Q`` and ``observer.poles`` fit the plant's states): jflex's own sections and the
     plugged-in ones by one mechanism, each `Section`'s ``validate`` in turn, given the `Config`."""
