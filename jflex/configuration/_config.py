@@ -24,66 +24,11 @@ from ..io._input_files import read_text
 from ..schema import Section, integer, number, number_list
 from ..shaping import Shaper, checked_shaper
 from ._controller_section import check_controller_section
-from ._sections import Config, as_config, raw_of
+from ._sections import DEFAULTS, Config, as_config, raw_of
 
 # the cart's friction law (`jflex.Plant`): viscous, Coulomb and its smoothing, the Stribeck term
 FRICTION_KEYS = ("cart_friction", "cart_coulomb", "coulomb_velocity", "cart_stiction", "stribeck_velocity")
 
-PAPER_OBSERVER_POLES = ["-20", "-22+60j", "-22-60j", "-60+69j", "-60-69j"]
-
-DEFAULTS: dict = {
-    "plant": {
-        "cart_mass": 1.0,
-        "link_masses": [0.05, 0.05],
-        "link_lengths": [1.0, 1.0],
-        "joint_stiffness": [5.0, 500.0],
-        "gravity": 9.8,
-        "joint_damping": [],       # N·m·s/rad, one per joint; [] = none
-        "cart_friction": 0.0,      # N·s/m, viscous
-        "cart_coulomb": 0.0,       # N, Coulomb friction (nonlinear plant only)
-        "coulomb_velocity": 0.01,  # m/s, the Coulomb law's smoothing: F_c·tanh(ẋ / v_s)
-        "cart_stiction": 0.0,      # N, breakaway force of the Stribeck term (≥ cart_coulomb); 0 = none
-        "stribeck_velocity": 0.02,  # m/s, the Stribeck velocity v_st: F_c + (F_s − F_c)·exp(−(ẋ/v_st)²)
-    },
-    # integral: the weight W on ξ = ∫ (x − r) dt (the LQR on the plant augmented by ξ); 0 = none
-    # integral_band (m): ξ̇ = e·exp(−(e/band)²), the integration fading out beyond it; 0 = ξ̇ = e
-    "lqr": {"Q": [5000.0, 500.0, 0.0, 20.0, 0.0, 0.0], "R": 50.0, "integral": 0.0, "integral_band": 0.0},
-    "observer": {"poles": list(PAPER_OBSERVER_POLES)},
-    "simulation": {
-        "t_final": 10.0,       # s
-        "dt": 0.001,           # s, integrator step (the stiff part is integrated exactly)
-        "move": 1.0,           # m, cart set point of the step
-        "saturation": 0.0,     # N, actuator limit |u| ≤ saturation; 0 = none
-        "noise_std": 0.0,      # m, white noise on the measured cart position (per step)
-        "noise_seed": 0,
-        "initial_angles": [],  # rad, initial pole disturbance θ(0) (relative angles); [] = rest
-        "settle_x_tol": 0.01,  # m, settling band of the cart
-        "settle_theta_tol_deg": 0.25,
-        "bound": 1e3,          # a state beyond this (m, rad, m/s, rad/s) counts as diverged
-    },
-    # the shaper of case "tuned" (jflex tune --write-config writes it); empty = none
-    "shaper": {"amplitudes": [], "times": []},
-    # what an identification experiment records beside x (jflex excite); x's noise and rounding
-    # are simulation.noise_std and controller.encoder_resolution
-    "sensors": {"theta_noise": 0.0},   # rad, white noise on each recorded angle
-    # the digital controller (jflex.synthesis._sampling); sample_period = 0: the continuous one
-    "controller": {
-        "sample_period": 0.0,       # s
-        "delay": 0.0,               # s, from a sample to its force (0 … sample_period)
-        "encoder_resolution": 0.0,  # m, quantum of the measured cart position; 0 = none
-        # "emulation": the continuous design run at the rate; "discrete": designed for it
-        # (dlqr on the sampled plant with the delay, a sampled observer; jflex.synthesis._discrete_design)
-        "design": "emulation",
-        # friction compensation u_c = g·(ĉ_v·v + F̂_c·tanh(v / v̂_s)) (jflex.simulation._compensation):
-        # "none", "estimate" (v the estimated cart velocity) or "nominal" (the design model's)
-        "friction_compensation": "none",
-        "compensation_gain": 1.0,   # g
-        # the controller's belief of the friction; unset: the plant's value at design time
-        "viscous": None,            # ĉ_v, N·s/m
-        "coulomb": None,            # F̂_c, N
-        "coulomb_velocity": None,   # v̂_s, m/s
-    },
-}
 
 
 def plugin_sections() -> list[Section]:

@@ -21,7 +21,7 @@ def options_from_config(sim: SimulationSection | Mapping, n_links: int) -> SimOp
     """The `SimOptions` of a resolved ``[simulation]`` section (``config.simulation``, or its
     table; validated by `resolve_config`)."""
     if isinstance(sim, Mapping):
-        sim = section_record(SimulationSection, sim)
+        sim = section_record("simulation", sim)
     ang = list(sim.initial_angles) or [0.0] * n_links
     return _options(
         saturation=sim.saturation, noise_std=sim.noise_std,
