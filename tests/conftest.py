@@ -41,6 +41,13 @@ def _mappings_kept_below_the_limit():
         jax.clear_caches()
 
 
+def pytest_configure(config):
+    if os.environ.get("JFLEX_COMPILE_PROFILE"):       # tests/_compile_profile.py: where the time goes
+        from _compile_profile import CompileProfile
+
+        config.pluginmanager.register(CompileProfile(os.environ["JFLEX_COMPILE_PROFILE"]), "jflex_compile_profile")
+
+
 @pytest.fixture
 def cli_error(capsys):
     """Run ``jflex ARGV``; assert exit status 2 and exactly one line on stderr; return it."""
