@@ -42,10 +42,10 @@ def _mappings_kept_below_the_limit():
 
 
 def pytest_configure(config):
-    if os.environ.get("JFLEX_COMPILE_PROFILE"):       # tests/_compile_profile.py: where the time goes
-        from _compile_profile import CompileProfile
+    from _compile_profile import ENV, CompileProfile        # where the time goes, when asked
 
-        config.pluginmanager.register(CompileProfile(os.environ["JFLEX_COMPILE_PROFILE"]), "jflex_compile_profile")
+    if os.environ.get(ENV):
+        config.pluginmanager.register(CompileProfile(os.environ[ENV]), "jflex_compile_profile")
 
 
 @pytest.fixture

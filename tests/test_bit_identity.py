@@ -2,16 +2,14 @@
 a leaf moved by one ulp, a leaf gone, an array of a checkpoint file are all seen; the run's
 timings are not compared."""
 
-import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
 
-_spec = importlib.util.spec_from_file_location(
-    "bit_identity", Path(__file__).parent.parent / "benchmarks" / "bit_identity.py")
-bit_identity = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bit_identity)
+from _benchmarks import benchmark
+
+bit_identity = benchmark("bit_identity")
 
 
 def _tree(folder: Path, t_s: float, wall_s: float, z: np.ndarray, extra: bool = False) -> dict:

@@ -1,12 +1,10 @@
 """benchmarks/suite_profile.py sums the compile profile's rows by test file."""
 
-import importlib.util
 import json
-from pathlib import Path
 
-_spec = importlib.util.spec_from_file_location("suite_profile", Path(__file__).parents[1] / "benchmarks" / "suite_profile.py")
-suite_profile = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(suite_profile)
+from _benchmarks import benchmark
+
+suite_profile = benchmark("suite_profile")
 
 ROWS = [
     {"id": "tests/test_a.py::t1::setup", "wall": 1.0, suite_profile.COMPILE: 0.5},

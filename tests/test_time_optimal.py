@@ -1,16 +1,12 @@
 """The time-optimal limit of benchmarks/time_optimal.py against the closed form of the
 bang-bang rest-to-rest move of a double integrator."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-_spec = importlib.util.spec_from_file_location(
-    "time_optimal", Path(__file__).parent.parent / "benchmarks" / "time_optimal.py")
-time_optimal = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(time_optimal)
+from _benchmarks import benchmark
+
+time_optimal = benchmark("time_optimal")
 
 
 @pytest.mark.parametrize("h", [0.01, 0.002])
