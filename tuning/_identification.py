@@ -14,9 +14,9 @@ import jflex
 from . import _identify_report as report
 from ._fit_keys import FitKey, config_at, parse_fits, positive_number
 from ._frequency_start import frequency_start
-from ._output_error import FLOOR_STEP_IN_STD, STEP_IN_STD, Fit, Problem, evaluate, identify
+from ._output_error import FLOOR_STEP_IN_STD, STEP_IN_STD, Fit, Problem, chain, identify
 from ._residuals import LAGS, correlations, share_outside
-from ._segments import cut, initial_states, segment_length, subset
+from ._segments import cut, initial_states, segment_length
 
 
 class Identification(NamedTuple):
@@ -141,19 +141,7 @@ def chained(prob: Problem, theta, X0) -> np.ndarray:
     later one from the end of the one before, as the fit's continuity makes them. (Each segment
     from its own data-based state instead, a velocity differenced from a noisy position drifts the
     cart by millimetres over a segment: a comparison of two starts would then read that drift.)"""
-    seg = prob.segments
-    X = np.asarray(X0, dtype=float).copy()
-    wave = np.nonzero(seg.first)[0]
-    if not prob.estimate_initial:
-        X[wave, 1:] = prob.rest[wave, 1:]
-    out = np.zeros(seg.y.shape)
-    while wave.size:
-        yh, end = evaluate(prob._replace(segments=subset(seg, wave), rest=prob.rest[wave]), theta, X[wave])
-        out[wave] = yh
-        nxt = seg.nxt[wave]
-        X[nxt[nxt >= 0]] = end[nxt >= 0]
-        wave = nxt[nxt >= 0]
-    return out
+    return chain(prob, theta, X0)[1]
 
 
 def identify_plant(cfg: jflex.Config | dict, records, fit_items, *, initial: str = "rest", noise=(), segment: float = 0.5,

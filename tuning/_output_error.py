@@ -6,8 +6,9 @@ own, first taken from the data; the unknowns of a step are the fitted values ``�
 logarithms, so they stay positive) and each record's initial state (its cart position alone
 when it starts from rest), and every later segment's state follows from them by the chain rule
 through the segments before it, with the present defects closed (`condensed`): the linearised
-continuity holds exactly at every step, and the iterates are one trajectory from the first
-accepted step on. The Jacobian of every segment's outputs and end state in ``(θ, x₀)`` comes
+continuity holds exactly at every step. A step is judged on the trajectory it stands for, each
+record run through its segments from its stepped initial state (`chain`), so the iterates are
+one trajectory and the merit is their output error alone. The Jacobian of every segment's outputs and end state in ``(θ, x₀)`` comes
 from forward-mode differentiation through the rollout (``jax.jacfwd``, vmapped over the
 segments). Each output is weighted by its noise level, estimated from the residuals (or given)
 and re-estimated until it settles; the covariance of ``θ`` is the inverse Gauss–Newton matrix of
@@ -31,7 +32,7 @@ import numpy as np
 import jflex
 
 from ._fit_keys import plant_at
-from ._segments import Segments, truncated
+from ._segments import Segments, subset, truncated
 
 
 class Problem(NamedTuple):
@@ -204,6 +205,34 @@ def _cost(prob, theta, X, sigma, tau):
     return 0.5 * float(np.sum(e**2) + np.sum((c / tau) ** 2)), c
 
 
+def chain(prob: Problem, theta, X):
+    """One trajectory through the segments: each record's first segment from its state in ``X``
+    (at rest where the fit holds it there, at its cart position in ``X``), each later one from the
+    end of the one before. Returns the states (S, 2n), whose defects are then 0, and the outputs
+    (S, L, ny)."""
+    seg = prob.segments
+    X = np.asarray(X, dtype=float).copy()
+    wave = np.nonzero(seg.first)[0]
+    if not prob.estimate_initial:
+        X[wave, 1:] = prob.rest[wave, 1:]
+    out = np.zeros(seg.y.shape)
+    while wave.size:
+        yh, end = evaluate(prob._replace(segments=subset(seg, wave), rest=prob.rest[wave]), theta, X[wave])
+        out[wave] = yh
+        nxt = seg.nxt[wave]
+        X[nxt[nxt >= 0]] = end[nxt >= 0]
+        wave = nxt[nxt >= 0]
+    return X, out
+
+
+def _chained_cost(prob, theta, X, sigma):
+    """`chain` from ``(theta, X)``: its states and its merit ½‖e‖² (no defects left)."""
+    seg = prob.segments
+    Xc, yh = chain(prob, theta, X)
+    e = seg.mask / sigma[None, None, :] * (seg.y - yh)
+    return Xc, 0.5 * float(np.sum(e**2))
+
+
 def _scale(X):
     return np.maximum(np.max(np.abs(X), axis=0), 1e-9)
 
@@ -279,8 +308,7 @@ def levenberg_marquardt(prob: Problem, theta, X, sigma, *, max_iter: int = 60, t
     less than ``tol`` of the merit, or no step lowers the merit, or ``max_iter``."""
     lam, P = 1e-4, theta.size
     lo, hi = log_bounds(prob, P)
-    tau = _tolerance(prob, X)
-    merit, _ = _cost(prob, theta, X, sigma, tau)
+    X, merit = _chained_cost(prob, theta, X, sigma)
     cond = condensed(prob, theta, X, sigma)
     it, stalled = 0, False
     for it in range(1, max_iter + 1):
@@ -295,8 +323,7 @@ def levenberg_marquardt(prob: Problem, theta, X, sigma, *, max_iter: int = 60, t
             # stays within its bounds
             dz[:P] = np.clip(theta + np.clip(dz[:P], -MAX_LOG_STEP, MAX_LOG_STEP), lo, hi) - theta
             t1 = theta + dz[:P]
-            X1 = X + np.einsum("sij,j->si", cond.M, dz) + cond.m
-            merit1, _ = _cost(prob, t1, X1, sigma, tau)
+            X1, merit1 = _chained_cost(prob, t1, X + np.einsum("sij,j->si", cond.M, dz), sigma)
             if np.isfinite(merit1) and merit1 <= merit:
                 break
             lam *= 10.0
