@@ -151,11 +151,17 @@ def test_an_exact_record_is_explained(tmp_path, monkeypatch, capsys):
 
 def test_a_cart_only_record_fitted_from_the_truth_converges_at_its_minimum():
     """x alone (5e-5 m noise, 10 µm encoder), 10 s of PRBS in the PD loop, the rig's stiffnesses
-    +15 % and −15 % from the paper's, six values started at the truth. Each step is judged on the
-    trajectory it stands for (`tuning._output_error.chain`). With a merit that also charged the
-    linearisation's defects, ½‖c/τ‖² at τ = 1e-6 of each state's size, this fit crept for 436
-    iterations (117 s) and ended "not at its minimum" (measured at b5f0872); now it converges
-    in 26 (the bound below leaves room for another machine's arithmetic)."""
+    +15 % and −15 % from the paper's, six values started at the truth, the output-error fit
+    itself (`tuning._output_error.identify`, without the staged start of a cart-only record).
+    Each step is judged on the trajectory it stands for (`tuning._output_error.chain`). With a
+    merit that also charged the linearisation's defects, ½‖c/τ‖² at τ = 1e-6 of each state's
+    size, this fit crept for 436 iterations (117 s) and ended "not at its minimum" (measured at
+    b5f0872); now it converges in 11 (the bound below leaves room for another machine's
+    arithmetic)."""
+    from tuning._identification import _slowest_period, prepare
+    from tuning._output_error import identify
+    from tuning._segments import initial_states
+
     truth = {"plant.joint_stiffness[0]": 5.75, "plant.joint_stiffness[1]": 425.0, "plant.joint_damping[0]": 0.01,
              "plant.joint_damping[1]": 0.006, "plant.cart_friction": 0.3, "plant.cart_coulomb": 0.2}
     rig = RigParams(1.0, np.array([0.05, 0.05]), np.array([1.0, 1.0]), np.array([5.75, 425.0]), 9.8,
@@ -163,10 +169,12 @@ def test_a_cart_only_record_fitted_from_the_truth_converges_at_its_minimum():
     _, u = jflex.excitation("prbs", 10.0, 1000.0, 2.0, (0.1, 200.0), seed=20)
     rec = record(rig, u, T, seed=40, x_noise=5e-5, encoder=1e-5, outputs=("x",), pd=(20.0, 4.0))
     rec = jflex.Record("cart.csv", rec["time"], rec["u"], {"x": rec["x"]}, T)
-    res = identify_plant(jflex.resolve_config(), [rec], [f"{k}={v!r}" for k, v in truth.items()]).results
-    assert res["at_minimum"] and res["converged"], (res["failure"], res["gap"])
-    assert res["iterations"] <= 100, res["iterations"]
-    assert res["continuity_defect"] < 1e-9, res["continuity_defect"]
-    for key, value in truth.items():
-        p = res["parameters"][key]
-        assert abs(p["value"] - value) < 3 * p["std"], (key, p, value)
+    cfg = jflex.resolve_config()
+    prob, fits, noise = prepare(cfg, [rec], [f"{k}={v!r}" for k, v in truth.items()], initial="rest", segment=0.5)
+    X0 = initial_states(prob.segments, prob.plant.n_dof, prob.period)
+    theta = np.log(list(truth.values()))
+    fit = identify(prob, theta, X0, noise=noise, slowest_period=_slowest_period(jflex.plant_from_config(cfg)))
+    assert fit.converged, fit.gap
+    assert fit.iterations <= 100, fit.iterations
+    assert fit.defect < 1e-9, fit.defect
+    assert np.all(np.abs(fit.theta - theta) < 3 * np.sqrt(np.diag(fit.cov))), (np.exp(fit.theta), fit.cov)

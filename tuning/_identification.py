@@ -14,6 +14,7 @@ import jflex
 from . import _identify_report as report
 from ._fit_keys import FitKey, config_at, parse_fits, positive_number
 from ._frequency_start import frequency_start
+from ._cart_only import held_modes, staged_start
 from ._output_error import FLOOR_STEP_IN_STD, STEP_IN_STD, Fit, Problem, chain, identify
 from ._residuals import LAGS, correlations, share_outside
 from ._segments import cut, initial_states, segment_length
@@ -152,8 +153,13 @@ def identify_plant(cfg: jflex.Config | dict, records, fit_items, *, initial: str
     prob, fits, noise_levels = prepare(cfg, records, fit_items, initial=initial, segment=segment, noise=noise)
     X0 = initial_states(prob.segments, prob.plant.n_dof, prob.period)
     theta0 = _start(prob, fits, records, X0)
-    fit = identify(prob, theta0, X0, noise=noise_levels, callback=callback,
-                   slowest_period=_slowest_period(jflex.plant_from_config(cfg)))
+    slowest, spent = _slowest_period(jflex.plant_from_config(cfg)), 0
+    if held_modes(prob):                   # the cart's position alone: the higher modes scanned first
+        theta0, X0, spent = staged_start(prob, theta0, X0, noise=noise_levels, slowest_period=slowest,
+                                         callback=callback)
+        slowest = 0.0                      # that start is the whole records': no continuation
+    fit = identify(prob, theta0, X0, noise=noise_levels, callback=callback, slowest_period=slowest)
+    fit = fit._replace(iterations=fit.iterations + spent)
     model = [report.simulated(prob, fit, i, r) for i, r in enumerate(records)]
     whiteness = {r.file: {n: correlations(r.outputs[n] - m[n], r.u, r.outputs[n]) for n in m} for r, m in zip(records, model)}
     why = failure(fit, whiteness, noise_levels, model, records)

@@ -368,13 +368,17 @@ def covariance(c: Condensed, P: int, fixed=None) -> np.ndarray:
     return out
 
 
+FIRST_PERIODS = {True: 4.0, False: 1.0}   # the first horizon in periods of the slowest mode: one output, more
+
+
 def horizons(prob: Problem, slowest_period: float) -> list[int]:
-    """The continuation's horizons (samples): one period of the slowest mode, doubled until the
-    whole record. A fit over a horizon that lets no mode slip by a cycle starts the next."""
+    """The continuation's horizons (samples): one period of the slowest mode (four where one
+    output is recorded), doubled until the whole record. A fit over a horizon that lets no mode
+    slip by a cycle starts the next."""
     longest = int(np.max(prob.segments.start)) + prob.segments.u.shape[1]
     if slowest_period <= 0:
         return [longest]
-    out, h = [], slowest_period / prob.period
+    out, h = [], FIRST_PERIODS[len(prob.segments.outputs) == 1] * slowest_period / prob.period
     while h < longest:
         out.append(int(h))
         h *= 2.0
