@@ -50,9 +50,9 @@ def test_six_values_from_the_cart_encoder_alone(i):
 
 def test_the_second_stiffness_alone_from_the_cart_encoder():
     """k2 alone from 500 (truth 440), every other value known, on 6 s of x: the scan alone places
-    it (no other value to fit first). Once it reported k2 = 669 ± 0.25 as converged on such a
-    record; then, with the scan's cart start taken from the first noisy sample instead of shifted
-    to its best, it ended at 849 (exit 1). Measured now: 439.92 ± 0.36."""
+    it (no other value to fit first). Such a fit was once reported converged at 669 ± 0.25 for
+    480 (issue 38's record); with the scan's cart start taken from the first noisy sample instead
+    of shifted to its best, this one ended at 849 (exit 1). Measured now: 439.92 ± 0.36."""
     k, c, viscous, coulomb = RIGS[4]
     rig = RigParams(1.0, np.array([0.05, 0.05]), np.array([1.0, 1.0]), np.array(k), 9.8, np.array(c), viscous,
                     coulomb, 0.01)

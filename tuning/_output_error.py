@@ -8,16 +8,17 @@ when it starts from rest), and every later segment's state follows from them by 
 through the segments before it, with the present defects closed (`condensed`): the linearised
 continuity holds exactly at every step. A step is judged on the trajectory it stands for, each
 record run through its segments from its stepped initial state (`chain`), so the iterates are
-one trajectory and the merit is their output error alone. The Jacobian of every segment's outputs and end state in ``(θ, x₀)`` comes
-from forward-mode differentiation through the rollout (``jax.jacfwd``, vmapped over the
-segments). Each output is weighted by its noise level, estimated from the residuals (or given)
-and re-estimated until it settles; the covariance of ``θ`` is the inverse Gauss–Newton matrix of
-the condensed problem.
+one trajectory and the merit is their output error alone. The Jacobian of every segment's
+outputs and end state in ``(θ, x₀)`` comes from forward-mode differentiation through the
+rollout (``jax.jacfwd``, vmapped over the segments). Each output is weighted by its noise
+level, estimated from the residuals (or given) and re-estimated until it settles; the
+covariance of ``θ`` is the inverse Gauss–Newton matrix of the condensed problem.
 
 Because the steps are those of one trajectory, the fit converges from where a single-shooting
 fit would: the modes must not slip by cycles over the data it sees. `tuning._frequency_start`
-moves the stiffnesses onto the records' resonances first, and the fit runs over growing
-horizons (`continued`): one period of the slowest mode, doubled until the whole record.
+moves the stiffnesses onto the records' resonances first (`tuning._cart_only` scans them where
+the cart's position is the only output), and the fit runs over growing horizons (`continued`):
+one period of the slowest mode (four with one output), doubled until the whole record.
 """
 
 from __future__ import annotations
@@ -197,7 +198,8 @@ def _step(c: Condensed, lam, held=None):
 
 
 def _cost(prob, theta, X, sigma, tau):
-    """The merit ``½‖e‖² + ½‖c/τ‖²`` and the defects ``c``."""
+    """``½‖e‖² + ½‖c/τ‖²`` and the defects ``c`` at ``(theta, X)`` as they are (the start's
+    check and the final report; a step is judged by `_chained_cost`)."""
     seg = prob.segments
     yh, end = evaluate(prob, theta, X)
     e = seg.mask / sigma[None, None, :] * (seg.y - np.asarray(yh))
