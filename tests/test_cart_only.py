@@ -22,11 +22,12 @@ RIGS = [([5.75, 425.0], [0.01, 0.006], 0.3, 0.2), ([4.4, 560.0], [0.02, 0.004], 
         ([5.6, 440.0], [0.008, 0.005], 0.35, 0.1)]
 
 
-def _cart_record(i: int) -> jflex.Record:
+def _cart_record(i: int, seconds: float = 10.0) -> jflex.Record:
+    """Rig ``i``'s PD-loop PRBS record (2 N, 0.1–200 Hz) of x alone, ``seconds`` long."""
     k, c, viscous, coulomb = RIGS[i]
     rig = RigParams(1.0, np.array([0.05, 0.05]), np.array([1.0, 1.0]), np.array(k), 9.8, np.array(c), viscous,
                     coulomb, 0.01)
-    _, u = jflex.excitation("prbs", 10.0, 1000.0, 2.0, (0.1, 200.0), seed=20 + i)
+    _, u = jflex.excitation("prbs", seconds, 1000.0, 2.0, (0.1, 200.0), seed=20 + i)
     rec = record(rig, u, T, seed=40 + i, x_noise=5e-5, encoder=1e-5, outputs=("x",), pd=(20.0, 4.0))
     return jflex.Record(f"cart{i}.csv", rec["time"], rec["u"], {"x": rec["x"]}, T)
 
@@ -54,11 +55,7 @@ def test_the_second_stiffness_alone_from_the_cart_encoder():
     480 (issue 38's record); with the scan's cart start taken from the first noisy sample instead
     of shifted to its best, this one ended at 849 (exit 1). Measured now: 439.92 ± 0.36."""
     k, c, viscous, coulomb = RIGS[4]
-    rig = RigParams(1.0, np.array([0.05, 0.05]), np.array([1.0, 1.0]), np.array(k), 9.8, np.array(c), viscous,
-                    coulomb, 0.01)
-    _, u = jflex.excitation("prbs", 6.0, 1000.0, 2.0, (0.1, 200.0), seed=24)
-    rec = record(rig, u, T, seed=44, x_noise=5e-5, encoder=1e-5, outputs=("x",), pd=(20.0, 4.0))
-    rec = jflex.Record("cart.csv", rec["time"], rec["u"], {"x": rec["x"]}, T)
+    rec = _cart_record(4, seconds=6.0)
     cfg = jflex.resolve_config(sets=[f"plant.joint_stiffness=[{k[0]}, 500.0]", f"plant.joint_damping={c}",
                                      f"plant.cart_friction={viscous}", f"plant.cart_coulomb={coulomb}"])
     res = identify_plant(cfg, [rec], ["plant.joint_stiffness[1]"]).results

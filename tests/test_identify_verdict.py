@@ -162,13 +162,12 @@ def test_a_cart_only_record_fitted_from_the_truth_converges_at_its_minimum():
     from tuning._output_error import identify
     from tuning._segments import initial_states
 
-    truth = {"plant.joint_stiffness[0]": 5.75, "plant.joint_stiffness[1]": 425.0, "plant.joint_damping[0]": 0.01,
-             "plant.joint_damping[1]": 0.006, "plant.cart_friction": 0.3, "plant.cart_coulomb": 0.2}
-    rig = RigParams(1.0, np.array([0.05, 0.05]), np.array([1.0, 1.0]), np.array([5.75, 425.0]), 9.8,
-                    np.array([0.01, 0.006]), 0.3, 0.2, 0.01)
-    _, u = jflex.excitation("prbs", 10.0, 1000.0, 2.0, (0.1, 200.0), seed=20)
-    rec = record(rig, u, T, seed=40, x_noise=5e-5, encoder=1e-5, outputs=("x",), pd=(20.0, 4.0))
-    rec = jflex.Record("cart.csv", rec["time"], rec["u"], {"x": rec["x"]}, T)
+    from test_cart_only import RIGS, _cart_record
+
+    (k1, k2), (c1, c2), viscous, coulomb = RIGS[0]          # the record is rig 0's, 10 s
+    truth = {"plant.joint_stiffness[0]": k1, "plant.joint_stiffness[1]": k2, "plant.joint_damping[0]": c1,
+             "plant.joint_damping[1]": c2, "plant.cart_friction": viscous, "plant.cart_coulomb": coulomb}
+    rec = _cart_record(0)
     cfg = jflex.resolve_config()
     prob, fits, noise = prepare(cfg, [rec], [f"{k}={v!r}" for k, v in truth.items()], initial="rest", segment=0.5)
     X0 = initial_states(prob.segments, prob.plant.n_dof, prob.period)

@@ -27,7 +27,8 @@ import numpy as np
 import jflex
 
 from ._fit_keys import plant_at
-from ._output_error import Problem, _traced_keys, chain, identify, levenberg_marquardt, residual_sigma
+from ._output_error import (Problem, _traced_keys, chain, identify, levenberg_marquardt, log_bounds,
+                            residual_sigma)
 
 SPAN = 2.0       # a held stiffness is scanned over start / SPAN … start · SPAN (within its bounds)
 POINTS = 601     # log-spaced stiffnesses in that span (the start one of them)
@@ -96,15 +97,15 @@ def output_error(prob: Problem, thetas, X, shift: bool = False) -> np.ndarray:
 
 def _grid(prob: Problem, theta, k: int, c: int | None) -> np.ndarray:
     """(G, P) log values: ``theta`` with stiffness ``k`` (and damper ``c``) on the scan's grid."""
-    lo, hi = (-np.inf, np.inf) if prob.bounds is None else prob.bounds[k]
-    ks = np.linspace(max(theta[k] - np.log(SPAN), lo), min(theta[k] + np.log(SPAN), hi), POINTS)
+    lo, hi = log_bounds(prob, theta.size)
+    ks = np.linspace(max(theta[k] - np.log(SPAN), lo[k]), min(theta[k] + np.log(SPAN), hi[k]), POINTS)
     cs = [None] if c is None else np.log(DAMPING)
     rows = []
     for d in cs:
         g = np.repeat(theta[None, :], POINTS, axis=0)
         g[:, k] = ks
         if d is not None:
-            g[:, c] = np.clip(ks + d, *((-np.inf, np.inf) if prob.bounds is None else prob.bounds[c]))
+            g[:, c] = np.clip(ks + d, lo[c], hi[c])
         rows.append(g)
     return np.concatenate(rows)
 
@@ -148,19 +149,20 @@ def staged_start(prob: Problem, theta0, X0, *, noise: dict, slowest_period: floa
     for k, c in modes:
         keep[[k] + ([] if c is None else [c])] = False
     theta = np.where(keep, np.asarray(theta0, dtype=float), np.log([f.start for f in prob.fits]))
+    others = keep.any()                    # values to fit in stage 1 (else the scan alone, once)
     X, spent = X0, 0
-    if not keep.any():                     # nothing but the held values is fitted
+    if not others:
         X = chain(prob, theta, X0)[0]
         sigma = _noise(prob, theta, X, noise)
-    for r in range(ROUNDS):
-        if keep.any():
+    for r in range(ROUNDS if others else 1):
+        if others:
             first = identify(_sub_problem(prob, theta, keep), theta[keep], X, noise=noise,
                              slowest_period=slowest_period if r == 0 else 0.0, callback=callback)
             theta[keep], X, sigma, spent = first.theta, first.X, first.sigma, spent + first.iterations
         before = theta.copy()
         for k, c in modes:
             grid = _grid(prob, theta, k, c)
-            error = output_error(prob, grid, X, shift=not keep.any())
+            error = output_error(prob, grid, X, shift=not others)
             theta = grid[int(np.argmin(error))]
         if np.allclose(theta, before, rtol=0, atol=0.5 * np.log(SPAN) / POINTS):
             break
